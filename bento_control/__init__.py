@@ -1,0 +1,1 @@
+"""Switching controller, signal processing, recorder, evaluation and the ``bento`` command."""

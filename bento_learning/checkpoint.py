@@ -1,0 +1,162 @@
+"""Save and load a learner's whole state together with the configuration of its features.
+
+A checkpoint is one ``.npz`` file (uncompressed zip, per-member CRC) holding a JSON header
+(learner class and parameters, gamma_t, the features configuration, a SHA-256 of the
+arrays) and only the non-zero entries of the weights, traces and h, so a learner over 2^20
+features saves in milliseconds. Writing goes to a temporary file in the same directory,
+then ``os.replace``: a crash leaves the old checkpoint or the new one, never a mix.
+Loading reads and checks everything before it builds the learner, so a bad file raises
+:class:`~bento_learning.errors.CheckpointError` and nothing is half-loaded.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import zipfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import CheckpointError
+from .gtd import GTDLambda
+from .td import TDLambda
+
+FORMAT = "bento_learning.checkpoint"
+VERSION = 1
+Learner = TDLambda | GTDLambda
+
+
+def _normalise(config: Mapping[str, Any]) -> dict[str, Any]:
+    try:
+        return json.loads(json.dumps(dict(config), sort_keys=True, default=_jsonable))
+    except (TypeError, ValueError) as err:
+        raise CheckpointError(f"features_config is not JSON-serialisable: {err}") from err
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot store {type(value).__name__}")
+
+
+def _sparse(name: str, array: np.ndarray) -> dict[str, np.ndarray]:
+    flat = array.ravel()
+    idx = np.flatnonzero(flat)
+    return {f"{name}_idx": idx.astype(np.int64), f"{name}_val": flat[idx]}
+
+
+def _digest(arrays: Mapping[str, np.ndarray]) -> str:
+    sha = hashlib.sha256()
+    for key in sorted(arrays):
+        sha.update(key.encode())
+        sha.update(np.ascontiguousarray(arrays[key]).tobytes())
+    return sha.hexdigest()
+
+
+def _state(learner: Learner) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    params: dict[str, Any] = {"n_features": learner.n_features, "alpha": learner.alpha,
+                              "lam": learner.lam, "n_heads": learner.n_heads,
+                              "trace_threshold": learner.trace_threshold}
+    arrays = _sparse("w", learner._w) | _sparse("e", learner._e)
+    if isinstance(learner, GTDLambda):
+        params["beta"] = learner.beta
+        arrays |= _sparse("h", learner._h)
+    return params, arrays
+
+
+def save(path: str | os.PathLike, learner: Learner, features_config: Mapping[str, Any]) -> Path:
+    """Write ``learner`` and ``features_config`` to ``path`` atomically; returns the path."""
+    if not isinstance(learner, (TDLambda, GTDLambda)):
+        raise CheckpointError(f"{path}: cannot checkpoint a {type(learner).__name__}")
+    path = Path(path)
+    params, arrays = _state(learner)
+    header = {"format": FORMAT, "version": VERSION, "learner": type(learner).__name__,
+              "params": params, "gamma": learner.gamma,
+              "features_config": _normalise(features_config), "sha256": _digest(arrays)}
+    arrays["header"] = np.frombuffer(json.dumps(header, sort_keys=True).encode(), dtype=np.uint8)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException as err:
+        Path(tmp).unlink(missing_ok=True)
+        if isinstance(err, OSError):
+            raise CheckpointError(f"{path}: cannot write checkpoint: {err}") from err
+        raise
+    return path
+
+
+def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {key: npz[key] for key in npz.files}
+        header = json.loads(arrays.pop("header").tobytes().decode())
+    except FileNotFoundError as err:
+        raise CheckpointError(f"{path}: no such checkpoint") from err
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile,
+            UnicodeDecodeError) as err:
+        raise CheckpointError(f"{path}: corrupt or truncated checkpoint ({err})") from err
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not a bento_learning checkpoint")
+    if header.get("version") != VERSION:
+        raise CheckpointError(f"{path}: checkpoint version {header.get('version')} "
+                              f"(this code reads {VERSION})")
+    if header.get("sha256") != _digest(arrays):
+        raise CheckpointError(f"{path}: checksum mismatch (corrupt checkpoint)")
+    return header, arrays
+
+
+def load(path: str | os.PathLike, features_config: Mapping[str, Any]) -> Learner:
+    """Read a learner saved by :func:`save`; its features must be built by ``features_config``.
+
+    Raises:
+        CheckpointError: missing, corrupt or truncated file, or a features mismatch.
+    """
+    path = Path(path)
+    header, arrays = _read(path)
+    stored, given = header["features_config"], _normalise(features_config)
+    if stored != given:
+        keys = sorted(k for k in set(stored) | set(given) if stored.get(k) != given.get(k))
+        detail = "; ".join(f"{k}: checkpoint {stored.get(k)!r}, given {given.get(k)!r}"
+                           for k in keys)
+        raise CheckpointError(f"{path}: features configuration differs ({detail})")
+    cls = {"TDLambda": TDLambda, "GTDLambda": GTDLambda}.get(header["learner"])
+    if cls is None:
+        raise CheckpointError(f"{path}: unknown learner {header['learner']!r}")
+    try:
+        learner = cls(**header["params"])
+        targets = {"w": learner._w, "e": learner._e}
+        if isinstance(learner, GTDLambda):
+            targets["h"] = learner._h
+        for name, target in targets.items():
+            idx, val = arrays[f"{name}_idx"], arrays[f"{name}_val"]
+            if idx.shape != val.shape or (idx.size and (idx.min() < 0 or idx.max() >= target.size)):
+                raise ValueError(f"{name}: entries do not fit shape {target.shape}")
+            target.ravel()[idx] = val
+    except (TypeError, ValueError, KeyError) as err:
+        raise CheckpointError(f"{path}: inconsistent checkpoint ({err})") from err
+    learner.gamma = float(header["gamma"])
+    _rebuild_active(learner)
+    return learner
+
+
+def _rebuild_active(learner: Learner) -> None:
+    """Restore the active lists: exactly the features with a non-zero trace."""
+    if isinstance(learner, TDLambda):
+        nz = np.flatnonzero(learner._e)
+        learner._active[: nz.size] = nz
+        learner._n_active[0] = nz.size
+        return
+    for j in range(learner.n_heads):
+        nz = np.flatnonzero(learner._e[j])
+        learner._active[j, : nz.size] = nz
+        learner._n_active[j] = nz.size

@@ -1,0 +1,1 @@
+"""Bento Arm simulation (PyBullet) and the simulated user (no ROS outside ``node.py``)."""

@@ -1,0 +1,43 @@
+"""Setup for the ``bento_switching`` ROS 2 package (ament_python layout, pip-installable)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "bento_switching"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    description=(
+        "Adaptive and autonomous switching for shared control of a myoelectric arm "
+        "(GVFs with TD(lambda)/GTD(lambda)) as a ROS 2 Jazzy node graph"
+    ),
+    license="BSD-3-Clause",
+    python_requires=">=3.11,<3.12",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+    ],
+    install_requires=[
+        "ros-jazzy-rclpy[fastrtps]",
+        "ros-jazzy-common-interfaces",
+        "numpy>=1.26",
+        "numba>=0.59",
+        "pybullet>=3.2.6",
+        "mcap>=1.1",
+        "zstandard>=0.22",
+        "lz4>=4.3",
+        "pyyaml>=6.0",
+    ],
+    extras_require={
+        "test": ["pytest>=8", "hypothesis>=6.100"],
+    },
+    zip_safe=False,
+    entry_points={
+        "console_scripts": [
+            "bento = bento_control.cli:main",
+        ],
+    },
+)

@@ -1,0 +1,7 @@
+"""Test isolation: each pytest process gets its own ROS domain and log directory."""
+import os
+import tempfile
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ["ROS_DOMAIN_ID"] = str(os.getpid() % 233)  # 0..232, valid for Fast DDS on loopback
+os.environ["ROS_LOG_DIR"] = tempfile.mkdtemp(prefix="bento-test-roslog-")

@@ -1,0 +1,111 @@
+"""Checkpoints: round trip, sparse storage, atomic writes, refusal of bad files."""
+import numpy as np
+import pytest
+
+from bento_learning import checkpoint
+from bento_learning.errors import CheckpointError
+from bento_learning.gtd import GTDLambda
+from bento_learning.td import TDLambda
+from bento_learning.tiles import TileCoder
+
+from .streams import random_stream
+
+CODER = TileCoder([0.0, -1.0], [1.0, 1.0], memory=2**20, seed=3)
+
+
+def trained(kind, n_features=2**20, steps=300):
+    learner = (TDLambda(n_features, 0.1, 0.9, n_heads=5) if kind == "td"
+               else GTDLambda(n_features, 0.1, 0.01, 0.8, n_heads=5))
+    for x, z, g, xn, rho in random_stream(1, steps, 500, 5):
+        if kind == "td":
+            learner.update(x, z, g, xn)
+        else:
+            learner.update(x, z, g, xn, rho)
+    return learner
+
+
+@pytest.mark.parametrize("kind", ["td", "gtd"])
+def test_round_trip_restores_the_whole_state(tmp_path, kind):
+    learner = trained(kind)
+    path = checkpoint.save(tmp_path / "l.npz", learner, CODER.config)
+    again = checkpoint.load(path, CODER.config)
+    assert type(again) is type(learner)
+    np.testing.assert_array_equal(again.weights, learner.weights)
+    np.testing.assert_array_equal(again.traces, learner.traces)
+    np.testing.assert_array_equal(again.n_active, learner.n_active)
+    assert again.gamma == learner.gamma and again.alpha == learner.alpha
+    if kind == "gtd":
+        np.testing.assert_array_equal(again.secondary_weights, learner.secondary_weights)
+        assert again.beta == learner.beta
+    # and it goes on learning exactly as the original would
+    for x, z, g, xn, rho in random_stream(2, 50, 500, 5):
+        args = (x, z, g, xn) if kind == "td" else (x, z, g, xn, rho)
+        np.testing.assert_array_equal(learner.update(*args), again.update(*args))
+    np.testing.assert_array_equal(again.weights, learner.weights)
+
+
+def test_only_non_zero_entries_are_stored(tmp_path):
+    path = checkpoint.save(tmp_path / "g.npz", trained("gtd"), CODER.config)
+    assert path.stat().st_size < 200_000  # dense w, h, e would be 120 MB
+
+
+def test_save_replaces_atomically_and_leaves_no_temp_files(tmp_path):
+    path = tmp_path / "l.npz"
+    checkpoint.save(path, trained("td", steps=10), CODER.config)
+    checkpoint.save(path, trained("td", steps=300), CODER.config)
+    assert [p.name for p in tmp_path.iterdir()] == ["l.npz"]
+    np.testing.assert_array_equal(checkpoint.load(path, CODER.config).weights,
+                                  trained("td", steps=300).weights)
+
+
+def test_failed_save_keeps_the_old_checkpoint(tmp_path):
+    path = tmp_path / "l.npz"
+    checkpoint.save(path, trained("td", steps=10), CODER.config)
+    with pytest.raises(CheckpointError, match="JSON"):
+        checkpoint.save(path, trained("td"), {"bad": object()})
+    checkpoint.load(path, CODER.config)
+    assert len(list(tmp_path.iterdir())) == 1
+
+
+def test_mismatched_features_are_refused_by_name(tmp_path):
+    path = checkpoint.save(tmp_path / "l.npz", trained("td", steps=5), CODER.config)
+    other = TileCoder([0.0, -1.0], [1.0, 1.0], memory=2**20, seed=4).config
+    with pytest.raises(CheckpointError, match="seed: checkpoint 3, given 4"):
+        checkpoint.load(path, other)
+    with pytest.raises(CheckpointError, match="n_tiles"):
+        checkpoint.load(path, CODER.config | {"n_tiles": 7})
+
+
+def test_numpy_values_in_config_compare_equal(tmp_path):
+    path = checkpoint.save(tmp_path / "l.npz", trained("td", steps=5), CODER.config)
+    checkpoint.load(path, CODER.config | {"low": np.array([0.0, -1.0]), "seed": np.int64(3)})
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip", "garbage", "empty"])
+def test_corrupt_or_truncated_files_are_reported(tmp_path, damage):
+    path = checkpoint.save(tmp_path / "l.npz", trained("gtd"), CODER.config)
+    data = path.read_bytes()
+    if damage == "truncate":
+        data = data[: len(data) // 2]
+    elif damage == "flip":
+        mid = len(data) // 3
+        data = data[:mid] + bytes([data[mid] ^ 0xFF]) + data[mid + 1:]
+    elif damage == "garbage":
+        data = b"not a checkpoint" * 10
+    else:
+        data = b""
+    path.write_bytes(data)
+    with pytest.raises(CheckpointError, match=str(path)):
+        checkpoint.load(path, CODER.config)
+
+
+def test_missing_file_is_reported(tmp_path):
+    with pytest.raises(CheckpointError, match="no such checkpoint"):
+        checkpoint.load(tmp_path / "nope.npz", CODER.config)
+
+
+def test_other_npz_is_not_a_checkpoint(tmp_path):
+    path = tmp_path / "other.npz"
+    np.savez(path, header=np.frombuffer(b'{"format": "x"}', dtype=np.uint8))
+    with pytest.raises(CheckpointError, match="not a bento_learning checkpoint"):
+        checkpoint.load(path, CODER.config)

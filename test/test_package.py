@@ -1,0 +1,98 @@
+"""Package layout, install, the pure-core rule, and the command-line entry points."""
+import json
+import re
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from bento_control.paths import config_file, share_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE = ["bento_learning", "bento_learning.tiles", "bento_learning.td", "bento_learning.gtd",
+        "bento_learning.checkpoint", "bento_learning.reference", "bento_learning.synthetic",
+        "bento_learning.bench", "bento_learning.demo", "bento_sim", "bento_control",
+        "bento_control.cli", "bento_control.paths"]
+
+
+def test_package_xml():
+    root = ET.parse(ROOT / "package.xml").getroot()
+    assert root.tag == "package" and root.get("format") == "3"
+    assert root.findtext("name") == "bento_switching"
+    assert root.findtext("export/build_type") == "ament_python"
+    exec_deps = {e.text for e in root.findall("exec_depend")}
+    assert {"rclpy", "std_msgs", "sensor_msgs", "rosgraph_msgs", "diagnostic_msgs"} <= exec_deps
+    assert "python3-pytest" in {e.text for e in root.findall("test_depend")}
+
+
+def test_share_dir_holds_package_xml_and_config():
+    assert (share_dir() / "package.xml").is_file()
+    assert config_file("paper") == share_dir() / "config" / "paper.yaml"
+    with pytest.raises(FileNotFoundError, match="available: .*paper.yaml"):
+        config_file("nonexistent")
+
+
+def test_wheel_installs_ament_marker_package_xml_and_config(tmp_path):
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "-w",
+                    str(tmp_path), str(ROOT)], check=True, capture_output=True, timeout=300)
+    (wheel,) = tmp_path.glob("bento_switching-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    data = "bento_switching-0.1.0.data/data/share/"
+    assert {data + "ament_index/resource_index/packages/bento_switching",
+            data + "bento_switching/package.xml",
+            data + "bento_switching/config/paper.yaml"} <= names
+    assert not any(n.startswith("test/") for n in names)
+    assert "bento_learning/td.py" in names
+
+
+def test_core_modules_do_not_import_rclpy():
+    script = (f"import importlib, sys\nfor m in {CORE!r}: importlib.import_module(m)\n"
+              "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_only_node_modules_mention_rclpy():
+    pattern = re.compile(r"^\s*(import|from)\s+rclpy", re.M)
+    offenders = [p.relative_to(ROOT).as_posix()
+                 for pkg in ("bento_learning", "bento_sim", "bento_control")
+                 for p in (ROOT / pkg).rglob("*.py")
+                 if pattern.search(p.read_text())
+                 and not re.search(r"(node|nodes|cli|launch)[^/]*\.py$", p.name)]
+    assert offenders == []
+
+
+def bento(*args, timeout=300):
+    exe = Path(sys.executable).with_name("bento")
+    return subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_bento_bench_json_reports_the_keys_and_agrees_with_dense():
+    r = bento("bench", "--json", "--ticks", "200", "--dense-ticks", "3")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    for key in ("tick_us_median", "tick_us_p99", "dense_tick_us_median", "speedup", "state_mb"):
+        assert out[key] > 0
+    assert out["ok"] and out["max_prediction_error"] <= 1e-6
+
+
+def test_bento_demo_learns_the_scripted_task():
+    r = bento("demo", "--ticks", "2400")
+    assert r.returncode == 0, r.stderr
+    m = re.search(r"\((\d+) switching spans\): ranking right in (\d+), "
+                  r"switch prediction above 0.3 in (\d+)", r.stdout)
+    assert m, r.stdout
+    spans, right, auto = map(int, m.groups())
+    assert spans >= 10 and right == spans and auto >= spans // 2
+
+
+@pytest.mark.parametrize("args, code, text", [
+    (["--help"], 0, "bench"), (["nonsense"], 2, "invalid choice"), ([], 2, "VERB")])
+def test_bento_cli_usage(args, code, text):
+    r = bento(*args)
+    assert r.returncode == code
+    assert text in r.stdout + r.stderr
