@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 #: verb -> (module with ``main(argv) -> int``, one-line help)
@@ -20,6 +21,7 @@ VERBS = {
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `bento ... | head` ends quietly
     parser = argparse.ArgumentParser(
         prog="bento", description="bento_switching: adaptive and autonomous switching.",
         epilog="Run 'bento VERB --help' for a verb's options.")
