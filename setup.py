@@ -19,6 +19,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/urdf", sorted(glob("bento_sim/urdf/*.urdf"))),
     ],
     install_requires=[
         "ros-jazzy-rclpy[fastrtps]",
@@ -34,10 +35,12 @@ setup(
     extras_require={
         "test": ["pytest>=8", "hypothesis>=6.100"],
     },
+    package_data={"bento_sim": ["urdf/*.urdf"]},
     zip_safe=False,
     entry_points={
         "console_scripts": [
             "bento = bento_control.cli:main",
+            "bento-arm-sim = bento_sim.node:main",
         ],
     },
 )

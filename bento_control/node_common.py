@@ -1,0 +1,126 @@
+"""ROS glue shared by every node module: QoS, stamps, steady timers, the main() runner.
+
+Only node modules import this (it imports rclpy); core modules stay ROS-free.
+"""
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: Per-step topics: reliable with a deep queue, so lockstep consumers never lose a step.
+STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                      depth=1000, durability=DurabilityPolicy.VOLATILE)
+NS_PER_S = 1_000_000_000
+
+
+class NodeFailure(RuntimeError):
+    """A node cannot go on (e.g. a lockstep input never came); main() exits non-zero."""
+
+
+def stamp_ns(stamp) -> int:
+    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def set_stamp(stamp, ns: int) -> None:
+    """Write integer nanoseconds ``ns`` into a ``builtin_interfaces/Time``."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), NS_PER_S)
+
+
+def steady_timer(node: Node, period_s: float, callback: Callable[[], None]):
+    """A wall-clock (steady) timer, unaffected by ``use_sim_time``."""
+    return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Init, build the node, spin until Ctrl-C/shutdown; returns the process exit code.
+
+    A :class:`NodeFailure` raised from a callback is logged and gives exit code 1.
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        # Not rclpy.experimental.EventsExecutor: on Jazzy it ignored SIGTERM and its
+        # timers' publications never arrived here.
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        pump = getattr(node, "pump", None)  # a SubscriptionPump for a lockstep hot path
+        if pump is not None:
+            pump.spin(executor)
+        else:
+            executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except NodeFailure as err:
+        (node.get_logger().fatal if node else logging.getLogger(__name__).critical)(str(err))
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def main_for(node_factory: Callable[[], Node]) -> Callable[[], None]:
+    """A console-script entry point that runs ``node_factory`` (ROS args from sys.argv)."""
+    def main() -> None:
+        sys.exit(run(node_factory, sys.argv))
+    return main
+
+
+class SubscriptionPump:
+    """Waits on a few subscriptions and runs their callbacks without an executor.
+
+    rclpy's executors spend ~0.3 ms of Python per wake-up; a lockstep step needs one wake-up
+    per hop, so the hot path waits on its subscriptions directly (the same wait set calls
+    ``rclpy.wait_for_message`` makes) and hands each message to the subscription's own
+    callback. Everything else (timers, services) still runs on an executor between steps:
+    call :meth:`spin` with that executor.
+    """
+
+    def __init__(self, node: Node, subscriptions: Sequence) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        from rclpy.signals import SignalHandlerGuardCondition
+        self.node, self.subs = node, list(subscriptions)
+        self._wait_set = _rclpy.WaitSet(len(self.subs), 1, 0, 0, 0, 0, node.context.handle)
+        self._sigint = SignalHandlerGuardCondition(context=node.context)
+
+    def pump(self, timeout_s: float) -> int:
+        """Wait up to ``timeout_s`` for messages; run the callbacks; returns how many ran."""
+        ws = self._wait_set
+        ws.clear_entities()
+        for sub in self.subs:
+            ws.add_subscription(sub.handle)
+        ws.add_guard_condition(self._sigint.handle)
+        ws.wait(int(timeout_s * NS_PER_S))
+        if self._sigint.handle.pointer in ws.get_ready_entities("guard_condition"):
+            raise KeyboardInterrupt
+        ready = ws.get_ready_entities("subscription")
+        ran = 0
+        for sub in self.subs:
+            if sub.handle.pointer not in ready:
+                continue
+            while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                sub.callback(taken[0])
+                ran += 1
+        return ran
+
+    def spin(self, executor, housekeeping_period_s: float = 0.05) -> None:
+        """Pump forever; every ``housekeeping_period_s`` let ``executor`` run what is ready."""
+        next_housekeeping = 0.0
+        while self.node.context.ok():
+            self.pump(housekeeping_period_s)
+            now = time.monotonic()
+            if now >= next_housekeeping:
+                executor.spin_once(timeout_sec=0.0)
+                next_housekeeping = now + housekeeping_period_s

@@ -1,0 +1,69 @@
+"""Starting node processes: the same venv's python, a host-local ROS environment (ROS-free).
+
+Every process we start keeps DDS discovery on this host (``ROS_AUTOMATIC_DISCOVERY_RANGE=
+LOCALHOST``) and inherits the ROS-wheels bootstrap of this interpreter (so it is started
+with ``sys.executable``, never ``python -S``).
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+
+
+def ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | None = None,
+            base: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment for a node process: localhost discovery, optional domain and log dir."""
+    env = dict(os.environ if base is None else base)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if domain_id is not None:
+        if not 0 <= int(domain_id) <= 232:
+            raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, got {domain_id}")
+        env["ROS_DOMAIN_ID"] = str(int(domain_id))
+    if log_dir is not None:
+        env["ROS_LOG_DIR"] = str(log_dir)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+def _param_text(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return str(value)
+
+
+def node_command(module: str, params: Mapping[str, object] | None = None,
+                 params_file: str | os.PathLike | None = None) -> list[str]:
+    """argv running ``python -m module`` with ROS parameters (file first, then overrides)."""
+    argv = [sys.executable, "-m", module, "--ros-args"]
+    if params_file is not None:
+        argv += ["--params-file", str(Path(params_file))]
+    for name, value in (params or {}).items():
+        argv += ["-p", f"{name}:={_param_text(value)}"]
+    return argv
+
+
+def start_node(module: str, params: Mapping[str, object] | None = None, *,
+               env: Mapping[str, str], log_path: str | os.PathLike,
+               params_file: str | os.PathLike | None = None) -> subprocess.Popen:
+    """Start a node process whose stdout and stderr go to ``log_path``."""
+    log = open(log_path, "ab")
+    try:
+        return subprocess.Popen(node_command(module, params, params_file), env=dict(env),
+                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    finally:
+        log.close()
+
+
+def stop(proc: subprocess.Popen, timeout: float = 5.0) -> int:
+    """SIGINT, then SIGKILL after ``timeout`` s; returns the exit code."""
+    if proc.poll() is None:
+        proc.send_signal(subprocess.signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode

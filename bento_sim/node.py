@@ -1,0 +1,197 @@
+"""Arm node ``arm_sim``: the simulated Bento Arm on ROS topics (entry point ``bento-arm-sim``).
+
+Topics:
+    /bento/arm/joint_states      out  sensor_msgs/JointState: name, position (rad; gripper m),
+                                      velocity (rad/s; m/s), effort (N·m; gripper N), at 20 Hz
+    /bento/arm/velocity_command  in   sensor_msgs/JointState: ``name`` + ``velocity`` (rad/s,
+                                      gripper m/s) of the joints to drive; ``position`` and
+                                      ``effort`` are ignored (publishers fill them with NaN so
+                                      every field decodes everywhere); in lockstep the header
+                                      stamp says which step the command is for
+    /clock                       out  rosgraph_msgs/Clock, in lockstep only
+    /diagnostics                 out  diagnostic_msgs/DiagnosticArray, once a second
+
+Parameters (``config/sim.yaml``): ``lockstep`` (false: real time on a wall-clock timer;
+true: simulated time), ``dt`` (s), ``substeps``, ``seed``, ``watchdog_timeout`` (s, real
+time: no joint moves on a command older than this; a step that would end past the deadline
+runs with every joint stopped), ``lockstep_timeout`` (s of wall
+time to wait for a step's command before failing), ``expected_subscribers`` (lockstep starts
+when joint_states has this many subscribers and the command topic a publisher).
+
+Lockstep (see DESIGN.md): joint_states(k) is stamped t_k = k·dt (integer ns) and follows
+/clock(t_k); the node steps to k+1 only when the command stamped t_k has arrived.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from bento_control.node_common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
+                                       main_for, set_stamp, stamp_ns, steady_timer)
+
+from .arm import JOINTS, ArmSim, ArmState
+
+JOINT_STATES = "/bento/arm/joint_states"
+VELOCITY_COMMAND = "/bento/arm/velocity_command"
+
+
+def parse_command(msg: JointState) -> dict[str, float]:
+    """Joint -> velocity from a command message; ValueError says what is wrong with it."""
+    names, velocity = list(msg.name), list(msg.velocity)
+    if len(names) != len(velocity):
+        raise ValueError(f"{len(names)} names but {len(velocity)} velocities")
+    unknown = [n for n in names if n not in JOINTS]
+    if unknown:
+        raise ValueError(f"unknown joints {unknown} (joints: {', '.join(JOINTS)})")
+    if len(set(names)) != len(names):
+        raise ValueError(f"repeated joint names {names}")
+    return dict(zip(names, velocity))
+
+
+class ArmSimNode(Node):
+    """Thin adapter: commands in -> :class:`ArmSim` steps -> joint states out."""
+
+    def __init__(self) -> None:
+        super().__init__("arm_sim")
+        p = {name: self.declare_parameter(name, default).value for name, default in (
+            ("lockstep", False), ("dt", 0.05), ("substeps", 12), ("seed", 0),
+            ("watchdog_timeout", 0.25), ("lockstep_timeout", 30.0),
+            ("expected_subscribers", 1), ("diagnostics_period", 1.0))}
+        self.lockstep = bool(p["lockstep"])
+        self.dt_ns = round(p["dt"] * NS_PER_S)
+        self.watchdog_timeout, self.lockstep_timeout = p["watchdog_timeout"], p["lockstep_timeout"]
+        self.expected_subscribers = int(p["expected_subscribers"])
+        self.sim = ArmSim(seed=p["seed"], dt=p["dt"], substeps=p["substeps"])
+        self.state = self.sim.reset()
+        self.step_k = 0
+        self.stats = {"steps": 0, "missed_steps": 0, "rejected_commands": 0,
+                      "stale_commands": 0, "watchdog_stops": 0}
+        self.js_pub = self.create_publisher(JointState, JOINT_STATES, STEP_QOS)
+        self.command_sub = self.create_subscription(JointState, VELOCITY_COMMAND,
+                                                    self.on_command, STEP_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.command: dict[str, float] = {}
+        self.last_command = -math.inf  # monotonic s
+        self.last_tick = None
+        self._diag_mark = (time.monotonic(), 0)
+        if self.lockstep:
+            self.clock_pub = self.create_publisher(Clock, "/clock", STEP_QOS)
+            self.started = False
+            self.waiting_since = time.monotonic()
+            self.lockstep_timer = steady_timer(self, 0.05, self.lockstep_check)
+            self.pump = SubscriptionPump(self, [self.command_sub])
+        else:
+            self.step_timer = steady_timer(self, p["dt"], self.real_time_tick)
+        self.diag_timer = steady_timer(self, p["diagnostics_period"], self.publish_diagnostics)
+        self.get_logger().info(f"arm_sim: {'lockstep (simulated time)' if self.lockstep else 'real time'}, "
+                               f"dt {p['dt']} s, {p['substeps']} substeps")
+
+    # -- messages ---------------------------------------------------------------------------
+    def on_command(self, msg: JointState) -> None:
+        try:
+            command = parse_command(msg)
+        except ValueError as err:
+            self.stats["rejected_commands"] += 1
+            self.get_logger().warning(f"rejected velocity command: {err}")
+            return
+        if not self.lockstep:
+            self.command, self.last_command = command, time.monotonic()
+            return
+        stamp = stamp_ns(msg.header.stamp)
+        expected = self.step_k * self.dt_ns
+        if not self.started or stamp < expected:
+            self.stats["stale_commands"] += 1
+            return
+        if stamp > expected:
+            self.stats["rejected_commands"] += 1
+            self.get_logger().warning(f"rejected velocity command stamped {stamp} ns: "
+                                      f"step {self.step_k} (t = {expected} ns) has not run yet")
+            return
+        self.advance(command)
+
+    def advance(self, command: dict[str, float]) -> None:
+        self.state = self.sim.step(command)
+        self.step_k += 1
+        self.stats["steps"] += 1
+        self.waiting_since = time.monotonic()
+        self.publish_state(self.step_k * self.dt_ns)
+
+    def publish_state(self, t_ns: int) -> None:
+        if self.lockstep:
+            clock = Clock()
+            set_stamp(clock.clock, t_ns)
+            self.clock_pub.publish(clock)
+        self.js_pub.publish(joint_state(self.state, t_ns))
+
+    # -- timers (wall clock) ---------------------------------------------------------------
+    def real_time_tick(self) -> None:
+        now = time.monotonic()
+        if self.last_tick is not None:
+            self.stats["missed_steps"] += max(0, round((now - self.last_tick) * NS_PER_S / self.dt_ns) - 1)
+        self.last_tick = now
+        # no joint moves on a command older than watchdog_timeout: a step that would end
+        # past the deadline is not started with it
+        if self.command and now + self.dt_ns / NS_PER_S - self.last_command > self.watchdog_timeout:
+            self.command = {}
+            self.stats["watchdog_stops"] += 1
+            self.get_logger().warning(f"no velocity command for {self.watchdog_timeout} s: stopping")
+        self.state = self.sim.step(self.command)
+        self.stats["steps"] += 1
+        self.publish_state(self.get_clock().now().nanoseconds)
+
+    def lockstep_check(self) -> None:
+        now = time.monotonic()
+        if not self.started:
+            if (self.js_pub.get_subscription_count() >= self.expected_subscribers
+                    and self.command_sub.get_publisher_count() >= 1):
+                self.started = True
+                self.waiting_since = now
+                self.get_logger().info("lockstep: subscribers matched, starting at t = 0")
+                self.publish_state(0)
+            return
+        if now - self.waiting_since > self.lockstep_timeout:
+            raise NodeFailure(f"lockstep: no velocity command for step {self.step_k} "
+                              f"(t = {self.step_k * self.dt_ns / NS_PER_S:.2f} s) within "
+                              f"{self.lockstep_timeout} s")
+
+    def publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        mark_t, mark_steps = self._diag_mark
+        rate = (self.stats["steps"] - mark_steps) / max(now - mark_t, 1e-9)
+        self._diag_mark = (now, self.stats["steps"])
+        values = {"mode": "lockstep" if self.lockstep else "real_time", "rate_hz": f"{rate:.2f}",
+                  "sim_time_s": f"{self.step_k * self.dt_ns / NS_PER_S:.3f}" if self.lockstep
+                  else f"{self.sim.t:.3f}",
+                  "nonfinite_commands": str(self.sim.nonfinite_commands)}
+        values |= {k: str(v) for k, v in self.stats.items()}
+        bad = self.stats["rejected_commands"] or self.stats["missed_steps"]
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK,
+                                  name="arm_sim: simulated Bento Arm", hardware_id="pybullet",
+                                  message="commands rejected or steps missed" if bad else "ok",
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(msg)
+
+    def destroy_node(self) -> None:
+        self.sim.close()
+        super().destroy_node()
+
+
+def joint_state(state: ArmState, t_ns: int) -> JointState:
+    """A JointState message (all four fields) of ``state`` stamped ``t_ns``."""
+    msg = JointState(name=list(state.names), position=state.position.tolist(),
+                     velocity=state.velocity.tolist(), effort=state.effort.tolist())
+    set_stamp(msg.header.stamp, t_ns)
+    return msg
+
+
+main = main_for(ArmSimNode)
+
+if __name__ == "__main__":
+    main()
