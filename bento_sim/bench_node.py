@@ -24,7 +24,7 @@ def command_msg(stamp, velocities: dict[str, float]) -> JointState:
     n = len(velocities)
     msg = JointState(name=list(velocities), velocity=[float(v) for v in velocities.values()],
                      position=[math.nan] * n, effort=[math.nan] * n)
-    msg.header.stamp = stamp
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp.sec, stamp.nanosec  # a copy
     return msg
 
 

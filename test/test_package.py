@@ -15,7 +15,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CORE = ["bento_learning", "bento_learning.tiles", "bento_learning.td", "bento_learning.gtd",
         "bento_learning.checkpoint", "bento_learning.reference", "bento_learning.synthetic",
         "bento_learning.bench", "bento_learning.demo", "bento_sim", "bento_control",
-        "bento_control.cli", "bento_control.paths"]
+        "bento_control.cli", "bento_control.paths", "bento_control.procs", "bento_sim.arm",
+        "bento_sim.bench"]
 
 
 def test_package_xml():
@@ -46,6 +47,8 @@ def test_wheel_installs_ament_marker_package_xml_and_config(tmp_path):
             data + "bento_switching/config/paper.yaml"} <= names
     assert not any(n.startswith("test/") for n in names)
     assert "bento_learning/td.py" in names
+    assert {"bento_sim/urdf/bento_arm.urdf", "bento_sim/urdf/workspace.urdf",
+            data + "bento_switching/urdf/bento_arm.urdf"} <= names
 
 
 def test_core_modules_do_not_import_rclpy():
@@ -96,3 +99,24 @@ def test_bento_cli_usage(args, code, text):
     r = bento(*args)
     assert r.returncode == code
     assert text in r.stdout + r.stderr
+
+
+def test_sim_bench_json(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "bento_sim.bench", "--steps", "100", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["sim_x_realtime"] > 1 and out["lockstep_x_realtime"] > 1
+
+
+def test_node_processes_get_a_host_local_environment():
+    from bento_control.procs import node_command, ros_env
+    env = ros_env(7, "/tmp/x", base={"PATH": "/bin", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    assert env["ROS_DOMAIN_ID"] == "7" and env["ROS_LOG_DIR"] == "/tmp/x"
+    with pytest.raises(ValueError, match="0..232"):
+        ros_env(233)
+    argv = node_command("bento_sim.node", {"lockstep": True, "dt": 0.05}, "p.yaml")
+    assert argv[0] == sys.executable and "-S" not in argv
+    assert argv[3:] == ["--ros-args", "--params-file", "p.yaml", "-p", "lockstep:=true",
+                        "-p", "dt:=0.05"]

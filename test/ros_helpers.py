@@ -1,0 +1,53 @@
+"""Real rclpy in the test process, node processes beside it, polling instead of sleeping."""
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+
+from bento_control.procs import ros_env, start_node, stop
+
+
+class RosHarness:
+    """One rclpy context and node for a test module; spins until a condition holds."""
+
+    def __init__(self, name: str) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, condition, timeout: float, what: str = "condition") -> None:
+        """Spin until ``condition()`` is true; AssertionError naming ``what`` after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@contextlib.contextmanager
+def node_process(module: str, params: dict, log_dir: Path, name: str, params_file=None):
+    """Run ``module`` as a node process in this test's ROS domain; yields (proc, log path)."""
+    log = log_dir / f"{name}.log"
+    env = ros_env(int(os.environ["ROS_DOMAIN_ID"]), os.environ["ROS_LOG_DIR"])
+    proc = start_node(module, params, env=env, log_path=log, params_file=params_file)
+    try:
+        yield proc, log
+    finally:
+        stop(proc)

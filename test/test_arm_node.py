@@ -1,0 +1,182 @@
+"""The arm node as its own process, talked to over real rclpy in this test's ROS domain."""
+import math
+import time
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from bento_control.node_common import STEP_QOS, stamp_ns
+from bento_control.paths import config_file
+from bento_sim.arm import JOINTS
+from bento_sim.bench_node import command_msg
+from bento_sim.node import JOINT_STATES, VELOCITY_COMMAND
+
+from .ros_helpers import RosHarness, node_process
+
+DISCOVERY_S = 10.0
+DT_NS = 50_000_000
+
+
+@pytest.fixture(scope="module")
+def ros():
+    harness = RosHarness("arm_node_test")
+    yield harness
+    harness.close()
+
+
+class Probe:
+    """Subscribes joint_states, /clock and /diagnostics; publishes velocity commands."""
+
+    def __init__(self, ros: RosHarness) -> None:
+        self.ros, node = ros, ros.node
+        self.states: list[tuple[float, JointState]] = []
+        self.clocks: list[int] = []
+        self.diagnostics: list[dict[str, str]] = []
+        self.sent: dict[int, float] = {}  # command stamp -> wall time sent
+        self.subs = [
+            node.create_subscription(JointState, JOINT_STATES,
+                                     lambda m: self.states.append((time.monotonic(), m)), STEP_QOS),
+            node.create_subscription(Clock, "/clock", lambda m: self.clocks.append(stamp_ns(m.clock)),
+                                     STEP_QOS),
+            node.create_subscription(DiagnosticArray, "/diagnostics", self._diag, 10),
+        ]
+        self.pub = node.create_publisher(JointState, VELOCITY_COMMAND, STEP_QOS)
+
+    def _diag(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.startswith("arm_sim"):
+                self.diagnostics.append({kv.key: kv.value for kv in status.values})
+
+    def send(self, velocities: dict, stamp=None) -> None:
+        msg = command_msg(stamp if stamp is not None else self.ros.node.get_clock().now().to_msg(),
+                          velocities)
+        self.pub.publish(msg)
+        self.sent[stamp_ns(msg.header.stamp)] = time.monotonic()
+
+    def close(self) -> None:
+        for sub in self.subs:
+            self.ros.node.destroy_subscription(sub)
+        self.ros.node.destroy_publisher(self.pub)
+
+
+@pytest.fixture
+def probe(ros):
+    p = Probe(ros)
+    yield p
+    p.close()
+
+
+def test_real_time_rate_fields_and_driving(ros, probe, tmp_path):
+    with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
+        ros.spin_until(lambda: probe.states, DISCOVERY_S, "first joint_states")
+        ros.spin_for(0.2)
+        start = len(probe.states)
+        ros.spin_for(3.0)
+        window = [t for t, _ in probe.states[start:]]
+        rate = (len(window) - 1) / (window[-1] - window[0])
+        assert 19.0 <= rate <= 21.0, f"{rate:.2f} Hz"
+        msg = probe.states[-1][1]
+        assert list(msg.name) == list(JOINTS)
+        assert len(msg.position) == len(msg.velocity) == len(msg.effort) == 5
+        # drive the elbow from this process
+        q0 = msg.position[1]
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            probe.send({"elbow": 0.5})
+            ros.spin_for(0.05)
+        assert probe.states[-1][1].position[1] - q0 == pytest.approx(0.5, abs=0.15)
+        assert proc.poll() is None
+
+
+def test_watchdog_stops_the_arm_within_300_ms(ros, probe, tmp_path):
+    with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
+        ros.spin_until(lambda: probe.states, DISCOVERY_S, "first joint_states")
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            probe.send({"shoulder": 0.5})
+            ros.spin_for(0.05)
+        assert abs(probe.states[-1][1].velocity[0]) > 0.4  # moving
+        last_sent = max(probe.sent.values())
+        ros.spin_until(lambda: abs(probe.states[-1][1].velocity[0]) < 0.02, 2.0, "the arm to stop")
+        stopped_at = next(t for t, m in probe.states if t > last_sent and abs(m.velocity[0]) < 0.02)
+        assert 0.15 <= stopped_at - last_sent <= 0.30, f"stopped {stopped_at - last_sent:.3f} s after"
+        ros.spin_until(lambda: probe.diagnostics and int(probe.diagnostics[-1]["watchdog_stops"]) >= 1,
+                       3.0, "diagnostics counting the watchdog stop")
+
+
+def test_malformed_commands_are_logged_once_and_ignored(ros, probe, tmp_path):
+    with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
+        ros.spin_until(lambda: probe.states and probe.pub.get_subscription_count() >= 1,
+                       DISCOVERY_S, "arm node")
+        probe.send({"knee": 1.0})
+        bad = command_msg(ros.node.get_clock().now().to_msg(), {"elbow": 1.0})
+        bad.velocity = [1.0, 2.0]
+        probe.pub.publish(bad)
+        ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1]["rejected_commands"] == "2",
+                       5.0, "rejected_commands = 2 in diagnostics")
+        assert proc.poll() is None
+        assert abs(probe.states[-1][1].velocity[1]) < 1e-3  # nothing moved
+        d = probe.diagnostics[-1]
+        assert {"rate_hz", "missed_steps", "rejected_commands", "mode"} <= set(d)
+        assert 18.0 <= float(d["rate_hz"]) <= 22.0
+    lines = [line for line in log.read_text().splitlines() if "rejected velocity command" in line]
+    assert len(lines) == 2
+    assert "unknown joints ['knee']" in lines[0] and "1 names but 2 velocities" in lines[1]
+
+
+def test_lockstep_200_commands_advance_the_clock_by_exactly_10_s(ros, probe, tmp_path):
+    sim_yaml = config_file("sim")  # lockstep: true comes from the installed parameter file
+    with node_process("bento_sim.node", {}, tmp_path, "arm", params_file=sim_yaml) as (proc, log):
+        ros.spin_until(lambda: probe.states, DISCOVERY_S, "joint_states(0)")
+        answered = 0
+        while answered < 200:
+            ros.spin_until(lambda: len(probe.states) > answered, 10.0, f"joint_states({answered})")
+            t_recv, msg = probe.states[answered]
+            assert stamp_ns(msg.header.stamp) == answered * DT_NS
+            if answered == 50:  # hold one answer back: the arm must wait for it
+                ros.spin_for(0.5)
+                assert len(probe.states) == 51, "a step ran ahead of its command"
+            command = ({"shoulder": 1.0} if answered < 100 else
+                       {"shoulder": -1.0} if answered < 180 else {"gripper": 0.2})
+            probe.send(command, stamp=msg.header.stamp)
+            answered += 1
+        ros.spin_until(lambda: len(probe.states) == 201, 10.0, "joint_states(200)")
+        ros.spin_for(0.5)
+        assert len(probe.states) == 201  # no step without a command
+        assert probe.clocks[0] == 0 and probe.clocks[-1] == 10 * 1_000_000_000
+        assert probe.clocks == [k * DT_NS for k in range(201)]
+        for k in range(200):  # state k+1 arrived only after command k was sent
+            assert probe.states[k + 1][0] > probe.sent[k * DT_NS]
+        # driven joint by joint: shoulder to one end, back to the other, gripper closes on
+        # the block there and pushes with its force limit
+        assert probe.states[100][1].position[0] == pytest.approx(1.2, abs=1e-3)
+        final = probe.states[-1][1]
+        assert final.position[0] == pytest.approx(-1.2, abs=1e-3)
+        assert final.position[4] == pytest.approx(0.035, abs=0.003)
+        assert final.effort[4] >= 45.0
+        assert proc.poll() is None
+    assert "lockstep (simulated time)" in log.read_text()
+
+
+def test_lockstep_rejects_commands_for_steps_not_yet_run(ros, probe, tmp_path):
+    with node_process("bento_sim.node", {"lockstep": True}, tmp_path, "arm") as (proc, log):
+        ros.spin_until(lambda: probe.states, DISCOVERY_S, "joint_states(0)")
+        future = command_msg(probe.states[0][1].header.stamp, {"elbow": 1.0})
+        future.header.stamp.sec = 5
+        probe.pub.publish(future)
+        ros.spin_for(0.3)
+        assert len(probe.states) == 1
+        probe.send({"elbow": 1.0}, stamp=probe.states[0][1].header.stamp)
+        ros.spin_until(lambda: len(probe.states) == 2, 5.0, "joint_states(1)")
+    assert "has not run yet" in log.read_text()
+
+
+def test_lockstep_fails_loudly_when_a_command_never_comes(ros, probe, tmp_path):
+    params = {"lockstep": True, "lockstep_timeout": 1.0}
+    with node_process("bento_sim.node", params, tmp_path, "arm") as (proc, log):
+        ros.spin_until(lambda: probe.states, DISCOVERY_S, "joint_states(0)")
+        ros.spin_until(lambda: proc.poll() is not None, 10.0, "the arm node to give up")
+        assert proc.returncode == 1
+    assert "no velocity command for step 0" in log.read_text()
