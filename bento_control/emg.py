@@ -103,7 +103,8 @@ class SwitchDetector:
     """One switch per contraction: rises above ``threshold``, re-arms below ``release``.
 
     A new switch also needs ``refractory`` s since the last. With ``co_contraction`` set,
-    the two motion channels both above ``threshold`` within ``window`` s also switch.
+    the two motion channels rising above ``threshold`` within ``window`` s of each other
+    (and both still above it) also switch, once, until both fall below ``release``.
     """
 
     def __init__(self, threshold: float, release: float, refractory: float,
@@ -115,7 +116,8 @@ class SwitchDetector:
         self._armed = True
         self._co_armed = True
         self._last = -math.inf
-        self._above = [-math.inf, -math.inf]  # last time each motion channel crossed threshold
+        self._onset = [-math.inf, -math.inf]  # when each motion channel last rose above threshold
+        self._was_above = [False, False]
 
     def update(self, t: float, switch_level: float, motion_levels: Sequence[float] = ()) -> bool:
         """Normalised levels at time ``t``; True when this sample is a switch."""
@@ -126,11 +128,13 @@ class SwitchDetector:
         elif not self._armed and switch_level <= self.release:
             self._armed = True
         if self.co_contraction and len(motion_levels) == 2:
-            for i, level in enumerate(motion_levels):
-                if level >= self.threshold:
-                    self._above[i] = t
-            both = all(t - a <= self.window for a in self._above)
-            if self._co_armed and both:
+            above = [level >= self.threshold for level in motion_levels]
+            for i, on in enumerate(above):
+                if on and not self._was_above[i]:
+                    self._onset[i] = t
+                self._was_above[i] = on
+            together = all(above) and abs(self._onset[0] - self._onset[1]) <= self.window
+            if self._co_armed and together:
                 self._co_armed = False
                 fired = self._fire(t) or fired
             elif not self._co_armed and all(level <= self.release for level in motion_levels):

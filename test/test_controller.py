@@ -1,0 +1,81 @@
+"""Controller core: routing, button edges, autonomous-switch acceptance, bad input."""
+import math
+
+import pytest
+
+from bento_control.controller import SwitchingController
+
+STILL = [0.0] * 5
+RANK = ["gripper", "shoulder", "elbow", "wrist_rotation", "wrist_flexion"]
+
+
+def test_selected_joint_gets_proportional_times_its_max_velocity():
+    c = SwitchingController()
+    r = c.step(0.0, 0.5, False, STILL)
+    assert r.velocity == {"shoulder": 2.35, "elbow": 0.0, "wrist_rotation": 0.0,
+                          "wrist_flexion": 0.0, "gripper": 0.0}
+    assert c.step(0.05, 3.0, False, STILL).velocity["shoulder"] == 4.7  # clipped to [-1, 1]
+
+
+def test_a_held_button_is_one_press():
+    c = SwitchingController()
+    assert [len(c.step(k * 0.05, 0.0, b, STILL).events) for k, b in
+            enumerate([True, True, True, False, True])] == [1, 0, 0, 0, 1]
+    assert c.list.selected == "wrist_rotation"
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_non_finite_proportional_never_moves_the_arm(bad):
+    r = SwitchingController().step(0.0, bad, False, STILL)
+    assert r.nonfinite_input and all(v == 0.0 for v in r.velocity.values())
+
+
+def test_moving_is_measured_not_commanded():
+    c = SwitchingController()
+    c.step(0.0, 0.0, True, STILL)  # shoulder -> elbow: a sequence opens
+    c.step(0.05, 1.0, False, STILL)  # commanded but not yet moving: still in the sequence
+    assert c.list.sequences.in_sequence
+    c.step(0.1, 1.0, False, [0.0, 0.3, 0, 0, 0])
+    assert not c.list.sequences.in_sequence
+
+
+def test_autonomous_request_accepted_only_when_still_and_before_the_user_switched():
+    c = SwitchingController("autonomous")
+    ranked = c.ranking_from(RANK, [5, 4, 3, 2, 1])
+    assert ranked == RANK
+    r = c.step(0.0, 0.0, False, [0.2, 0, 0, 0, 0], ranked, auto_request=True)
+    assert r.auto_rejected and not r.events  # arm moving
+    r = c.step(0.05, 0.0, False, STILL, ranked, auto_request=True)
+    assert [e.kind for e in r.events] == ["auto"] and c.list.selected == "gripper"
+    r = c.step(0.1, 0.0, False, STILL, ranked, auto_request=True)
+    assert r.auto_rejected  # at most once per sequence
+    c.step(0.15, 0.0, False, [0, 0, 0, 0, 0.1])  # gripper moves: the sequence ends
+    c.step(0.2, 0.0, True, STILL)  # the user switches first ...
+    assert c.step(0.25, 0.0, False, STILL, ranked, auto_request=True).auto_rejected
+
+
+def test_autonomous_switch_skips_the_selected_joint_at_the_top():
+    c = SwitchingController("autonomous")
+    ranked = c.ranking_from(RANK, [0.1, 0.9, 0.2, 0.0, 0.0])  # shoulder (selected) on top
+    c.step(0.0, 0.0, False, STILL, ranked, auto_request=True)
+    assert c.list.selected == "elbow"
+
+
+@pytest.mark.parametrize("method", ["static", "adaptive"])
+def test_requests_are_ignored_without_the_autonomous_method(method):
+    c = SwitchingController(method)
+    r = c.step(0.0, 0.0, False, STILL, RANK, auto_request=True)
+    assert not r.events and c.list.selected == "shoulder"
+    assert (c.list.ranking is None) == (method == "static")
+
+
+def test_bad_rankings_and_configuration():
+    c = SwitchingController()
+    with pytest.raises(ValueError, match="every joint"):
+        c.ranking_from(["knee"] + RANK[1:], [1, 2, 3, 4, 5])
+    with pytest.raises(ValueError, match="finite"):
+        c.ranking_from(RANK, [1, math.nan, 3, 4, 5])
+    with pytest.raises(ValueError, match="method"):
+        SwitchingController("telepathic")
+    with pytest.raises(ValueError, match="max_velocity"):
+        SwitchingController(max_velocity=[1.0, 2.0])

@@ -1,0 +1,102 @@
+"""EMG processing: envelope of a known signal, calibration, proportional, switch detection."""
+import math
+
+import numpy as np
+import pytest
+
+from bento_control.emg import (Calibration, CommandEnvelope, EmgProcessor, EmgSettings, Envelope,
+                               SwitchDetector, calibrate, proportional)
+
+
+def test_envelope_of_a_sine_is_its_mean_absolute_value():
+    rate, f, a = 1000.0, 50.0, 2.0
+    t = np.arange(2000) / rate
+    env = Envelope(1, window=0.1, rate=rate)  # 100 samples = 5 whole periods of 20 samples
+    out = env.update((a * np.sin(2 * np.pi * f * t))[:, None])
+    # mean of |sin(pi k / 10)| over k = 0..9 is cot(pi / 20) / 10 (the continuous 2/pi, sampled)
+    assert out[0] == pytest.approx(a * (1 / math.tan(math.pi / 20)) / 10, rel=1e-9)
+    assert out[0] == pytest.approx(2 * a / np.pi, rel=0.01)
+
+
+def test_envelope_window_and_start_up():
+    env = Envelope(2, window=0.004, rate=1000.0)  # 4 samples
+    assert env.n == 4
+    np.testing.assert_allclose(env.update([[1.0, -2.0]]), [1.0, 2.0])  # mean of what it has
+    env.update([[1.0, 2.0]] * 3)
+    np.testing.assert_allclose(env.update([[5.0, 6.0]]), [2.0, 3.0])  # (1+1+1+5)/4, (2+2+2+6)/4
+    np.testing.assert_allclose(env.update([[np.nan, np.inf]]), [(1 + 1 + 5) / 4, (2 + 2 + 6) / 4])
+
+
+def test_calibration_normalises_rest_to_zero_and_mvc_to_one():
+    cal = Calibration(rest=(0.1, 0.2), mvc=(1.1, 0.6))
+    np.testing.assert_allclose(cal.normalise([0.1, 0.6]), [0.0, 1.0])
+    np.testing.assert_allclose(cal.normalise([0.6, 0.4]), [0.5, 0.5])
+    np.testing.assert_allclose(cal.normalise([0.0, 2.0]), [0.0, 1.0])  # clipped
+    with pytest.raises(ValueError, match="mvc > rest"):
+        Calibration(rest=(1.0,), mvc=(0.5,))
+
+
+def test_calibrate_from_recordings():
+    rng = np.random.default_rng(0)
+    rest = rng.normal(0, 0.01, (3000, 2))
+    effort = rng.normal(0, 1.0, (3000, 2))
+    cal = calibrate(rest, effort, window=0.1, rate=1000.0)
+    expected_rest = 0.01 * math.sqrt(2 / math.pi)
+    assert all(expected_rest < r < 2 * expected_rest for r in cal.rest)
+    assert all(0.75 < m < 1.0 for m in cal.mvc)  # mean |N(0,1)| = 0.80, max over windows a bit more
+
+
+def test_proportional_deadband_gain_and_clip():
+    assert proportional(0.3, 0.28, deadband=0.05, gain=2.0) == 0.0
+    assert proportional(0.5, 0.1, deadband=0.05, gain=2.0) == pytest.approx(0.7)
+    assert proportional(0.1, 0.5, deadband=0.05, gain=2.0) == pytest.approx(-0.7)
+    assert proportional(1.0, 0.0, deadband=0.0, gain=3.0) == 1.0
+
+
+def contraction(t, start, length):
+    return 1.0 if start <= t < start + length else 0.0
+
+
+def test_one_switch_per_contraction_with_hysteresis_and_refractory():
+    det = SwitchDetector(threshold=0.5, release=0.2, refractory=0.3)
+    t = np.arange(0, 3, 0.001)
+    # a contraction that wobbles around the threshold, then two quick ones 0.15 s apart
+    level = [0.55 + 0.1 * math.sin(2 * math.pi * 20 * x) if 0.2 <= x < 0.6 else
+             contraction(x, 1.0, 0.1) + contraction(x, 1.25, 0.1) +
+             contraction(x, 2.0, 0.1) for x in t]
+    fired = [x for x, lv in zip(t, level) if det.update(x, lv)]
+    assert len(fired) == 3  # the wobble is one switch; the one at 1.25 is refractory
+    assert fired[0] == pytest.approx(0.2, abs=0.002)
+    assert fired[1] == pytest.approx(1.0, abs=0.002) and fired[2] == pytest.approx(2.0, abs=0.002)
+
+
+def test_co_contraction_switches_once_when_both_channels_rise_within_the_window():
+    det = SwitchDetector(threshold=0.5, release=0.2, refractory=0.2, co_contraction=True, window=0.1)
+    t = np.arange(0, 2, 0.001)
+    fired = [x for x in t if det.update(x, 0.0, (contraction(x, 0.5, 0.3), contraction(x, 0.55, 0.3)))]
+    assert fired == [pytest.approx(0.55, abs=0.002)]
+    det2 = SwitchDetector(threshold=0.5, release=0.2, refractory=0.2, co_contraction=True, window=0.1)
+    apart = [x for x in t if det2.update(x, 0.0, (contraction(x, 0.5, 0.05), contraction(x, 1.0, 0.3)))]
+    assert apart == []  # the second channel rose 0.45 s after the first fell: not a co-contraction
+    plain = SwitchDetector(threshold=0.5, release=0.2, refractory=0.2)
+    assert not any(plain.update(x, 0.0, (1.0, 1.0)) for x in t)  # off unless asked for
+
+
+def test_command_envelope_splits_the_proportional_command():
+    env = CommandEnvelope(window=0.1, rate=20.0)  # 2 steps
+    np.testing.assert_allclose(env.update(0.8), [0.8, 0.0])
+    np.testing.assert_allclose(env.update(-0.4), [0.4, 0.2])
+    np.testing.assert_allclose(env.update(math.nan), [0.0, 0.2])
+
+
+def test_processor_turns_flexor_activity_into_positive_proportional_and_pulses_into_switches():
+    rng = np.random.default_rng(1)
+    cal = Calibration(rest=(0.02, 0.02, 0.02), mvc=(0.8, 0.8, 0.8))
+    proc = EmgProcessor(cal, EmgSettings(window=0.1, deadband=0.05, gain=1.5))
+    flex = np.column_stack([rng.normal(0, 0.5, 500), rng.normal(0, 0.02, 500), rng.normal(0, 0.02, 500)])
+    p, pressed, env = proc.update(flex)
+    assert 0.5 < p <= 1.0 and not pressed and env[0] > env[1]
+    ext = np.column_stack([rng.normal(0, 0.02, 500), rng.normal(0, 0.5, 500), rng.normal(0, 0.02, 500)])
+    assert proc.update(ext)[0] < -0.5
+    burst = np.column_stack([rng.normal(0, 0.02, 300), rng.normal(0, 0.02, 300), rng.normal(0, 1.0, 300)])
+    assert proc.update(burst)[1]
