@@ -18,7 +18,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml")) + ["config/lsl_api.cfg"]),
         (f"share/{PACKAGE}/urdf", sorted(glob("bento_sim/urdf/*.urdf"))),
     ],
     install_requires=[
@@ -31,6 +31,7 @@ setup(
         "zstandard>=0.22",
         "lz4>=4.3",
         "pyyaml>=6.0",
+        "pylsl>=1.16",
     ],
     extras_require={
         "test": ["pytest>=8", "hypothesis>=6.100"],
@@ -41,6 +42,8 @@ setup(
         "console_scripts": [
             "bento = bento_control.cli:main",
             "bento-arm-sim = bento_sim.node:main",
+            "bento-input = bento_control.input_node:main",
+            "bento-controller = bento_control.controller_node:main",
         ],
     },
 )

@@ -15,9 +15,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-#: Per-step topics: reliable with a deep queue, so lockstep consumers never lose a step.
+#: Per-step topics: reliable with a deep queue, so lockstep consumers never lose a step, and
+#: transient-local, so a subscription that matches late still gets what it missed (the
+#: graph's nodes start in any order; a consumer drops stamps it can no longer use).
 STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                      depth=1000, durability=DurabilityPolicy.VOLATILE)
+                      depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 NS_PER_S = 1_000_000_000
 
 
@@ -124,3 +126,20 @@ class SubscriptionPump:
             if now >= next_housekeeping:
                 executor.spin_once(timeout_sec=0.0)
                 next_housekeeping = now + housekeeping_period_s
+
+
+def diagnostic_array(t_ns: int, name: str, values: dict[str, object], level: int = 0,
+                     message: str = "", hardware_id: str = ""):
+    """A DiagnosticArray with one status of key/value pairs (values as text), stamped t_ns."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    status = DiagnosticStatus(level=bytes([level]), name=name, message=message,
+                              hardware_id=hardware_id,
+                              values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+    msg = DiagnosticArray(status=[status])
+    set_stamp(msg.header.stamp, t_ns)
+    return msg
+
+
+def key_values(msg) -> dict[str, str]:
+    """The key/value pairs of a DiagnosticArray's first status."""
+    return {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}

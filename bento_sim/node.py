@@ -26,18 +26,19 @@ from __future__ import annotations
 import math
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from bento_control.node_common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
-                                       main_for, set_stamp, stamp_ns, steady_timer)
+                                       diagnostic_array, main_for, set_stamp, stamp_ns,
+                                       steady_timer)
+
+from bento_control.topics import JOINT_STATES, VELOCITY_COMMAND
 
 from .arm import JOINTS, ArmSim, ArmState
 
-JOINT_STATES = "/bento/arm/joint_states"
-VELOCITY_COMMAND = "/bento/arm/velocity_command"
 
 
 def parse_command(msg: JointState) -> dict[str, float]:
@@ -170,13 +171,10 @@ class ArmSimNode(Node):
                   "nonfinite_commands": str(self.sim.nonfinite_commands)}
         values |= {k: str(v) for k, v in self.stats.items()}
         bad = self.stats["rejected_commands"] or self.stats["missed_steps"]
-        status = DiagnosticStatus(level=DiagnosticStatus.WARN if bad else DiagnosticStatus.OK,
-                                  name="arm_sim: simulated Bento Arm", hardware_id="pybullet",
-                                  message="commands rejected or steps missed" if bad else "ok",
-                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(msg)
+        self.diag_pub.publish(diagnostic_array(
+            self.get_clock().now().nanoseconds, "arm_sim: simulated Bento Arm", values,
+            level=1 if bad else 0, hardware_id="pybullet",
+            message="commands rejected or steps missed" if bad else "ok"))
 
     def destroy_node(self) -> None:
         self.sim.close()

@@ -1,0 +1,53 @@
+# Input node (bento-input). The simulated user's parameters are fixed here before any
+# experiment is measured, and never tuned per method. Units: s, N, fractions of max speed.
+input:
+  ros__parameters:
+    source: sim_user            # sim_user | emg_synthetic | gamepad | emg_lsl
+    task: experiment2           # experiment1 | experiment2 (simulated sources)
+    seed: 0
+    dt: 0.05
+    feedback: false             # true: the user feels /bento/feedback/vibration
+    reconnect_period: 1.0       # s between reconnect attempts of a lost gamepad / LSL stream
+    joint_lower: [-1.2, -0.05, -1.6, -1.0, 0.0]   # what the user knows of the arm's range
+    joint_upper: [1.2, 2.0, 1.6, 1.0, 0.075]
+    user:
+      reaction_median: 0.45     # s, lognormal reaction time ...
+      reaction_spread: 0.25     # ... log-sd
+      reaction_min: 0.15        # s
+      press_interval: 0.35      # s, median time between successive presses
+      extra_press_p: 0.05       # probability of one press too many per switching episode
+      speed: [0.25, 0.2, 0.15, 0.15, 0.5]   # fraction of each joint's max velocity
+      grasp_force: 20.0         # N of gripper load at which closing is done
+      wait_p: 0.3               # no feedback: probability of holding on for an automatic switch
+      wait_max: 0.6             # s, for that long
+      commit_time: 0.2          # s before a press during which an automatic switch comes too late ...
+      err_p: 0.3                # ... and the user presses anyway with this probability
+      feel_threshold: 0.15      # vibration level the user notices (0..1)
+      wait_feedback_max: 1.5    # s the user waits while it vibrates
+      limit_tolerance: 0.01     # fraction of a joint's range counted as "at the limit"
+      max_phase1_reps: 30       # experiment 1: phase 1 ends after this many at the latest
+    emg:
+      rate: 1000.0              # Hz
+      window: 0.1               # s, moving-average envelope
+      deadband: 0.05
+      gain: 1.5
+      switch_threshold: 0.5     # normalised switch-channel level that is a press ...
+      switch_release: 0.25      # ... re-armed below this
+      refractory: 0.3           # s between switches
+      co_contraction: false
+      co_window: 0.1            # s
+      calibration:              # envelope levels at rest and MVC: flexor, extensor, switch
+        rest: [0.02, 0.02, 0.02]
+        mvc: [0.8, 0.8, 0.8]
+    gamepad:
+      device: /dev/input/event0
+      axis_code: 1              # ABS_Y, left stick vertical
+      button_code: 305          # BTN_B, a right-side button
+      axis_min: -32768          # used when the device cannot be asked (FIFO, file)
+      axis_max: 32767
+      invert: true              # stick up = positive
+      deadband: 0.1
+    lsl:
+      name: ""                  # stream name; empty: resolve by type
+      type: EMG
+      channel_map: [0, 1, 2]    # flexor, extensor, switch channel indices

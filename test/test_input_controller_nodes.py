@@ -1,0 +1,192 @@
+"""Input and controller nodes as processes on real rclpy (private domain), and the whole loop."""
+import math
+import os
+import time
+import uuid
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState, Joy
+
+from bento_control import topics
+from bento_control.gamepad import ABS_Y, BTN_B, EV_ABS, EV_KEY, event_bytes
+from bento_control.input_node import joy
+from bento_control.lsl_input import pylsl  # sets LSLAPICFG to the host-local config first
+from bento_control.node_common import STEP_QOS, key_values, stamp_ns
+from bento_control.paths import config_file
+
+from .ros_helpers import RosHarness, node_process
+
+DISCOVERY_S = 10.0
+
+
+@pytest.fixture(scope="module")
+def ros():
+    harness = RosHarness("input_controller_test")
+    yield harness
+    harness.close()
+
+
+class Collector:
+    """Subscribes a topic and keeps (receive time, message) pairs."""
+
+    def __init__(self, ros, msg_type, topic):
+        self.ros, self.items = ros, []
+        self.sub = ros.node.create_subscription(
+            msg_type, topic, lambda m: self.items.append((time.monotonic(), m)), STEP_QOS)
+
+    def last(self):
+        return self.items[-1][1]
+
+    def close(self):
+        self.ros.node.destroy_subscription(self.sub)
+
+
+@pytest.fixture
+def collect(ros):
+    made = []
+
+    def make(msg_type, topic):
+        c = Collector(ros, msg_type, topic)
+        made.append(c)
+        return c
+    yield make
+    for c in made:
+        c.close()
+
+
+def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect, tmp_path):
+    assert os.environ["LSLAPICFG"].endswith("lsl_api.cfg")
+    cfg = open(os.environ["LSLAPICFG"]).read()
+    assert "ResolveScope = machine" in cfg and "KnownPeers = {127.0.0.1}" in cfg
+    name = f"bento-test-{uuid.uuid4().hex[:8]}"
+    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "EMG", 4, 1000, "float32", name))
+    commands = collect(Joy, topics.USER_COMMAND)
+    envelopes = collect(Joy, topics.EMG_ENVELOPE)
+    params = {"source": "emg_lsl", "lsl.name": name, "lsl.channel_map": "[2, 0, 3]",
+              "reconnect_period": 0.2}
+    rng = np.random.default_rng(0)
+
+    def push(flexor, extensor, switch, seconds):
+        for _ in range(int(seconds / 0.02)):
+            chunk = rng.normal(0, 1, (20, 4)) * np.array([extensor, 0.01, flexor, switch])
+            outlet.push_chunk(chunk.astype(np.float32).tolist())
+            ros.spin_for(0.02)
+
+    with node_process("bento_control.input_node", params, tmp_path, "input",
+                      params_file=config_file("input")) as (proc, log):
+        ros.spin_until(lambda: commands.items, DISCOVERY_S, "user commands")
+        push(0.6, 0.02, 0.02, 1.5)  # flexor contraction
+        assert commands.last().axes[0] > 0.5
+        assert envelopes.last().axes[0] > envelopes.last().axes[1]
+        n = len(commands.items)
+        push(0.02, 0.02, 1.2, 0.3)  # one switch contraction
+        push(0.02, 0.02, 0.02, 0.5)
+        presses = [m.buttons[0] for _, m in commands.items[n:]]
+        assert presses.count(1) == 1, presses
+        assert commands.last().axes[0] == 0.0  # at rest
+        push(0.02, 0.6, 0.02, 1.0)
+        assert commands.last().axes[0] < -0.5
+        del outlet  # the amplifier goes away
+        ros.spin_until(lambda: "lost" in log.read_text(), 10.0, "the loss to be logged")
+        ros.spin_for(0.3)
+        assert commands.last().axes[0] == 0.0 and proc.poll() is None
+
+
+def test_gamepad_fifo_drives_the_command_and_unplugging_gives_zero(ros, collect, tmp_path):
+    fifo = tmp_path / "event-pad"
+    os.mkfifo(fifo)
+    commands = collect(Joy, topics.USER_COMMAND)
+    params = {"source": "gamepad", "gamepad.device": str(fifo), "reconnect_period": 0.2}
+    with node_process("bento_control.input_node", params, tmp_path, "input",
+                      params_file=config_file("input")) as (proc, log):
+        ros.spin_until(lambda: commands.items, DISCOVERY_S, "user commands")
+        fd = os.open(fifo, os.O_WRONLY)
+        try:
+            os.write(fd, event_bytes(EV_ABS, ABS_Y, -32768))
+            ros.spin_until(lambda: commands.last().axes[0] > 0.99, 3.0, "stick up")
+            n = len(commands.items)
+            os.write(fd, event_bytes(EV_KEY, BTN_B, 1) + event_bytes(EV_KEY, BTN_B, 0))
+            ros.spin_until(lambda: any(m.buttons[0] for _, m in commands.items[n:]), 3.0, "a press")
+        finally:
+            os.close(fd)  # unplugged
+        ros.spin_until(lambda: "lost" in log.read_text(), 5.0, "the loss to be logged")
+        ros.spin_for(0.2)
+        assert commands.last().axes[0] == 0.0 and commands.last().buttons[0] == 0
+        fd = None
+
+        def plug_in():  # succeeds once the node has reopened the device
+            nonlocal fd
+            try:
+                fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:
+                return False
+            return True
+        ros.spin_until(plug_in, 5.0, "the node to reopen the device")
+        try:
+            os.write(fd, event_bytes(EV_ABS, ABS_Y, 32767))
+            ros.spin_until(lambda: commands.last().axes[0] < -0.99, 5.0, "reconnect")
+        finally:
+            os.close(fd)
+        assert "connected again" in log.read_text()
+
+
+def test_stale_user_command_stops_the_arm_and_nan_never_moves_it(ros, collect, tmp_path):
+    velocity = collect(JointState, topics.VELOCITY_COMMAND)
+    joints = collect(JointState, topics.JOINT_STATES)
+    pub = ros.node.create_publisher(Joy, topics.USER_COMMAND, STEP_QOS)
+    try:
+        with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm"), \
+                node_process("bento_control.controller_node", {"lockstep": False}, tmp_path,
+                             "controller", params_file=config_file("controller")) as (proc, log):
+            ros.spin_until(lambda: joints.items and pub.get_subscription_count() >= 1,
+                           DISCOVERY_S, "arm and controller")
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:  # NaN stick: nothing may move
+                pub.publish(joy(ros.node.get_clock().now().nanoseconds, [math.nan], [0]))
+                ros.spin_for(0.05)
+            assert velocity.items and all(v == 0.0 for _, m in velocity.items for v in m.velocity)
+            assert max(abs(p) for p in joints.last().velocity) < 0.01
+            assert log.read_text().count("non-finite proportional input") == 1  # once per burst
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:
+                pub.publish(joy(ros.node.get_clock().now().nanoseconds, [0.2], [0]))
+                ros.spin_for(0.05)
+            assert joints.last().velocity[0] == pytest.approx(0.2 * 4.7, rel=0.05)
+            stopped_sending = time.monotonic()
+            zeros = lambda: [t for t, m in velocity.items if t > stopped_sending and m.velocity[0] == 0.0]
+            ros.spin_until(zeros, 2.0, "a zero velocity command")
+            ros.spin_until(lambda: abs(joints.last().velocity[0]) < 0.02, 2.0, "the arm to stop")
+            zero = zeros()[0]
+            assert zero - stopped_sending <= 0.25 + 0.05 + 0.02  # timeout + one watchdog tick
+            assert "no user command" in log.read_text()
+    finally:
+        ros.node.destroy_publisher(pub)
+
+
+def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path):
+    joints = collect(JointState, topics.JOINT_STATES)
+    states = collect(DiagnosticArray, topics.SWITCHING_STATE)
+    events = collect(DiagnosticArray, topics.SWITCHING_EVENT)
+    commands = collect(Joy, topics.USER_COMMAND)
+    with node_process("bento_sim.node", {"expected_subscribers": 3}, tmp_path, "arm",
+                      params_file=config_file("sim")), \
+            node_process("bento_control.input_node", {"seed": 4}, tmp_path, "input",
+                         params_file=config_file("input")), \
+            node_process("bento_control.controller_node", {}, tmp_path, "controller",
+                         params_file=config_file("controller")):
+        ros.spin_until(lambda: joints.items and stamp_ns(joints.last().header.stamp) >= 40e9,
+                       120.0, "40 s of simulated time")
+    stamps = [stamp_ns(m.header.stamp) for _, m in joints.items]
+    assert stamps[:801] == [k * 50_000_000 for k in range(801)]  # every step, in order
+    shoulder = [m.position[0] for _, m in joints.items]
+    assert max(shoulder) > 1.19 and min(shoulder) < -1.19
+    assert max(m.effort[4] for _, m in joints.items) > 20.0  # grasped a block
+    last = key_values(states.last())
+    assert int(last["manual_switches"]) >= 10 and int(last["sequences"]) >= 4
+    switches = [key_values(m) for _, m in events.items if m.status[0].name == "switch"]
+    assert abs(len(switches) - int(last["manual_switches"])) <= 1  # the last step may be cut off
+    assert all(s["kind"] == "manual" for s in switches)
+    # command k answers joint_states k
+    assert [stamp_ns(m.header.stamp) for _, m in commands.items[:800]] == stamps[:800]
