@@ -71,8 +71,9 @@ def trace_update(e, active, n, x, decay, rho, threshold):
     """Replacing trace e <- rho * min(decay * e + x, 1) over the active set; returns new n.
 
     Entries that end below ``threshold`` (or at exactly 0) are set to 0 and leave the list.
+    Every entry ends at most ``rho``, so ``rho < threshold`` clears the whole trace.
     """
-    if rho == 0.0:
+    if rho == 0.0 or rho < threshold:
         for k in range(n):
             e[active[k]] = 0.0
         return 0

@@ -51,19 +51,33 @@ def _sparse(name: str, array: np.ndarray) -> dict[str, np.ndarray]:
     return {f"{name}_idx": idx.astype(np.int64), f"{name}_val": flat[idx]}
 
 
-def _digest(arrays: Mapping[str, np.ndarray]) -> str:
+def _digest(arrays: Mapping[str, np.ndarray], header: Mapping[str, Any]) -> str:
+    """SHA-256 of the header (without its own digest) and every array."""
     sha = hashlib.sha256()
+    sha.update(json.dumps({k: v for k, v in header.items() if k != "sha256"},
+                          sort_keys=True).encode())
     for key in sorted(arrays):
         sha.update(key.encode())
         sha.update(np.ascontiguousarray(arrays[key]).tobytes())
     return sha.hexdigest()
 
 
+def _active_traces(learner: Learner) -> dict[str, np.ndarray]:
+    """Trace entries in active-list order (flat index into ``_e``), so that a loaded learner
+    sums them in the same order and goes on bit for bit."""
+    if isinstance(learner, TDLambda):
+        idx = learner._active[: learner.n_active].astype(np.int64)
+    else:
+        idx = np.concatenate([j * learner.n_features + learner._active[j, :n].astype(np.int64)
+                              for j, n in enumerate(learner._n_active)])
+    return {"e_idx": idx, "e_val": learner._e.ravel()[idx]}
+
+
 def _state(learner: Learner) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     params: dict[str, Any] = {"n_features": learner.n_features, "alpha": learner.alpha,
                               "lam": learner.lam, "n_heads": learner.n_heads,
                               "trace_threshold": learner.trace_threshold}
-    arrays = _sparse("w", learner._w) | _sparse("e", learner._e)
+    arrays = _sparse("w", learner._w) | _active_traces(learner)
     if isinstance(learner, GTDLambda):
         params["beta"] = learner.beta
         arrays |= _sparse("h", learner._h)
@@ -78,17 +92,23 @@ def save(path: str | os.PathLike, learner: Learner, features_config: Mapping[str
     params, arrays = _state(learner)
     header = {"format": FORMAT, "version": VERSION, "learner": type(learner).__name__,
               "params": params, "gamma": learner.gamma,
-              "features_config": _normalise(features_config), "sha256": _digest(arrays)}
+              "features_config": _normalise(features_config)}
+    header["sha256"] = _digest(arrays, header)
     arrays["header"] = np.frombuffer(json.dumps(header, sort_keys=True).encode(), dtype=np.uint8)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # like an ordinary new file, not mkstemp's 0600
         with os.fdopen(fd, "wb") as fh:
             np.savez(fh, **arrays)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException as err:
-        Path(tmp).unlink(missing_ok=True)
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
         if isinstance(err, OSError):
             raise CheckpointError(f"{path}: cannot write checkpoint: {err}") from err
         raise
@@ -110,8 +130,12 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     if header.get("version") != VERSION:
         raise CheckpointError(f"{path}: checkpoint version {header.get('version')} "
                               f"(this code reads {VERSION})")
-    if header.get("sha256") != _digest(arrays):
+    if header.get("sha256") != _digest(arrays, header):
         raise CheckpointError(f"{path}: checksum mismatch (corrupt checkpoint)")
+    kinds = {"learner": str, "params": dict, "gamma": (int, float), "features_config": dict}
+    bad = [k for k, kind in kinds.items() if not isinstance(header.get(k), kind)]
+    if bad or not 0.0 <= header["gamma"] <= 1.0:
+        raise CheckpointError(f"{path}: malformed checkpoint header ({bad or 'gamma'})")
     return header, arrays
 
 
@@ -139,24 +163,28 @@ def load(path: str | os.PathLike, features_config: Mapping[str, Any]) -> Learner
             targets["h"] = learner._h
         for name, target in targets.items():
             idx, val = arrays[f"{name}_idx"], arrays[f"{name}_val"]
-            if idx.shape != val.shape or (idx.size and (idx.min() < 0 or idx.max() >= target.size)):
+            if idx.dtype.kind != "i" or idx.ndim != 1 or idx.shape != val.shape or \
+                    (idx.size and (idx.min() < 0 or idx.max() >= target.size)) or \
+                    np.unique(idx).size != idx.size:
                 raise ValueError(f"{name}: entries do not fit shape {target.shape}")
             target.ravel()[idx] = val
-    except (TypeError, ValueError, KeyError) as err:
+        if np.count_nonzero(learner._e) != arrays["e_idx"].size:
+            raise ValueError("zero trace entries stored")
+        _restore_active(learner, arrays["e_idx"])
+    except (TypeError, ValueError, KeyError, IndexError) as err:
         raise CheckpointError(f"{path}: inconsistent checkpoint ({err})") from err
     learner.gamma = float(header["gamma"])
-    _rebuild_active(learner)
     return learner
 
 
-def _rebuild_active(learner: Learner) -> None:
-    """Restore the active lists: exactly the features with a non-zero trace."""
+def _restore_active(learner: Learner, flat: np.ndarray) -> None:
+    """Active lists in their saved order: exactly the features with a non-zero trace."""
     if isinstance(learner, TDLambda):
-        nz = np.flatnonzero(learner._e)
-        learner._active[: nz.size] = nz
-        learner._n_active[0] = nz.size
+        learner._active[: flat.size] = flat
+        learner._n_active[0] = flat.size
         return
+    heads, features = np.divmod(flat, learner.n_features)
     for j in range(learner.n_heads):
-        nz = np.flatnonzero(learner._e[j])
-        learner._active[j, : nz.size] = nz
-        learner._n_active[j] = nz.size
+        mine = features[heads == j]
+        learner._active[j, : mine.size] = mine
+        learner._n_active[j] = mine.size

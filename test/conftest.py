@@ -5,3 +5,10 @@ import tempfile
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ["ROS_DOMAIN_ID"] = str(os.getpid() % 233)  # 0..232, valid for Fast DDS on loopback
 os.environ["ROS_LOG_DIR"] = tempfile.mkdtemp(prefix="bento-test-roslog-")
+
+from hypothesis import settings  # noqa: E402
+
+# No per-example deadline: the first call of a numba kernel loads or compiles it (0.3-4 s),
+# which would fail whichever hypothesis test happens to run first.
+settings.register_profile("bento", deadline=None)
+settings.load_profile("bento")

@@ -1,4 +1,6 @@
 """Checkpoints: round trip, sparse storage, atomic writes, refusal of bad files."""
+import os
+
 import numpy as np
 import pytest
 
@@ -109,3 +111,94 @@ def test_other_npz_is_not_a_checkpoint(tmp_path):
     np.savez(path, header=np.frombuffer(b'{"format": "x"}', dtype=np.uint8))
     with pytest.raises(CheckpointError, match="not a bento_learning checkpoint"):
         checkpoint.load(path, CODER.config)
+
+
+def test_all_parameters_come_back(tmp_path):
+    learner = TDLambda(300, 0.05, 0.7, n_heads=3, trace_threshold=0.01)
+    for x, z, g, xn, _ in random_stream(4, 50, 300, 3):
+        learner.update(x, z, g, xn)
+    again = checkpoint.load(checkpoint.save(tmp_path / "l.npz", learner, CODER.config), CODER.config)
+    assert (again.trace_threshold, again.lam, again.n_heads, again.n_features) == (0.01, 0.7, 3, 300)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_loaded_gtd_learner_goes_on_bit_for_bit(tmp_path, seed):
+    learner = GTDLambda(400, 0.1, 0.05, 0.6, n_heads=3)
+    stream = list(random_stream(seed, 200, 400, 3))
+    for x, z, g, xn, rho in stream[:100]:
+        learner.update(x, z, g, xn, rho)
+    again = checkpoint.load(checkpoint.save(tmp_path / "g.npz", learner, CODER.config), CODER.config)
+    for x, z, g, xn, rho in stream[100:]:
+        np.testing.assert_array_equal(learner.update(x, z, g, xn, rho), again.update(x, z, g, xn, rho))
+    np.testing.assert_array_equal(again.weights, learner.weights)
+    np.testing.assert_array_equal(again.secondary_weights, learner.secondary_weights)
+
+
+def test_a_key_missing_from_the_given_config_is_a_mismatch(tmp_path):
+    path = checkpoint.save(tmp_path / "l.npz", trained("td", steps=5), CODER.config)
+    with pytest.raises(CheckpointError, match="seed"):
+        checkpoint.load(path, {k: v for k, v in CODER.config.items() if k != "seed"})
+
+
+def rewrite(path, edit_arrays=None, edit_header=None, fresh_digest=True):
+    """Rewrite a checkpoint with edited arrays/header, optionally with a matching digest."""
+    import json
+    with np.load(path) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    header = json.loads(arrays.pop("header").tobytes())
+    if edit_arrays:
+        edit_arrays(arrays)
+    if edit_header:
+        edit_header(header)
+    if fresh_digest:
+        header["sha256"] = checkpoint._digest(arrays, header)
+    arrays["header"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    np.savez(path, **arrays)
+
+
+@pytest.mark.parametrize("edit, match", [
+    ({"edit_arrays": lambda a: a.__setitem__("w_val", a["w_val"] + 1), "fresh_digest": False},
+     "checksum"),
+    ({"edit_header": lambda h: h.__setitem__("gamma", 7.0), "fresh_digest": False}, "checksum"),
+    ({"edit_header": lambda h: h.__setitem__("version", 2)}, "version 2"),
+    ({"edit_header": lambda h: h.__setitem__("learner", "Foo")}, "unknown learner"),
+    ({"edit_header": lambda h: h.__setitem__("gamma", 7.0)}, "malformed"),
+    ({"edit_header": lambda h: h.pop("features_config")}, "malformed"),
+    ({"edit_arrays": lambda a: a.__setitem__("w_idx", np.array([10**9] * a["w_idx"].size))},
+     "inconsistent"),
+    ({"edit_arrays": lambda a: a.__setitem__("w_idx", a["w_idx"].astype(float))}, "inconsistent"),
+    ({"edit_arrays": lambda a: a.__setitem__("e_val", np.zeros_like(a["e_val"]))}, "inconsistent"),
+])
+def test_tampered_or_malformed_checkpoints_are_refused(tmp_path, edit, match):
+    path = checkpoint.save(tmp_path / "g.npz", trained("gtd"), CODER.config)
+    rewrite(path, **edit)
+    with pytest.raises(CheckpointError, match=match):
+        checkpoint.load(path, CODER.config)
+
+
+def test_an_interrupted_write_leaves_the_old_checkpoint(tmp_path, monkeypatch):
+    path = tmp_path / "l.npz"
+    checkpoint.save(path, trained("td", steps=10), CODER.config)
+    before = checkpoint.load(path, CODER.config).weights.copy()
+
+    def broken_savez(fh, **arrays):
+        fh.write(b"half a checkpoint")
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(checkpoint.np, "savez", broken_savez)
+    with pytest.raises(CheckpointError, match="No space left"):
+        checkpoint.save(path, trained("td"), CODER.config)
+    monkeypatch.undo()
+    assert [p.name for p in tmp_path.iterdir()] == ["l.npz"]
+    np.testing.assert_array_equal(checkpoint.load(path, CODER.config).weights, before)
+
+
+def test_saving_into_a_missing_directory_is_a_checkpoint_error(tmp_path):
+    with pytest.raises(CheckpointError, match="cannot write"):
+        checkpoint.save(tmp_path / "no" / "such" / "l.npz", trained("td", steps=5), CODER.config)
+
+
+def test_checkpoint_files_get_ordinary_permissions(tmp_path):
+    path = checkpoint.save(tmp_path / "l.npz", trained("td", steps=5), CODER.config)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~umask

@@ -140,3 +140,24 @@ def test_bad_arguments_raise(kwargs, match):
 def test_bad_beta_raises():
     with pytest.raises(ValueError, match="beta"):
         GTDLambda(3, 0.1, -0.1, 0.5)
+
+
+def test_threshold_applies_after_rho():
+    g = GTDLambda(4, 0.1, 0.0, 0.5, trace_threshold=0.6)
+    g.update(np.array([0]), 0.0, 1.0, np.array([1]), 1.0)
+    g.update(np.array([1]), 0.0, 1.0, np.array([2]), 2.0)  # e0 = 2 * min(.5 * 1, 1) = 1 >= .6
+    assert g.traces[0, 0] == 1.0 and g.traces[0, 1] == 2.0 and g.n_active.tolist() == [2]
+
+
+def test_rho_below_the_threshold_clears_the_trace():
+    g = GTDLambda(4, 0.1, 0.0, 0.5, trace_threshold=0.1)
+    g.update(np.array([0]), 0.0, 1.0, np.array([1]), 1.0)
+    g.update(np.array([1]), 0.0, 1.0, np.array([2]), 0.05)  # every entry would end <= .05
+    np.testing.assert_array_equal(g.traces, 0.0)
+    assert g.n_active.tolist() == [0]
+
+
+@pytest.mark.parametrize("beta", [np.nan, np.inf])
+def test_non_finite_beta_raises(beta):
+    with pytest.raises(ValueError, match="beta"):
+        GTDLambda(3, 0.1, beta, 0.5)

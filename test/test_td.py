@@ -129,3 +129,24 @@ def test_trace_threshold_drops_small_entries():
     td.update(np.array([4]), 0.0, 1.0, np.array([5]))
     assert td.traces[0] == 0.0
     assert set(np.flatnonzero(td.traces)) == {1, 2, 3, 4} and td.n_active == 4  # e1 = .125
+
+
+def test_an_entry_exactly_at_the_threshold_is_kept():
+    td = TDLambda(8, 0.1, 0.5, trace_threshold=0.125)
+    td.update(np.array([0]), 0.0, 1.0, np.array([1]))
+    for i in range(1, 4):
+        td.update(np.array([i]), 0.0, 1.0, np.array([i + 1]))
+    assert td.traces[0] == 0.125  # 0.5**3: not below the threshold
+
+
+@pytest.mark.parametrize("kw", [{"n_features": 2**31}, {"n_features": 2.5}, {"n_heads": 1.5},
+                                {"trace_threshold": np.inf}, {"lam": -0.1}])
+def test_more_bad_construction_raises(kw):
+    with pytest.raises(ValueError):
+        TDLambda(**({"n_features": 4, "alpha": 0.1, "lam": 0.5} | kw))
+
+
+def test_alpha_zero_is_allowed_and_learns_nothing():
+    td = TDLambda(4, 0.0, 0.5)
+    td.update(np.array([0]), 1.0, 0.9, np.array([1]))
+    np.testing.assert_array_equal(td.weights, 0.0)

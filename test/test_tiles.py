@@ -132,3 +132,20 @@ def test_config_round_trips_into_an_equal_coder():
     again = TileCoder(**c.config)
     v = np.array([0.3, 1.1])
     np.testing.assert_array_equal(c.indices(v), again.indices(v))
+
+
+@given(unit_vectors)
+def test_features_depend_on_the_normalised_input_only(v):
+    shifted = TileCoder([10.0] * D, [12.0] * D)
+    np.testing.assert_array_equal(shifted.indices(10.0 + 2.0 * v), coder().indices(v))
+
+
+@given(st.lists(st.floats(0.0, 1.0), min_size=D, max_size=D).map(np.array))
+def test_dedupe_in_a_tiny_table(v):
+    idx = coder(memory=5, n_tilings=8).indices(v)
+    assert np.all(np.diff(idx) > 0) and np.all((idx >= 0) & (idx < 5))
+
+
+def test_zero_tilings_is_refused():
+    with pytest.raises(ValueError, match="n_tilings"):
+        coder(n_tilings=0)
