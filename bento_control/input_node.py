@@ -84,7 +84,8 @@ class InputNode(Node):
             from .lsl_input import LslEmgSource
             self.device = LslEmgSource(EmgProcessor(cal, settings), name=d("lsl.name", "").value,
                                        stream_type=d("lsl.type", "EMG").value,
-                                       channel_map=list(d("lsl.channel_map", [0, 1, 2]).value))
+                                       channel_map=list(d("lsl.channel_map", [0, 1, 2]).value),
+                                       resolve_timeout=d("lsl.resolve_timeout", 0.2).value)
         self._pending, self._button_last = 0, False
         if self.lockstep:
             previous = ["state"] + (["vibration"] if self.feedback else [])

@@ -51,3 +51,4 @@ input:
       name: ""                  # stream name; empty: resolve by type
       type: EMG
       channel_map: [0, 1, 2]    # flexor, extensor, switch channel indices
+      resolve_timeout: 0.2      # s per (re)connect attempt (the node does not tick meanwhile)

@@ -100,3 +100,15 @@ def test_processor_turns_flexor_activity_into_positive_proportional_and_pulses_i
     assert proc.update(ext)[0] < -0.5
     burst = np.column_stack([rng.normal(0, 0.02, 300), rng.normal(0, 0.02, 300), rng.normal(0, 1.0, 300)])
     assert proc.update(burst)[1]
+
+
+def test_synthetic_emg_goes_back_through_the_processing_to_the_intent():
+    from bento_sim.synthetic_emg import SyntheticEmg
+    cal, settings = Calibration((0.02,) * 3, (0.8,) * 3), EmgSettings()
+    synth, proc = SyntheticEmg(cal, settings, seed=2), EmgProcessor(cal, settings)
+    for intent in (0.5, -0.8, 0.0):
+        outs = [proc.update(synth.samples(intent, False, 0.05)) for _ in range(10)]
+        assert outs[-1][0] == pytest.approx(intent, abs=0.12)
+        assert not any(o[1] for o in outs)
+    presses = [proc.update(synth.samples(0.0, k in (0, 12), 0.05))[1] for k in range(24)]
+    assert presses.count(True) == 2  # one switch per press

@@ -165,14 +165,15 @@ def test_stale_user_command_stops_the_arm_and_nan_never_moves_it(ros, collect, t
         ros.node.destroy_publisher(pub)
 
 
-def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path):
+@pytest.mark.parametrize("source", ["sim_user", "emg_synthetic"])
+def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path, source):
     joints = collect(JointState, topics.JOINT_STATES)
     states = collect(DiagnosticArray, topics.SWITCHING_STATE)
     events = collect(DiagnosticArray, topics.SWITCHING_EVENT)
     commands = collect(Joy, topics.USER_COMMAND)
     with node_process("bento_sim.node", {"expected_subscribers": 3}, tmp_path, "arm",
                       params_file=config_file("sim")), \
-            node_process("bento_control.input_node", {"seed": 4}, tmp_path, "input",
+            node_process("bento_control.input_node", {"seed": 4, "source": source}, tmp_path, "input",
                          params_file=config_file("input")), \
             node_process("bento_control.controller_node", {}, tmp_path, "controller",
                          params_file=config_file("controller")):
