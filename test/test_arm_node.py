@@ -143,6 +143,7 @@ def test_lockstep_200_commands_advance_the_clock_by_exactly_10_s(ros, probe, tmp
             probe.send(command, stamp=msg.header.stamp)
             answered += 1
         ros.spin_until(lambda: len(probe.states) == 201, 10.0, "joint_states(200)")
+        ros.spin_until(lambda: len(probe.clocks) >= 201, DISCOVERY_S, "/clock up to 10 s")
         ros.spin_for(0.5)
         assert len(probe.states) == 201  # no step without a command
         assert probe.clocks[0] == 0 and probe.clocks[-1] == 10 * 1_000_000_000

@@ -179,6 +179,11 @@ def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path, s
                          params_file=config_file("controller")):
         ros.spin_until(lambda: joints.items and stamp_ns(joints.last().header.stamp) >= 40e9,
                        120.0, "40 s of simulated time")
+        # our other subscriptions may match later than joint_states (discovery takes up to
+        # a few seconds); transient-local history then brings what they missed
+        ros.spin_until(lambda: all(c.items and stamp_ns(c.last().header.stamp) >= 39.9e9
+                                   for c in (states, commands)) and events.items,
+                       DISCOVERY_S, "switching state, events and user commands")
     stamps = [stamp_ns(m.header.stamp) for _, m in joints.items]
     assert stamps[:801] == [k * 50_000_000 for k in range(801)]  # every step, in order
     shoulder = [m.position[0] for _, m in joints.items]
