@@ -32,6 +32,7 @@ setup(
         "lz4>=4.3",
         "pyyaml>=6.0",
         "pylsl>=1.16",
+        "pyserial>=3.5",
     ],
     extras_require={
         "test": ["pytest>=8", "hypothesis>=6.100"],
@@ -44,6 +45,9 @@ setup(
             "bento-arm-sim = bento_sim.node:main",
             "bento-input = bento_control.input_node:main",
             "bento-controller = bento_control.controller_node:main",
+            "bento-learner = bento_learning.nodes:learner_main",
+            "bento-predictor = bento_learning.nodes:predictor_main",
+            "bento-haptic = bento_control.haptic_node:main",
         ],
     },
 )

@@ -155,6 +155,7 @@ class ControllerNode(Node):
         self.state_pub.publish(diagnostic_array(t_ns, "switching_controller", {
             "method": self.core.method, "selected": sl.selected,
             "cue": cue.to_joint if cue else "", "cue_kind": cue.kind if cue else "",
+            "step_switches": ";".join(f"{e.kind}:{e.from_joint}>{e.to_joint}" for e in result.events),
             "in_sequence": str(sl.sequences.in_sequence).lower(),
             "arm_moving": str(self.core.arm_moving).lower(),
             "manual_switches": sum(e.kind == "manual" for e in sl.events),

@@ -16,6 +16,7 @@ import os
 import tempfile
 import zipfile
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,10 +46,17 @@ def _jsonable(value: Any) -> Any:
     raise TypeError(f"cannot store {type(value).__name__}")
 
 
-def _sparse(name: str, array: np.ndarray) -> dict[str, np.ndarray]:
-    flat = array.ravel()
-    idx = np.flatnonzero(flat)
-    return {f"{name}_idx": idx.astype(np.int64), f"{name}_val": flat[idx]}
+def _sparse(name: str, array: np.ndarray, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Non-zero entries of a feature-major array; ``rows``: the only features that may be non-zero."""
+    if rows is None:
+        flat = array.ravel()
+        idx = np.flatnonzero(flat)
+        return {f"{name}_idx": idx.astype(np.int64), f"{name}_val": flat[idx]}
+    width = array.shape[1]
+    idx = (rows[:, None] * width + np.arange(width)[None, :]).ravel()
+    val = array.ravel()[idx]
+    keep = val != 0
+    return {f"{name}_idx": idx[keep], f"{name}_val": val[keep]}
 
 
 def _digest(arrays: Mapping[str, np.ndarray], header: Mapping[str, Any]) -> str:
@@ -73,26 +81,46 @@ def _active_traces(learner: Learner) -> dict[str, np.ndarray]:
     return {"e_idx": idx, "e_val": learner._e.ravel()[idx]}
 
 
-def _state(learner: Learner) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+@dataclass(frozen=True)
+class Snapshot:
+    """A learner's whole state as plain arrays: cheap to take, written later (any thread)."""
+
+    learner: str
+    params: dict[str, Any]
+    gamma: float
+    arrays: dict[str, np.ndarray]
+
+
+def snapshot(learner: Learner, touched: np.ndarray | None = None) -> Snapshot:
+    """Copy a learner's state. ``touched``: sorted features that were ever active (every
+    non-zero weight is among them), which makes this O(touched) instead of O(n_features)."""
+    if not isinstance(learner, (TDLambda, GTDLambda)):
+        raise CheckpointError(f"cannot checkpoint a {type(learner).__name__}")
+    rows = None if touched is None else np.asarray(touched, dtype=np.int64)
     params: dict[str, Any] = {"n_features": learner.n_features, "alpha": learner.alpha,
                               "lam": learner.lam, "n_heads": learner.n_heads,
                               "trace_threshold": learner.trace_threshold}
-    arrays = _sparse("w", learner._w) | _active_traces(learner)
+    arrays = _sparse("w", learner._w, rows) | _active_traces(learner)
     if isinstance(learner, GTDLambda):
         params["beta"] = learner.beta
-        arrays |= _sparse("h", learner._h)
-    return params, arrays
+        arrays |= _sparse("h", learner._h, rows)
+    return Snapshot(type(learner).__name__, params, learner.gamma, arrays)
 
 
-def save(path: str | os.PathLike, learner: Learner, features_config: Mapping[str, Any]) -> Path:
-    """Write ``learner`` and ``features_config`` to ``path`` atomically; returns the path."""
-    if not isinstance(learner, (TDLambda, GTDLambda)):
-        raise CheckpointError(f"{path}: cannot checkpoint a {type(learner).__name__}")
+def save(path: str | os.PathLike, learner: Learner | Snapshot, features_config: Mapping[str, Any],
+         extra: Mapping[str, Any] | None = None) -> Path:
+    """Write a learner (or a :class:`Snapshot` of one) and ``features_config`` to ``path``
+    atomically; ``extra``: JSON-serialisable data stored with it. Returns the path."""
     path = Path(path)
-    params, arrays = _state(learner)
-    header = {"format": FORMAT, "version": VERSION, "learner": type(learner).__name__,
-              "params": params, "gamma": learner.gamma,
-              "features_config": _normalise(features_config)}
+    try:
+        snap = learner if isinstance(learner, Snapshot) else snapshot(learner)
+    except CheckpointError as err:
+        raise CheckpointError(f"{path}: {err}") from err
+    arrays = dict(snap.arrays)
+    header = {"format": FORMAT, "version": VERSION, "learner": snap.learner,
+              "params": snap.params, "gamma": snap.gamma,
+              "features_config": _normalise(features_config),
+              "extra": _normalise(extra or {})}
     header["sha256"] = _digest(arrays, header)
     arrays["header"] = np.frombuffer(json.dumps(header, sort_keys=True).encode(), dtype=np.uint8)
     tmp = None
@@ -137,6 +165,13 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     if bad or not 0.0 <= header["gamma"] <= 1.0:
         raise CheckpointError(f"{path}: malformed checkpoint header ({bad or 'gamma'})")
     return header, arrays
+
+
+def load_with_extra(path: str | os.PathLike,
+                    features_config: Mapping[str, Any]) -> tuple[Learner, dict[str, Any]]:
+    """:func:`load`, and the ``extra`` data saved with the learner."""
+    learner = load(path, features_config)
+    return learner, dict(_read(Path(path))[0].get("extra", {}))
 
 
 def load(path: str | os.PathLike, features_config: Mapping[str, Any]) -> Learner:

@@ -202,3 +202,23 @@ def test_checkpoint_files_get_ordinary_permissions(tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert path.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_snapshot_over_touched_features_equals_the_full_scan(tmp_path):
+    learner = GTDLambda(2**20, 0.1, 0.01, 0.8, n_heads=5)
+    touched = set()
+    for x, z, g, xn, rho in random_stream(7, 200, 500, 5):
+        learner.update(x, z, g, xn, rho)
+        touched.update(x.tolist())
+        touched.update(xn.tolist())
+    fast = checkpoint.snapshot(learner, np.array(sorted(touched)))
+    full = checkpoint.snapshot(learner)
+    assert fast.arrays.keys() == full.arrays.keys()
+    for name in ("w", "h", "e"):
+        entries = [dict(zip(snap.arrays[f"{name}_idx"].tolist(), snap.arrays[f"{name}_val"].tolist()))
+                   for snap in (fast, full)]
+        assert entries[0] == entries[1] and entries[0]
+    again, extra = checkpoint.load_with_extra(
+        checkpoint.save(tmp_path / "s.npz", fast, CODER.config, extra={"step": 12}), CODER.config)
+    np.testing.assert_array_equal(again.weights, learner.weights)
+    assert extra == {"step": 12}

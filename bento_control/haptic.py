@@ -1,0 +1,58 @@
+"""Haptic feedback mapping and the vibration-board serial protocol (ROS-free).
+
+Vibration: intensity = min(1, ``gain`` x prediction) for predictions of at least ``floor``,
+else 0 — it grows with the switching prediction, as the paper's vibration frequency did.
+LED: on for ``led_hold`` s after each automatic switch. With feedback off both stay 0 (the
+paper's without-feedback condition).
+
+Serial protocol (one ASCII line per control step, 20 Hz): ``V<vib> L<led>\\n`` with
+``vib`` the intensity as an integer 0..255 and ``led`` 0 or 1, e.g. ``V077 L0\\n``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class HapticSettings:
+    enabled: bool = True
+    gain: float = 1.0
+    floor: float = 0.05
+    led_hold: float = 0.5  #: s
+
+
+class HapticMapper:
+    """Prediction and automatic-switch events -> (vibration, LED) intensities in [0, 1]."""
+
+    def __init__(self, settings: HapticSettings = HapticSettings()) -> None:
+        self.s = settings
+        self._led_until = -math.inf
+
+    def step(self, t: float, prediction: float, auto_switch: bool) -> tuple[float, float]:
+        """At ``t`` (s): the switch prediction and whether an automatic switch just happened."""
+        if not self.s.enabled:
+            return 0.0, 0.0
+        if auto_switch:
+            self._led_until = t + self.s.led_hold
+        p = prediction if math.isfinite(prediction) else 0.0
+        vibration = 0.0 if p < self.s.floor else min(1.0, self.s.gain * p)
+        return vibration, 1.0 if t < self._led_until else 0.0
+
+
+def serial_line(vibration: float, led: float) -> bytes:
+    """One protocol line for these intensities."""
+    v = max(0, min(255, round(vibration * 255)))
+    return f"V{v:03d} L{1 if led >= 0.5 else 0}\n".encode("ascii")
+
+
+def parse_line(line: bytes) -> tuple[int, int]:
+    """(vib 0..255, led 0/1) of one protocol line; ValueError if malformed."""
+    text = line.decode("ascii").strip()
+    parts = text.split()
+    if len(parts) != 2 or not parts[0].startswith("V") or not parts[1].startswith("L"):
+        raise ValueError(f"not a haptic line: {text!r}")
+    v, led = int(parts[0][1:]), int(parts[1][1:])
+    if not (0 <= v <= 255 and led in (0, 1)):
+        raise ValueError(f"haptic line out of range: {text!r}")
+    return v, led
