@@ -42,7 +42,7 @@ class HapticMapper:
 
 def serial_line(vibration: float, led: float) -> bytes:
     """One protocol line for these intensities."""
-    v = max(0, min(255, round(vibration * 255)))
+    v = max(0, min(255, int(vibration * 255 + 0.5)))  # half up
     return f"V{v:03d} L{1 if led >= 0.5 else 0}\n".encode("ascii")
 
 

@@ -23,6 +23,13 @@ class StepInputs:
         self.next_ns: int | None = None
         self._first = True
 
+    def start_at(self, stamp_ns: int) -> None:
+        """Begin with the step at ``stamp_ns`` (e.g. after a checkpoint); older inputs are
+        dropped, such as a transient-local publisher's history replayed to a restarted node."""
+        self.next_ns = int(stamp_ns)
+        for by_stamp in self._data.values():
+            by_stamp.clear()
+
     def put(self, name: str, stamp_ns: int, value: Any) -> None:
         """Store one input; stamps older than the step in progress are dropped."""
         if name not in self._data:

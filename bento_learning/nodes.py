@@ -108,6 +108,8 @@ class _LearnerNode(Node):
             try:
                 restored, extra = checkpoint.load_with_extra(path, config)
                 self.restore(restored, extra)
+                if extra.get("t_ns") is not None:  # go on with the step after it
+                    self.inputs.start_at(int(extra["t_ns"]) + self.dt_ns)
                 self.get_logger().info(f"resumed from {path} (step at {extra.get('t_ns')} ns)")
             except CheckpointError as err:
                 self.get_logger().warning(f"not resuming: {err}")
@@ -214,6 +216,7 @@ class SwitchPredictorNode(_LearnerNode):
                 self.create_subscription(DiagnosticArray, topics.SWITCHING_STATE, self.on_state,
                                          STEP_QOS)]
         self.k = 0
+        self.last_t_ns = None
         self.pending_switches: list = []
         self.setup_checkpoints()
         if self.lockstep:
@@ -235,7 +238,7 @@ class SwitchPredictorNode(_LearnerNode):
         return self.model.touched
 
     def extra(self) -> dict:
-        return {"touched": sorted(self.model.touched)}
+        return {"t_ns": self.last_t_ns, "touched": sorted(self.model.touched)}
 
     def restore(self, learner, extra) -> None:
         self.model.gtd = learner
@@ -252,6 +255,7 @@ class SwitchPredictorNode(_LearnerNode):
         d = self.model.step(self.k, (t_ns - self.dt_ns) / NS_PER_S, switches, js.position,
                             js.velocity, js.effort, env)
         self.k += 1
+        self.last_t_ns = t_ns
         self.note_bad(d.stale, "joint state or envelope")
         self.publish(t_ns, d.predictions, d.confidence, d.thresholds, d.prediction,
                      float(d.thresholds[self.model.joints.index(d.head)]), d.request, d.stale)

@@ -31,10 +31,10 @@ def ros():
 class Collector:
     """Subscribes a topic and keeps (receive time, message) pairs."""
 
-    def __init__(self, ros, msg_type, topic):
+    def __init__(self, ros, msg_type, topic, qos=STEP_QOS):
         self.ros, self.items = ros, []
         self.sub = ros.node.create_subscription(
-            msg_type, topic, lambda m: self.items.append((time.monotonic(), m)), STEP_QOS)
+            msg_type, topic, lambda m: self.items.append((time.monotonic(), m)), qos)
 
     def last(self):
         return self.items[-1][1]

@@ -107,3 +107,19 @@ def test_tracker_on_a_scripted_stream():
 
 def test_static_order_is_the_papers():
     assert STATIC_ORDER == ("shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper")
+
+
+def test_step_inputs_wait_for_current_and_previous_and_can_start_later():
+    from bento_control.lockstep import StepInputs
+    s = StepInputs(["joints"], ["state"], dt_ns=10)
+    s.put("joints", 0, "j0")
+    assert s.pop_ready() == (0, {"joints": "j0", "state": None})  # first step: no previous
+    s.put("joints", 10, "j1")
+    assert s.pop_ready() is None and s.missing() == ["state@0"]
+    s.put("state", 0, "s0")
+    assert s.pop_ready() == (10, {"joints": "j1", "state": "s0"})
+    s.start_at(50)  # resumed from a checkpoint of step 40
+    s.put("joints", 20, "old")  # replayed history: dropped
+    s.put("joints", 50, "j5")
+    s.put("state", 40, "s4")
+    assert s.pop_ready() == (50, {"joints": "j5", "state": "s4"})

@@ -1,0 +1,208 @@
+"""Learner, predictor and haptic nodes on real rclpy: flow, resume after SIGKILL, serial."""
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState, Joy, JoyFeedback, JoyFeedbackArray
+
+from bento_control import topics
+from bento_control.haptic import HapticMapper, HapticSettings, parse_line, serial_line
+from bento_control.node_common import STEP_QOS, diagnostic_array, key_values, stamp_ns
+from bento_control.paths import config_file
+from bento_learning import checkpoint
+from bento_learning.adaptive import AdaptiveSwitching
+from bento_learning.nodes import named_array
+
+from .ros_helpers import RosHarness, node_process
+from .test_input_controller_nodes import Collector
+
+DISCOVERY_S = 10.0
+DT = 50_000_000
+
+
+@pytest.fixture(scope="module")
+def ros():
+    harness = RosHarness("learning_nodes_test")
+    yield harness
+    harness.close()
+
+
+@pytest.fixture
+def collect(ros):
+    made = []
+
+    def make(msg_type, topic, qos=STEP_QOS):
+        made.append(Collector(ros, msg_type, topic, qos))
+        return made[-1]
+    yield make
+    for c in made:
+        c.close()
+
+
+def test_haptic_mapping():
+    m = HapticMapper(HapticSettings(gain=1.0, floor=0.05, led_hold=0.5))
+    assert m.step(0.0, 0.02, False) == (0.0, 0.0)  # below the floor
+    assert m.step(0.05, 0.2, False) == (0.2, 0.0)  # grows with the prediction
+    assert m.step(0.10, 0.6, True) == (0.6, 1.0)  # LED on an automatic switch ...
+    assert m.step(0.55, 1.7, False) == (1.0, 1.0)  # ... held 0.5 s; vibration saturates
+    assert m.step(0.60, float("nan"), False) == (0.0, 0.0)
+    off = HapticMapper(HapticSettings(enabled=False))
+    assert off.step(0.0, 0.9, True) == (0.0, 0.0)
+
+
+def test_serial_protocol_lines():
+    assert serial_line(0.3, 0.0) == b"V077 L0\n"
+    assert serial_line(1.5, 1.0) == b"V255 L1\n"
+    assert parse_line(b"V077 L0\n") == (77, 0)
+    for bad in (b"hello\n", b"V300 L0\n", b"V10 L2\n"):
+        with pytest.raises(ValueError):
+            parse_line(bad)
+
+
+def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
+    master, slave = os.openpty()
+    os.set_blocking(master, False)
+    feedback = collect(JoyFeedbackArray, topics.HAPTIC)
+    rumble = collect(JoyFeedback, "/joy/set_feedback", 10)  # volatile, as the joy driver
+    pred = ros.node.create_publisher(Joy, topics.AUTONOMOUS_SWITCH, STEP_QOS)
+    state = ros.node.create_publisher(DiagnosticArray, topics.SWITCHING_STATE, STEP_QOS)
+    params = {"lockstep": False, "serial_port": os.ttyname(slave)}
+    lines = b""
+    try:
+        with node_process("bento_control.haptic_node", params, tmp_path, "haptic",
+                          params_file=config_file("paper")) as (proc, log):
+            ros.spin_until(lambda: pred.get_subscription_count() >= 1, DISCOVERY_S, "haptic node")
+
+            def send(p, auto=False):
+                now = ros.node.get_clock().now().nanoseconds
+                if auto:
+                    state.publish(diagnostic_array(now, "switching_controller", {"cue_kind": "auto"}))
+                    ros.spin_for(0.05)
+                msg = Joy(axes=[p, 0.3], buttons=[0, 0])
+                msg.header.stamp = ros.node.get_clock().now().to_msg()
+                pred.publish(msg)
+                ros.spin_for(0.1)
+            send(0.5)
+            send(0.02)
+            send(0.8, auto=True)
+            ros.spin_until(lambda: len(feedback.items) >= 3, 5.0, "three feedback messages")
+            deadline = time.monotonic() + 3.0
+            while lines.count(b"\n") < 3 and time.monotonic() < deadline:
+                try:
+                    lines += os.read(master, 1024)
+                except BlockingIOError:
+                    ros.spin_for(0.05)
+    finally:
+        os.close(master)
+        os.close(slave)
+        ros.node.destroy_publisher(pred)
+        ros.node.destroy_publisher(state)
+    assert [parse_line(l) for l in lines.splitlines(keepends=True)[:3]] == [(128, 0), (0, 0), (204, 1)]
+    first = feedback.items[0][1].array
+    assert (first[0].type, first[0].intensity) == (JoyFeedback.TYPE_RUMBLE, pytest.approx(0.5))
+    assert first[1].type == JoyFeedback.TYPE_LED and first[1].intensity == 0.0
+    assert feedback.items[2][1].array[1].intensity == 1.0
+    assert rumble.items and rumble.items[0][1].intensity == pytest.approx(0.5)
+
+
+def scripted_joint_states(n):
+    """A deterministic stream: the shoulder sweeps, the gripper opens and closes."""
+    out = []
+    for k in range(n):
+        phase = (k // 20) % 4
+        pos = np.array([np.sin(k / 15), 0.0, 0.0, 0.0, 0.03 * (1 + np.sin(k / 7))])
+        vel = np.array([np.cos(k / 15) / 0.75 if phase < 2 else 0.0, 0, 0, 0,
+                        0.03 / 0.35 * np.cos(k / 7) if phase >= 2 else 0.0])
+        out.append(named_array(k * DT, topics_joints(), pos, vel, [0, 0, 0, 0, 10.0 * (phase == 3)]))
+    return out
+
+
+def topics_joints():
+    return ["shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper"]
+
+
+def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tmp_path):
+    stream = scripted_joint_states(400)
+    preds = collect(JointState, topics.JOINT_PREDICTIONS)
+    pub = ros.node.create_publisher(JointState, topics.JOINT_STATES, STEP_QOS)
+    ckpt_dir = tmp_path / "ckpt"
+    params = {"checkpoint_dir": str(ckpt_dir), "checkpoint_period": 0.2}
+    try:
+        with node_process("bento_learning.learner_node", params, tmp_path, "learner1",
+                          params_file=config_file("paper")) as (proc, _):
+            ros.spin_until(lambda: pub.get_subscription_count() >= 1, DISCOVERY_S, "learner")
+            for msg in stream[:150]:
+                pub.publish(msg)
+                ros.spin_for(0.01)
+            ros.spin_until(lambda: len(preds.items) >= 150, 10.0, "150 predictions")
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait()
+        path = ckpt_dir / "switching_learner.npz"
+        model = AdaptiveSwitching()
+        _, extra = checkpoint.load_with_extra(path, model.coder.config)
+        c = extra["t_ns"] // DT
+        assert 10 <= c < 150  # a checkpoint from the middle of the run, not only at the end
+        for msg in stream[: c + 1]:  # the reference: the same learner up to step c
+            model.step(msg.position, msg.velocity, msg.effort)
+        expected = [model.step(m.position, m.velocity, m.effort).predictions
+                    for m in stream[c + 1: c + 41]]
+        preds.items.clear()
+        with node_process("bento_learning.learner_node", params | {"resume": True}, tmp_path, "learner2",
+                          params_file=config_file("paper")) as (proc, log):
+            ros.spin_until(lambda: "resumed from" in log.read_text(), DISCOVERY_S, "resume")
+            for msg in stream[c + 1: c + 41]:
+                pub.publish(msg)
+                ros.spin_for(0.01)
+            ros.spin_until(lambda: len([m for _, m in preds.items
+                                        if stamp_ns(m.header.stamp) > c * DT]) >= 40,
+                           10.0, "40 predictions after the checkpoint")
+        got = [np.array(m.position) for _, m in preds.items if stamp_ns(m.header.stamp) > c * DT]
+        np.testing.assert_allclose(got[:40], expected, atol=1e-9, rtol=0)
+        assert np.abs(expected[-1]).max() > 0.01  # it had learned something to resume
+    finally:
+        ros.node.destroy_publisher(pub)
+
+
+def test_predictor_without_input_is_stale_and_requests_nothing(ros, collect, tmp_path):
+    requests = collect(Joy, topics.AUTONOMOUS_SWITCH)
+    with node_process("bento_learning.predictor_node", {"lockstep": False}, tmp_path, "predictor",
+                      params_file=config_file("paper")):
+        ros.spin_until(lambda: len(requests.items) >= 5, DISCOVERY_S, "stale outputs")
+    assert all(m.buttons[0] == 0 and m.buttons[1] == 1 for _, m in requests.items)
+
+
+def test_the_whole_loop_learns_to_switch_and_the_vibration_comes_first(ros, collect, tmp_path):
+    """Experiment 1 with autonomous switching and feedback, every node its own process."""
+    joints = collect(JointState, topics.JOINT_STATES)
+    ranking = collect(JointState, topics.RANKING)
+    prediction = collect(JointState, topics.SWITCH_PREDICTION)
+    vibration = collect(Joy, topics.VIBRATION)
+    haptic = collect(JoyFeedbackArray, topics.HAPTIC)
+    events = collect(DiagnosticArray, topics.SWITCHING_EVENT)
+    paper = config_file("paper")
+    with node_process("bento_sim.node", {"expected_subscribers": 5}, tmp_path, "arm",
+                      params_file=config_file("sim")), \
+            node_process("bento_control.input_node", {"task": "experiment1", "feedback": True},
+                         tmp_path, "input", params_file=config_file("input")), \
+            node_process("bento_control.controller_node", {"method": "autonomous"}, tmp_path,
+                         "controller", params_file=config_file("controller")), \
+            node_process("bento_learning.learner_node", {}, tmp_path, "learner", params_file=paper), \
+            node_process("bento_learning.predictor_node", {}, tmp_path, "predictor", params_file=paper), \
+            node_process("bento_control.haptic_node", {}, tmp_path, "haptic", params_file=paper):
+        ros.spin_until(lambda: joints.items and stamp_ns(joints.last().header.stamp) >= 90e9,
+                       240.0, "90 s of simulated time")
+        ros.spin_until(lambda: all(c.items and stamp_ns(c.last().header.stamp) >= 89.9e9
+                                   for c in (ranking, prediction, vibration)), DISCOVERY_S,
+                       "learner, predictor and haptic outputs")
+    assert len(haptic.items) >= 1790
+    vib = {stamp_ns(m.header.stamp): m.axes[0] for _, m in vibration.items}
+    assert sorted(vib)[:1790] == [k * DT for k in range(1790)]  # every step
+    autos = [float(key_values(m)["t"]) for _, m in events.items
+             if m.status[0].name == "switch" and key_values(m)["kind"] == "auto"]
+    assert len(autos) >= 5, "the arm never learned to switch by itself"
+    for t in autos:  # the request was made at t - 0.05 s on a prediction above 0.3
+        k = round(t / 0.05) - 1
+        assert vib[k * DT] > 0.3, f"no vibration before the automatic switch at {t} s"
