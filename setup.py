@@ -33,6 +33,7 @@ setup(
         "pyyaml>=6.0",
         "pylsl>=1.16",
         "pyserial>=3.5",
+        "matplotlib>=3.8",
     ],
     extras_require={
         "test": ["pytest>=8", "hypothesis>=6.100"],
