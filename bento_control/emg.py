@@ -17,7 +17,6 @@ Signals are in the amplifier's units (V or normalised); times in s; rates in Hz.
 from __future__ import annotations
 
 import math
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -29,7 +28,7 @@ class Envelope:
 
     def __init__(self, n_channels: int, window: float, rate: float) -> None:
         if n_channels < 1 or not (window > 0 and rate > 0):
-            raise ValueError(f"Envelope: need n_channels >= 1, window > 0 s, rate > 0 Hz")
+            raise ValueError("Envelope: need n_channels >= 1, window > 0 s, rate > 0 Hz")
         self.n = max(1, round(window * rate))
         self._buf = np.zeros((self.n, n_channels))
         self._sum = np.zeros(n_channels)

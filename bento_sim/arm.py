@@ -149,11 +149,12 @@ class ArmSim:
         """
         target = self.command_vector(command or {}).tolist()
         h, physics = self.dt / self.substeps, self._step_physics
+        last = None
         for k in range(self.substeps):
             q = [s[0] for s in self._joint_states()]
             v = [_toward_limit(t, qj, lo, hi, b, h)
                  for t, qj, lo, hi, b in zip(target, q, self._lo, self._hi, self._brake)]
-            if k == 0 or v != last:
+            if v != last:
                 self._drive(v)
                 last = v
             settled = all(vj == tj or vj == 0.0 for vj, tj in zip(v, target))

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from bento_control.controller import SwitchingController
 from bento_control.emg import CommandEnvelope

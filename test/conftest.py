@@ -12,3 +12,30 @@ from hypothesis import settings  # noqa: E402
 # which would fail whichever hypothesis test happens to run first.
 settings.register_profile("bento", deadline=None)
 settings.load_profile("bento")
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def ros(request):
+    """Real rclpy in this test process (this module's own node), in the private domain."""
+    from .ros_helpers import RosHarness
+    harness = RosHarness(request.module.__name__.rsplit(".", 1)[-1])
+    yield harness
+    harness.close()
+
+
+@pytest.fixture
+def collect(ros):
+    """collect(msg_type, topic[, qos]) -> a Collector, closed after the test."""
+    from .ros_helpers import Collector
+    made = []
+
+    def make(msg_type, topic, qos=None):
+        made.append(Collector(ros, msg_type, topic) if qos is None else
+                    Collector(ros, msg_type, topic, qos))
+        return made[-1]
+    yield make
+    for c in made:
+        c.close()

@@ -9,6 +9,7 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
+from bento_control.node_common import STEP_QOS
 from bento_control.procs import ros_env, start_node, stop
 
 
@@ -51,3 +52,18 @@ def node_process(module: str, params: dict, log_dir: Path, name: str, params_fil
         yield proc, log
     finally:
         stop(proc)
+
+
+class Collector:
+    """Subscribes a topic and keeps (receive time, message) pairs."""
+
+    def __init__(self, ros: RosHarness, msg_type, topic: str, qos=STEP_QOS) -> None:
+        self.ros, self.items = ros, []
+        self.sub = ros.node.create_subscription(
+            msg_type, topic, lambda m: self.items.append((time.monotonic(), m)), qos)
+
+    def last(self):
+        return self.items[-1][1]
+
+    def close(self) -> None:
+        self.ros.node.destroy_subscription(self.sub)

@@ -1,5 +1,4 @@
 """The arm node as its own process, talked to over real rclpy in this test's ROS domain."""
-import math
 import time
 
 import pytest
@@ -19,11 +18,6 @@ DISCOVERY_S = 10.0
 DT_NS = 50_000_000
 
 
-@pytest.fixture(scope="module")
-def ros():
-    harness = RosHarness("arm_node_test")
-    yield harness
-    harness.close()
 
 
 class Probe:

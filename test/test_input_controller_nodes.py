@@ -16,44 +16,11 @@ from bento_control.lsl_input import pylsl  # sets LSLAPICFG to the host-local co
 from bento_control.node_common import STEP_QOS, key_values, stamp_ns
 from bento_control.paths import config_file
 
-from .ros_helpers import RosHarness, node_process
+from .ros_helpers import node_process
 
 DISCOVERY_S = 10.0
 
 
-@pytest.fixture(scope="module")
-def ros():
-    harness = RosHarness("input_controller_test")
-    yield harness
-    harness.close()
-
-
-class Collector:
-    """Subscribes a topic and keeps (receive time, message) pairs."""
-
-    def __init__(self, ros, msg_type, topic, qos=STEP_QOS):
-        self.ros, self.items = ros, []
-        self.sub = ros.node.create_subscription(
-            msg_type, topic, lambda m: self.items.append((time.monotonic(), m)), qos)
-
-    def last(self):
-        return self.items[-1][1]
-
-    def close(self):
-        self.ros.node.destroy_subscription(self.sub)
-
-
-@pytest.fixture
-def collect(ros):
-    made = []
-
-    def make(msg_type, topic):
-        c = Collector(ros, msg_type, topic)
-        made.append(c)
-        return c
-    yield make
-    for c in made:
-        c.close()
 
 
 def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect, tmp_path):
@@ -88,7 +55,7 @@ def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect
         assert commands.last().axes[0] == 0.0  # at rest
         push(0.02, 0.6, 0.02, 1.0)
         assert commands.last().axes[0] < -0.5
-        del outlet  # the amplifier goes away
+        outlet = None  # the amplifier goes away (the outlet is destroyed)
         ros.spin_until(lambda: "lost" in log.read_text(), 10.0, "the loss to be logged")
         ros.spin_for(0.3)
         assert commands.last().axes[0] == 0.0 and proc.poll() is None

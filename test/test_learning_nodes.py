@@ -12,34 +12,17 @@ from bento_control import topics
 from bento_control.haptic import HapticMapper, HapticSettings, parse_line, serial_line
 from bento_control.node_common import STEP_QOS, diagnostic_array, key_values, stamp_ns
 from bento_control.paths import config_file
+from bento_control.switching import STATIC_ORDER
 from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 from bento_learning.nodes import named_array
 
-from .ros_helpers import RosHarness, node_process
-from .test_input_controller_nodes import Collector
+from .ros_helpers import node_process
 
 DISCOVERY_S = 10.0
 DT = 50_000_000
 
 
-@pytest.fixture(scope="module")
-def ros():
-    harness = RosHarness("learning_nodes_test")
-    yield harness
-    harness.close()
-
-
-@pytest.fixture
-def collect(ros):
-    made = []
-
-    def make(msg_type, topic, qos=STEP_QOS):
-        made.append(Collector(ros, msg_type, topic, qos))
-        return made[-1]
-    yield make
-    for c in made:
-        c.close()
 
 
 def test_haptic_mapping():
@@ -116,12 +99,8 @@ def scripted_joint_states(n):
         pos = np.array([np.sin(k / 15), 0.0, 0.0, 0.0, 0.03 * (1 + np.sin(k / 7))])
         vel = np.array([np.cos(k / 15) / 0.75 if phase < 2 else 0.0, 0, 0, 0,
                         0.03 / 0.35 * np.cos(k / 7) if phase >= 2 else 0.0])
-        out.append(named_array(k * DT, topics_joints(), pos, vel, [0, 0, 0, 0, 10.0 * (phase == 3)]))
+        out.append(named_array(k * DT, STATIC_ORDER, pos, vel, [0, 0, 0, 0, 10.0 * (phase == 3)]))
     return out
-
-
-def topics_joints():
-    return ["shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper"]
 
 
 def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tmp_path):

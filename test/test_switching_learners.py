@@ -161,7 +161,7 @@ def test_adaptive_ranking_learns_which_joint_comes_next():
     for rep in range(15):  # shoulder sweeps, pause, gripper closes and opens, pause
         for _ in range(20):
             pos[0] += 0.12 if rep % 2 == 0 else -0.12
-            out = model.step(pos, moving(0, 2.4), EFFORT * 0)
+            model.step(pos, moving(0, 2.4), EFFORT * 0)
         for _ in range(6):
             out_pause = model.step(pos, STILL, EFFORT * 0)
         for s in (0.15, -0.15):
