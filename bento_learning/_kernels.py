@@ -176,3 +176,19 @@ def check_indices(x, n_features):
             if x[a] == x[b]:
                 return 2
     return 0
+
+
+def warm_up() -> None:
+    """Load (or compile, the first time after a checkout: a few seconds) every kernel now,
+    so that a node's first control step is not the one that pays for it."""
+    w, e = np.zeros((4, 1)), np.zeros(4)
+    x, xn = np.array([0], dtype=np.int64), np.array([1], dtype=np.int64)
+    active, n = np.zeros(4, dtype=np.int32), np.zeros(1, dtype=np.int64)
+    out = np.zeros(1)
+    predict(w, x, out)
+    td_update(w, e, active, n, x, xn, out, 0.5, 0.5, 0.1, 0.0, out.copy())
+    gtd_update(w, w.copy(), e[None, :].copy(), active[None, :].copy(), n.copy(), x, xn, out,
+               0.5, 0.5, np.ones(1), 0.1, 0.1, 0.5, 0.0, out.copy())
+    check_indices(x, 4)
+    first_nonfinite(out)
+    tile_indices(np.zeros(1), np.zeros(1), np.ones(1), np.zeros((1, 1)), 2, 8)

@@ -41,7 +41,7 @@ from bento_control.lockstep import StepInputs
 from bento_control.node_common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, key_values,
                                        main_for, set_stamp, stamp_ns, steady_timer)
 
-from . import checkpoint
+from . import _kernels, checkpoint
 from .adaptive import AdaptiveSwitching
 from .autonomous import AutonomousSwitching
 from .errors import CheckpointError
@@ -74,6 +74,7 @@ class _LearnerNode(Node):
 
     def __init__(self, name: str, current, previous) -> None:
         super().__init__(name)
+        _kernels.warm_up()
         d = self.declare_parameter
         self.lockstep = bool(d("lockstep", True).value)
         self.dt_ns = round(d("dt", 0.05).value * NS_PER_S)

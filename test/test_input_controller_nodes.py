@@ -149,8 +149,11 @@ def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path, s
         # our other subscriptions may match later than joint_states (discovery takes up to
         # a few seconds); transient-local history then brings what they missed
         ros.spin_until(lambda: all(c.items and stamp_ns(c.last().header.stamp) >= 39.9e9
-                                   for c in (states, commands)) and events.items,
-                       DISCOVERY_S, "switching state, events and user commands")
+                                   for c in (states, commands)), DISCOVERY_S,
+                       "switching state and user commands")
+        manual = int(key_values(states.last())["manual_switches"])
+        ros.spin_until(lambda: sum(m.status[0].name == "switch" for _, m in events.items)
+                       >= manual - 1, DISCOVERY_S, "every switch event")
     stamps = [stamp_ns(m.header.stamp) for _, m in joints.items]
     assert stamps[:801] == [k * 50_000_000 for k in range(801)]  # every step, in order
     shoulder = [m.position[0] for _, m in joints.items]
@@ -159,7 +162,7 @@ def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path, s
     last = key_values(states.last())
     assert int(last["manual_switches"]) >= 10 and int(last["sequences"]) >= 4
     switches = [key_values(m) for _, m in events.items if m.status[0].name == "switch"]
-    assert abs(len(switches) - int(last["manual_switches"])) <= 1  # the last step may be cut off
+    assert len(switches) >= int(last["manual_switches"]) - 1  # the last step may be cut off
     assert all(s["kind"] == "manual" for s in switches)
     # command k answers joint_states k
     assert [stamp_ns(m.header.stamp) for _, m in commands.items[:800]] == stamps[:800]

@@ -113,17 +113,22 @@ def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tm
         with node_process("bento_learning.learner_node", params, tmp_path, "learner1",
                           params_file=config_file("paper")) as (proc, _):
             ros.spin_until(lambda: pub.get_subscription_count() >= 1, DISCOVERY_S, "learner")
-            for msg in stream[:150]:
+            for msg in stream[:100]:
                 pub.publish(msg)
                 ros.spin_for(0.01)
-            ros.spin_until(lambda: len(preds.items) >= 150, 10.0, "150 predictions")
+            ros.spin_until(lambda: len(preds.items) >= 100, 20.0, "100 predictions")
+            ros.spin_for(0.3)  # more than a checkpoint period: step 100 takes a snapshot
+            for msg in stream[100:150]:
+                pub.publish(msg)
+                ros.spin_for(0.01)
+            ros.spin_until(lambda: len(preds.items) >= 150, 20.0, "150 predictions")
             os.kill(proc.pid, signal.SIGKILL)
             proc.wait()
         path = ckpt_dir / "switching_learner.npz"
         model = AdaptiveSwitching()
         _, extra = checkpoint.load_with_extra(path, model.coder.config)
         c = extra["t_ns"] // DT
-        assert 10 <= c < 150  # a checkpoint from the middle of the run, not only at the end
+        assert 100 <= c < 150  # a checkpoint from the middle of the run, not only at the end
         for msg in stream[: c + 1]:  # the reference: the same learner up to step c
             model.step(msg.position, msg.velocity, msg.effort)
         expected = [model.step(m.position, m.velocity, m.effort).predictions

@@ -19,7 +19,7 @@ def exp2():
 
 
 def test_completes_experiment2_with_the_static_list(exp2):
-    controller, user, states = exp2
+    user, states = exp2.user, exp2.states
     assert user.repetitions[1] >= 5  # cycles of open-rotate-close-open-rotate-close
     shoulder = np.array([s.position[0] for s in states])
     assert shoulder.max() > 1.19 and shoulder.min() < -1.19  # both ends, many times
@@ -28,7 +28,7 @@ def test_completes_experiment2_with_the_static_list(exp2):
 
 
 def test_four_presses_from_shoulder_to_gripper_one_back(exp2):
-    seqs = exp2[0].list.sequences.done
+    seqs = exp2.controller.list.sequences.done
     to_gripper = [s.manual for s in seqs if (s.start_joint, s.end_joint) == ("shoulder", "gripper")]
     to_shoulder = [s.manual for s in seqs if (s.start_joint, s.end_joint) == ("gripper", "shoulder")]
     assert len(to_gripper) >= 5 and set(to_gripper) == {4}
@@ -37,25 +37,24 @@ def test_four_presses_from_shoulder_to_gripper_one_back(exp2):
 
 
 def test_extra_presses_are_walked_around_the_list():
-    controller, user, _ = run("experiment2", seconds=120.0, seed=3,
-                              params=replace(UserParams(), extra_press_p=0.5))
-    counts = {s.manual for s in controller.list.sequences.done if s.end_joint == "gripper"}
+    r = run("experiment2", seconds=120.0, seed=3, params=replace(UserParams(), extra_press_p=0.5))
+    counts = {s.manual for s in r.controller.list.sequences.done if s.end_joint == "gripper"}
     assert 9 in counts  # 4 + one too many + 4 around again
-    assert user.repetitions[1] >= 3
+    assert r.user.repetitions[1] >= 3
 
 
 def test_same_seed_same_session():
     a = run("experiment2", seconds=30.0, seed=5)
     b = run("experiment2", seconds=30.0, seed=5)
     c = run("experiment2", seconds=30.0, seed=6)
-    key = lambda r: [(e.kind, e.to_joint, e.t) for e in r[0].list.events]
+    key = lambda r: [(e.kind, e.to_joint, e.t) for e in r.controller.list.events]
     assert key(a) == key(b) and key(a) != key(c)
 
 
 def test_experiment1_phases():
     params = replace(NO_ERRORS, max_phase1_reps=2)  # static list: never all automatic
-    controller, user, _ = run("experiment1", seconds=300.0, seed=1, params=params)
-    assert user.done and user.repetitions == [1, 2, 5]
+    r = run("experiment1", seconds=300.0, seed=1, params=params)
+    assert r.user.done and r.user.repetitions == [1, 2, 5]
 
 
 def perceive(t, cue=None, vibration=None):
