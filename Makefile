@@ -23,6 +23,7 @@ test: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/bento bench
 	$(VENV)/bin/bento demo
+	$(VENV)/bin/bento session --task experiment1 --method autonomous --feedback --seeds 0-2
 
 bench: $(STAMP)
 	$(VENV)/bin/bento bench
