@@ -17,7 +17,6 @@ command is answered at once; no user command for ``command_timeout`` s -> veloci
 """
 from __future__ import annotations
 
-import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -28,17 +27,13 @@ from . import topics
 from .controller import SwitchingController
 from .lockstep import StepInputs
 from .node_common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, diagnostic_array,
-                          main_for, set_stamp, stamp_ns, steady_timer)
+                          joint_array, main_for, stamp_ns, steady_timer)
 from .switching import STATIC_ORDER
 
 
 def velocity_msg(velocity: dict[str, float], t_ns: int) -> JointState:
     """A velocity command (position/effort NaN: not commanded) stamped ``t_ns``."""
-    n = len(velocity)
-    msg = JointState(name=list(velocity), velocity=[float(v) for v in velocity.values()],
-                     position=[math.nan] * n, effort=[math.nan] * n)
-    set_stamp(msg.header.stamp, t_ns)
-    return msg
+    return joint_array(t_ns, list(velocity), velocity=list(velocity.values()))
 
 
 class ControllerNode(Node):

@@ -37,11 +37,6 @@ from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, key_values, main
 from .switching import STATIC_ORDER
 
 SOURCES = ("sim_user", "emg_synthetic", "gamepad", "emg_lsl")
-USER_DEFAULTS = {"reaction_median": 0.45, "reaction_spread": 0.25, "reaction_min": 0.15,
-                 "press_interval": 0.35, "extra_press_p": 0.05, "grasp_force": 20.0,
-                 "wait_p": 0.3, "wait_max": 0.6, "commit_time": 0.2, "err_p": 0.3,
-                 "feel_threshold": 0.15, "wait_feedback_max": 1.5, "limit_tolerance": 0.01,
-                 "max_phase1_reps": 30}
 
 
 def joy(t_ns: int, axes, buttons=()) -> Joy:
@@ -97,10 +92,13 @@ class InputNode(Node):
                                f"{'lockstep' if self.lockstep else 'real time'}")
 
     def _init_user(self, d, cal, settings) -> None:
+        from dataclasses import fields
+
         from bento_sim.user import SimUser, UserParams
-        params = dict(USER_DEFAULTS)
-        params = {k: d(f"user.{k}", v).value for k, v in params.items()}
-        speed = d("user.speed", [0.25, 0.2, 0.15, 0.15, 0.5]).value
+        defaults = UserParams()
+        params = {f.name: d(f"user.{f.name}", getattr(defaults, f.name)).value
+                  for f in fields(UserParams) if f.name != "speed"}
+        speed = d("user.speed", [defaults.speed[j] for j in STATIC_ORDER]).value
         params["speed"] = dict(zip(STATIC_ORDER, speed))
         seed = d("seed", 0).value
         self.user = SimUser(STATIC_ORDER, d("joint_lower", [-1.2, -0.05, -1.6, -1.0, 0.0]).value,

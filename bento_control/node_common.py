@@ -5,6 +5,7 @@ Only node modules import this (it imports rclpy); core modules stay ROS-free.
 from __future__ import annotations
 
 import logging
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -143,3 +144,19 @@ def diagnostic_array(t_ns: int, name: str, values: dict[str, object], level: int
 def key_values(msg) -> dict[str, str]:
     """The key/value pairs of a DiagnosticArray's first status."""
     return {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}
+
+
+def joint_array(t_ns: int, names, position=None, velocity=None, effort=None,
+                frame_id: str = ""):
+    """A sensor_msgs/JointState used as a stamped named array; fields not given are NaN,
+    so every array has one entry per name (the rosbags CDR reader rejects empty ones)."""
+    from sensor_msgs.msg import JointState
+    n = len(names)
+
+    def column(values):
+        return [math.nan] * n if values is None else [float(v) for v in values]
+    msg = JointState(name=list(names), position=column(position), velocity=column(velocity),
+                     effort=column(effort))
+    set_stamp(msg.header.stamp, t_ns)
+    msg.header.frame_id = frame_id
+    return msg

@@ -167,19 +167,18 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     return header, arrays
 
 
-def load_with_extra(path: str | os.PathLike,
-                    features_config: Mapping[str, Any]) -> tuple[Learner, dict[str, Any]]:
-    """:func:`load`, and the ``extra`` data saved with the learner."""
-    learner = load(path, features_config)
-    return learner, dict(_read(Path(path))[0].get("extra", {}))
-
-
 def load(path: str | os.PathLike, features_config: Mapping[str, Any]) -> Learner:
     """Read a learner saved by :func:`save`; its features must be built by ``features_config``.
 
     Raises:
         CheckpointError: missing, corrupt or truncated file, or a features mismatch.
     """
+    return load_with_extra(path, features_config)[0]
+
+
+def load_with_extra(path: str | os.PathLike,
+                    features_config: Mapping[str, Any]) -> tuple[Learner, dict[str, Any]]:
+    """:func:`load`, and the ``extra`` data saved with the learner."""
     path = Path(path)
     header, arrays = _read(path)
     stored, given = header["features_config"], _normalise(features_config)
@@ -209,7 +208,7 @@ def load(path: str | os.PathLike, features_config: Mapping[str, Any]) -> Learner
     except (TypeError, ValueError, KeyError, IndexError) as err:
         raise CheckpointError(f"{path}: inconsistent checkpoint ({err})") from err
     learner.gamma = float(header["gamma"])
-    return learner
+    return learner, dict(header.get("extra") or {})
 
 
 def _restore_active(learner: Learner, flat: np.ndarray) -> None:

@@ -38,8 +38,9 @@ from sensor_msgs.msg import JointState, Joy
 
 from bento_control import topics
 from bento_control.lockstep import StepInputs
-from bento_control.node_common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, key_values,
-                                       main_for, set_stamp, stamp_ns, steady_timer)
+from bento_control.node_common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
+                                       joint_array, key_values, main_for, set_stamp, stamp_ns,
+                                       steady_timer)
 
 from . import _kernels, checkpoint
 from .adaptive import AdaptiveSwitching
@@ -49,14 +50,8 @@ from .persist import CheckpointWriter
 
 
 def named_array(t_ns: int, names, position, velocity=None, effort=None, stale=False) -> JointState:
-    n = len(names)
-    nan = [math.nan] * n
-    msg = JointState(name=list(names), position=[float(v) for v in position],
-                     velocity=nan if velocity is None else [float(v) for v in velocity],
-                     effort=nan if effort is None else [float(v) for v in effort])
-    set_stamp(msg.header.stamp, t_ns)
-    msg.header.frame_id = "stale" if stale else ""
-    return msg
+    """Predictions as a stamped named array; ``frame_id`` "stale" marks unusable input."""
+    return joint_array(t_ns, names, position, velocity, effort, "stale" if stale else "")
 
 
 def parse_switches(text: str) -> list[tuple[str, str, str]]:

@@ -5,7 +5,6 @@
 """
 from __future__ import annotations
 
-import math
 import tempfile
 import time
 
@@ -13,6 +12,7 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from bento_control.controller_node import velocity_msg
 from bento_control.node_common import STEP_QOS, SubscriptionPump, stamp_ns
 from bento_control.procs import ros_env, start_node, stop
 
@@ -20,12 +20,8 @@ from .node import JOINT_STATES, VELOCITY_COMMAND
 
 
 def command_msg(stamp, velocities: dict[str, float]) -> JointState:
-    """A velocity command for the arm node (position and effort NaN: not commanded)."""
-    n = len(velocities)
-    msg = JointState(name=list(velocities), velocity=[float(v) for v in velocities.values()],
-                     position=[math.nan] * n, effort=[math.nan] * n)
-    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp.sec, stamp.nanosec  # a copy
-    return msg
+    """A velocity command for the arm node, stamped with (a copy of) ``stamp``."""
+    return velocity_msg(velocities, stamp_ns(stamp))
 
 
 class StepController(Node):

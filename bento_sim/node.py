@@ -32,8 +32,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from bento_control.node_common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
-                                       diagnostic_array, main_for, set_stamp, stamp_ns,
-                                       steady_timer)
+                                       diagnostic_array, joint_array, main_for, set_stamp,
+                                       stamp_ns, steady_timer)
 
 from bento_control.topics import JOINT_STATES, VELOCITY_COMMAND
 
@@ -183,10 +183,7 @@ class ArmSimNode(Node):
 
 def joint_state(state: ArmState, t_ns: int) -> JointState:
     """A JointState message (all four fields) of ``state`` stamped ``t_ns``."""
-    msg = JointState(name=list(state.names), position=state.position.tolist(),
-                     velocity=state.velocity.tolist(), effort=state.effort.tolist())
-    set_stamp(msg.header.stamp, t_ns)
-    return msg
+    return joint_array(t_ns, state.names, state.position, state.velocity, state.effort)
 
 
 main = main_for(ArmSimNode)
