@@ -29,12 +29,16 @@ class HapticMapper:
         self.s = settings
         self._led_until = -math.inf
 
+    def auto_switch(self, t: float) -> None:
+        """An automatic switch happened at ``t`` (s): the LED is on for ``led_hold`` s."""
+        self._led_until = t + self.s.led_hold
+
     def step(self, t: float, prediction: float, auto_switch: bool) -> tuple[float, float]:
         """At ``t`` (s): the switch prediction and whether an automatic switch just happened."""
         if not self.s.enabled:
             return 0.0, 0.0
         if auto_switch:
-            self._led_until = t + self.s.led_hold
+            self.auto_switch(t)
         p = prediction if math.isfinite(prediction) else 0.0
         vibration = 0.0 if p < self.s.floor else min(1.0, self.s.gain * p)
         return vibration, 1.0 if t < self._led_until else 0.0

@@ -47,7 +47,7 @@ class HapticNode(Node):
         subs = [self.create_subscription(Joy, topics.AUTONOMOUS_SWITCH, self.on_prediction, STEP_QOS),
                 self.create_subscription(DiagnosticArray, topics.SWITCHING_STATE, self.on_state,
                                          STEP_QOS)]
-        self._auto_pending = False
+        self._last_prediction = float("nan")
         if self.lockstep:
             self.pump = SubscriptionPump(self, subs)
 
@@ -56,15 +56,17 @@ class HapticNode(Node):
         if self.lockstep:
             self._put("prediction", msg, p)
         else:
-            auto, self._auto_pending = self._auto_pending, False
-            self.run(stamp_ns(msg.header.stamp), p, auto)
+            self._last_prediction = p
+            self.run(stamp_ns(msg.header.stamp), p, False)
 
     def on_state(self, msg: DiagnosticArray) -> None:
         auto = key_values(msg).get("cue_kind") == "auto"
         if self.lockstep:
             self._put("state", msg, auto)
-        else:
-            self._auto_pending |= auto
+        elif auto:  # real time: light the LED now, with the last prediction's vibration
+            t_ns = stamp_ns(msg.header.stamp)
+            self.mapper.auto_switch(t_ns / NS_PER_S)
+            self.run(t_ns, self._last_prediction, False)
 
     def _put(self, name, msg, value) -> None:
         self.inputs.put(name, stamp_ns(msg.header.stamp), value)

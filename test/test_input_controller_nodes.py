@@ -148,9 +148,10 @@ def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path, s
                        120.0, "40 s of simulated time")
         # our other subscriptions may match later than joint_states (discovery takes up to
         # a few seconds); transient-local history then brings what they missed
-        ros.spin_until(lambda: all(c.items and stamp_ns(c.last().header.stamp) >= 39.9e9
+        # step 799 (39.95 s) was answered before joint_states(800) existed; wait for it
+        ros.spin_until(lambda: all(c.items and stamp_ns(c.last().header.stamp) >= 39.95e9
                                    for c in (states, commands)), DISCOVERY_S,
-                       "switching state and user commands")
+                       "switching state and user commands of step 799")
         manual = int(key_values(states.last())["manual_switches"])
         ros.spin_until(lambda: sum(m.status[0].name == "switch" for _, m in events.items)
                        >= manual - 1, DISCOVERY_S, "every switch event")

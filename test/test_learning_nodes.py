@@ -57,21 +57,24 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
     try:
         with node_process("bento_control.haptic_node", params, tmp_path, "haptic",
                           params_file=config_file("paper")) as (proc, log):
-            ros.spin_until(lambda: pred.get_subscription_count() >= 1, DISCOVERY_S, "haptic node")
+            ros.spin_until(lambda: pred.get_subscription_count() >= 1
+                           and state.get_subscription_count() >= 1
+                           and feedback.sub.get_publisher_count() >= 1, DISCOVERY_S, "haptic node")
 
-            def send(p, auto=False):
-                now = ros.node.get_clock().now().nanoseconds
-                if auto:
-                    state.publish(diagnostic_array(now, "switching_controller", {"cue_kind": "auto"}))
-                    ros.spin_for(0.05)
+            def send(p, auto=False):  # one at a time, each answered before the next
+                if auto:  # real time: the LED lights at once, with the last vibration
+                    n = len(feedback.items)
+                    state.publish(diagnostic_array(ros.node.get_clock().now().nanoseconds,
+                                                   "switching_controller", {"cue_kind": "auto"}))
+                    ros.spin_until(lambda: len(feedback.items) > n, 5.0, "the LED message")
+                n = len(feedback.items)
                 msg = Joy(axes=[p, 0.3], buttons=[0, 0])
                 msg.header.stamp = ros.node.get_clock().now().to_msg()
                 pred.publish(msg)
-                ros.spin_for(0.1)
+                ros.spin_until(lambda: len(feedback.items) > n, 5.0, "the feedback message")
             send(0.5)
             send(0.02)
             send(0.8, auto=True)
-            ros.spin_until(lambda: len(feedback.items) >= 3, 5.0, "three feedback messages")
             deadline = time.monotonic() + 3.0
             while lines.count(b"\n") < 3 and time.monotonic() < deadline:
                 try:
@@ -83,11 +86,13 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
         os.close(slave)
         ros.node.destroy_publisher(pred)
         ros.node.destroy_publisher(state)
-    assert [parse_line(l) for l in lines.splitlines(keepends=True)[:3]] == [(128, 0), (0, 0), (204, 1)]
+    assert [parse_line(l) for l in lines.splitlines(keepends=True)[:4]] == \
+        [(128, 0), (0, 0), (0, 1), (204, 1)]
     first = feedback.items[0][1].array
     assert (first[0].type, first[0].intensity) == (JoyFeedback.TYPE_RUMBLE, pytest.approx(0.5))
     assert first[1].type == JoyFeedback.TYPE_LED and first[1].intensity == 0.0
     assert feedback.items[2][1].array[1].intensity == 1.0
+    assert feedback.items[3][1].array[1].intensity == 1.0
     assert rumble.items and rumble.items[0][1].intensity == pytest.approx(0.5)
 
 
