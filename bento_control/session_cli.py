@@ -1,7 +1,8 @@
 """``bento session``: a whole session without ROS (bento_sim.session), for quick studies.
 
     bento session [--task experiment1|experiment2] [--method static|adaptive|autonomous]
-                  [--feedback] [--seconds S] [--seeds 0-9] [--plot FILE.png] [--json]
+                  [--feedback] [--seconds S] [--seeds 0-9] [--position-noise SD]
+                  [--plot FILE.png] [--json]
 
 Prints, per seed, switches, sequences and (Experiment 1 with autonomous switching) the
 manual visits at the right end before the first automatic switch there and the number of
@@ -55,13 +56,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--feedback", action="store_true")
     parser.add_argument("--seconds", type=float, default=600.0)
     parser.add_argument("--seeds", default="0")
+    parser.add_argument("--position-noise", type=float, default=0.0,
+                        help="std of joint position measurement noise (rad; gripper m)")
     parser.add_argument("--plot")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     from bento_sim.session import learn_and_unlearn, run
     rows = []
     for i, seed in enumerate(parse_seeds(args.seeds)):
-        r = run(args.task, args.seconds, seed, method=args.method, feedback=args.feedback)
+        r = run(args.task, args.seconds, seed, method=args.method, feedback=args.feedback,
+                position_noise=args.position_noise)
         events = r.controller.list.events
         row = {"seed": seed, "duration_s": round(r.trace["t"][-1] + 0.05, 2),
                "manual_switches": sum(e.kind == "manual" for e in events),

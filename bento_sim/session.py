@@ -30,16 +30,17 @@ class SessionResult:
 
 def run(task: str = "experiment2", seconds: float = 60.0, seed: int = 0,
         params: UserParams = UserParams(), method: str = "static", feedback: bool = False,
-        predictor_kw: dict | None = None) -> SessionResult:
+        predictor_kw: dict | None = None, position_noise: float = 0.0) -> SessionResult:
     """Run ``seconds`` of simulated time (or until the task is done).
 
     ``trace`` keys: ``t``, ``prediction`` (the deciding GVF's), ``head``, ``request``,
     ``vibration``, ``selected``, ``auto`` (an automatic switch in this step).
+    ``position_noise``: std of the arm's position measurement noise (rad, gripper m).
     """
     from bento_learning.adaptive import AdaptiveSwitching
     from bento_learning.autonomous import AutonomousSwitching
 
-    sim = ArmSim(seed=seed)
+    sim = ArmSim(seed=seed, position_noise=position_noise)
     try:
         controller = SwitchingController(method, JOINTS, sim.max_velocity.tolist())
         user = SimUser(JOINTS, sim.lower, sim.upper, task=task, seed=seed, params=params)
