@@ -6,9 +6,10 @@ One call of :meth:`SwitchingController.step` per control step, in this order:
    (rad/s; gripper m/s) the switching list hears ``moved`` (ends a switching sequence);
 2. the learner's ranking (adaptive and autonomous methods) is adopted for the next freeze;
 3. an autonomous-switch request (autonomous method) is accepted only while the arm is still
-   (every joint below its threshold) and the user has not switched yet in the current
-   sequence — i.e. no sequence is open, so at most one per sequence, since the automatic
-   switch itself opens one; it switches to the highest-ranked joint other than the selected;
+   (every joint's measured speed known and below its threshold) and the user has not
+   switched yet in the current sequence — no sequence is open (so at most one per
+   sequence, since the automatic switch itself opens one) and the user is not pressing in
+   this step; it switches to the highest-ranked joint other than the selected;
 4. a rising edge of the switch button is a manual press;
 5. the selected joint gets ``proportional * max_velocity``, the others 0. A non-finite
    proportional value counts as 0.
@@ -68,23 +69,25 @@ class SwitchingController:
              ranking: Sequence[str] | None = None, auto_request: bool = False) -> StepResult:
         """One control step at ``t`` (s); see the module docstring for the order."""
         speed = np.abs(np.asarray(joint_velocity, dtype=float))
-        moving = speed > self.move_threshold
-        self.arm_moving = bool(moving.any())
+        moving = speed > self.move_threshold  # NaN: not moving (cannot end a sequence) ...
+        still = bool((speed <= self.move_threshold).all())  # ... and not still either
+        self.arm_moving = not still
         if moving[self.joints.index(self.list.selected)]:
             self.list.moved(t)
         if ranking is not None and self.method != "static":
             self.list.set_order(ranking)
         n_events = len(self.list.events)
+        pressed = bool(button) and not self._button
+        self._button = bool(button)
         rejected = False
         if auto_request and self.method == "autonomous":
-            if self.arm_moving or self.list.sequences.in_sequence:
+            # the user pressing in this very step has switched already: no switch for them
+            if not still or pressed or self.list.sequences.in_sequence:
                 rejected = True
             else:
                 order = self.list.ranking or self.joints
                 target = next(j for j in order if j != self.list.selected)
                 self.list.auto_switch(target, t)
-        pressed = bool(button) and not self._button
-        self._button = bool(button)
         if pressed:
             self.list.press(t)
         nonfinite = not math.isfinite(proportional)

@@ -17,6 +17,7 @@ command is answered at once; no user command for ``command_timeout`` s -> veloci
 """
 from __future__ import annotations
 
+import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -127,7 +128,7 @@ class ControllerNode(Node):
         t = t_ns / NS_PER_S
         proportional, button = user
         result = self.core.step(t, proportional, button,
-                                joint_velocity if joint_velocity is not None else [0.0] * 5,
+                                joint_velocity if joint_velocity is not None else [math.nan] * 5,
                                 ranking, auto)
         if result.nonfinite_input:
             self.counters["nonfinite_inputs"] += 1

@@ -2,7 +2,7 @@
 
 In:  /bento/learning/autonomous_switch (sensor_msgs/Joy: axes[0] = the switch prediction
      of the last-moved joint's GVF — the one that decides), /bento/switching/state (its
-     ``cue_kind`` tells an automatic switch).
+     ``step_switches`` tell an automatic switch).
 Out: /bento/feedback/haptic (sensor_msgs/JoyFeedbackArray: RUMBLE id 0 with the vibration
      intensity, LED id 0 on after an automatic switch), /bento/feedback/vibration (its
      stamped twin, sensor_msgs/Joy: axes = [vibration, led], which lockstep consumers such
@@ -11,7 +11,9 @@ Out: /bento/feedback/haptic (sensor_msgs/JoyFeedbackArray: RUMBLE id 0 with the 
      protocol line per step to a vibration-motor board (see ``bento_control.haptic``).
 
 ``enabled: false`` is the paper's without-feedback condition (everything 0). Lockstep:
-step k is answered when the prediction of k and the switching state of k-1 are in.
+step k is answered when the prediction of k and the switching state of k-1 are in. Real
+time: each prediction is answered at once, an automatic switch lights the LED at once, and
+no prediction for ``stale_after`` s turns vibration and LED off.
 """
 from __future__ import annotations
 
@@ -25,7 +27,7 @@ from . import topics
 from .haptic import HapticMapper, HapticSettings, serial_line
 from .lockstep import StepInputs
 from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, key_values, main_for, set_stamp,
-                          stamp_ns)
+                          stamp_ns, steady_timer)
 
 
 class HapticNode(Node):
@@ -48,25 +50,38 @@ class HapticNode(Node):
                 self.create_subscription(DiagnosticArray, topics.SWITCHING_STATE, self.on_state,
                                          STEP_QOS)]
         self._last_prediction = float("nan")
+        self.stale_after = d("stale_after", 0.25).value
+        self._last_input, self._stale = time.monotonic(), False
         if self.lockstep:
             self.pump = SubscriptionPump(self, subs)
+        else:
+            self.stale_timer = steady_timer(self, 0.05, self.check_stale)
 
     def on_prediction(self, msg: Joy) -> None:
         p = float(msg.axes[0]) if msg.axes else float("nan")
         if self.lockstep:
             self._put("prediction", msg, p)
         else:
-            self._last_prediction = p
+            self._last_prediction, self._last_input, self._stale = p, time.monotonic(), False
             self.run(stamp_ns(msg.header.stamp), p, False)
 
     def on_state(self, msg: DiagnosticArray) -> None:
-        auto = key_values(msg).get("cue_kind") == "auto"
+        auto = "auto:" in key_values(msg).get("step_switches", "")  # any automatic switch
         if self.lockstep:
             self._put("state", msg, auto)
         elif auto:  # real time: light the LED now, with the last prediction's vibration
             t_ns = stamp_ns(msg.header.stamp)
             self.mapper.auto_switch(t_ns / NS_PER_S)
             self.run(t_ns, self._last_prediction, False)
+
+    def check_stale(self) -> None:
+        """Real time: no prediction for stale_after s -> vibration and LED off (once)."""
+        if not self._stale and time.monotonic() - self._last_input > self.stale_after:
+            self._stale = True
+            self._last_prediction = float("nan")
+            self.mapper.auto_switch(-float("inf"))  # LED off
+            self.get_logger().warning(f"haptic: no prediction for {self.stale_after} s: off")
+            self.run(self.get_clock().now().nanoseconds, float("nan"), False)
 
     def _put(self, name, msg, value) -> None:
         self.inputs.put(name, stamp_ns(msg.header.stamp), value)

@@ -164,7 +164,7 @@ class InputNode(Node):
         if not self.lost or now >= self._next_connect:
             try:
                 if self.source == "gamepad":
-                    pressed = self.device.poll() > 0
+                    pressed = self.device.poll()  # a count: each press reaches the controller
                     p = self.device.proportional
                     env = self.envelope.update(p)
                 else:
@@ -183,7 +183,7 @@ class InputNode(Node):
                 p, pressed, env = 0.0, False, self.envelope.update(0.0)
         self.publish(now_ns, p, pressed, env)
 
-    def publish(self, t_ns: int, p: float, pressed: bool, env) -> None:
+    def publish(self, t_ns: int, p: float, pressed: int, env) -> None:
         # a press is buttons[0] = 1 for one message; presses that come back to back wait
         # for a release in between, so the controller sees every edge
         self._pending += int(pressed)

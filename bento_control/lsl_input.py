@@ -31,8 +31,8 @@ class LslEmgSource:
         name: stream name to resolve (preferred); else ``stream_type`` (e.g. 'EMG').
         channel_map: indices of the flexor, extensor and switch channels in the stream.
         resolve_timeout: s to look for the stream on each (re)connect attempt.
-        stale_after: s without samples after which the command is 0 (before liblsl notices
-            a lost stream, which can take longer).
+        stale_after: s without samples after which the stream counts as lost (before
+            liblsl notices, which can take longer): command 0 and reconnect.
     """
 
     def __init__(self, processor: EmgProcessor, name: str = "", stream_type: str = "EMG",
@@ -58,10 +58,15 @@ class LslEmgSource:
             raise StreamLost(f"no LSL stream with {self.query}")
         info = found[0]
         if max(self.channel_map) >= info.channel_count():
-            raise ValueError(f"LSL stream {info.name()!r} has {info.channel_count()} channels; "
+            raise StreamLost(f"LSL stream {info.name()!r} has {info.channel_count()} channels; "
                              f"channel_map {self.channel_map} needs more")
+        rate = self.processor.s.rate
+        if info.nominal_srate() > 0 and abs(info.nominal_srate() - rate) > 0.01 * rate:
+            raise StreamLost(f"LSL stream {info.name()!r} runs at {info.nominal_srate():g} Hz "
+                             f"but emg.rate is {rate:g} Hz (windows would be wrong)")
         self.inlet = pylsl.StreamInlet(info, max_buflen=2, recover=False)
         self.inlet.open_stream(timeout=self.resolve_timeout)
+        self._last_data = time.monotonic()
 
     def poll(self) -> tuple[float, bool, np.ndarray]:
         """Process everything received; (proportional, switch pressed, motion envelopes)."""
@@ -74,8 +79,10 @@ class LslEmgSource:
             raise StreamLost(f"LSL stream with {self.query} lost") from err
         now = time.monotonic()
         if not samples:
-            if now - self._last_data > self.stale_after:  # a gap in the data: no command
-                return 0.0, False, np.zeros(2)
+            if now - self._last_data > self.stale_after:  # a gap in the data: lost
+                self.close()
+                raise StreamLost(f"no samples from the LSL stream with {self.query} "
+                                 f"for {self.stale_after} s")
             return self._last[0], False, self._last[1]
         chunk = np.asarray(samples, dtype=float)[:, self.channel_map]
         p, pressed, env = self.processor.update(chunk)

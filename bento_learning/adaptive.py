@@ -54,6 +54,7 @@ class AdaptiveSwitching:
         if not np.isfinite(v).all():
             self.skipped += 1
             self._x_prev = None
+            self.td.gamma = 0.0  # the next update decays the old trace to 0: start afresh
             return AdaptiveOutput(np.full(len(self.joints), np.nan), list(self.joints), True)
         x = self.coder.indices(v)
         self.touched.update(x.tolist())

@@ -16,8 +16,8 @@ Signals of the transition S_{i-1} -> S_i, for GVF j (one per joint):
 * rho_{i-1}[j] = 1 if a sequence was open after step i-1 and began with joint j, else 0
   (target policy "always switch if not switching": it agrees with the user only inside a
   switching sequence);
-* gamma_i = 1 if a sequence is open after step i, else 0 (gamma = 1 from the beginning of
-  a sequence until a joint is selected and moved);
+* gamma_i = 1 if a sequence is open after step i and none ended at step i, else 0
+  (gamma = 1 from the beginning of a sequence until a joint is selected and moved);
 * Z_i[j] = 1 if a sequence ended at step i, began with joint j, and the joint moved at its
   end differs from j; else 0 (one step at the end of the sequence).
 
@@ -72,8 +72,13 @@ class SwitchQuestion:
         self._open_prev = False
         self._start_prev: str | None = None
 
-    def observe(self, t: float, velocity, switches: Sequence[tuple[str, str, str]]) -> QuestionSignals:
-        """Step i: velocities of S_i and the switches (kind, from, to) made in step i."""
+    def observe(self, t: float, velocity, switches: Sequence[tuple[str, str, str]],
+                selected_after: str | None = None) -> QuestionSignals:
+        """Step i: velocities of S_i and the switches (kind, from, to) made in step i.
+
+        ``selected_after``: the controller's selected joint after step i, when known (from
+        the switching state); it corrects a tracker that joined late or was restarted.
+        """
         speed = np.abs(np.asarray(velocity, float))
         moving = bool(speed[self.joints.index(self.selected)] > self.move_threshold[
             self.joints.index(self.selected)])  # NaN compares False: not moving
@@ -83,6 +88,8 @@ class SwitchQuestion:
         for kind, from_joint, to_joint in switches:
             self.tracker.switch(kind, from_joint, to_joint, t)
             self.selected = to_joint
+        if selected_after in self.joints:
+            self.selected = selected_after
         n = len(self.joints)
         rho = np.zeros(n)
         if self._open_prev:
@@ -93,7 +100,9 @@ class SwitchQuestion:
         open_now = self.tracker.in_sequence
         self._open_prev = open_now
         self._start_prev = self.tracker.current.start_joint if open_now else None
-        return QuestionSignals(z, 1.0 if open_now else 0.0, rho, ended)
+        # a sequence that ended here ends its episode, even if a new one opened in this step
+        gamma = 0.0 if ended is not None else float(open_now)
+        return QuestionSignals(z, gamma, rho, ended)
 
 
 @dataclass
@@ -135,13 +144,14 @@ class AutonomousSwitching:
         self.requests = 0
 
     def step(self, k: int, t_prev: float, switches_prev, position, velocity, effort,
-             envelopes) -> Decision:
+             envelopes, selected_prev: str | None = None) -> Decision:
         """Predictor step k: the switches of step k-1 (at t_prev s) and the sample S_k.
 
-        Learns the transition S_{k-2} -> S_{k-1}, then decides on S_k.
+        Learns the transition S_{k-2} -> S_{k-1}, then decides on S_k. ``selected_prev``:
+        the controller's selected joint after step k-1, if known.
         """
         if self._velocity_prev is not None:
-            sig = self.question.observe(t_prev, self._velocity_prev, switches_prev)
+            sig = self.question.observe(t_prev, self._velocity_prev, switches_prev, selected_prev)
             x_a, x_b = self._x.get(k - 2), self._x.get(k - 1)
             if x_a is not None and x_b is not None:
                 delta = self.gtd.update(x_a, sig.cumulant, sig.gamma, x_b, sig.rho_prev)
@@ -156,6 +166,7 @@ class AutonomousSwitching:
         if not np.isfinite(v).all():
             self.skipped += 1
             self._x[k] = None
+            self.gtd.gamma = 0.0  # the next update decays the old trace to 0: start afresh
             nan = np.full(len(self.joints), np.nan)
             return Decision(nan, self.ude.value, thresholds, head, float("nan"), False, True)
         x = self.coder.indices(v)

@@ -113,7 +113,8 @@ class _LearnerNode(Node):
                                        on_error=self.get_logger().error)
 
     def take(self, name: str, msg, value) -> None:
-        self.last_input = time.monotonic()
+        if name == "joints":  # the arm is what makes predictions current
+            self.last_input = time.monotonic()
         if not self.lockstep:
             self.latest[name] = value
             if name == self.inputs.current[0]:
@@ -178,8 +179,8 @@ class SwitchingLearnerNode(_LearnerNode):
     def restore(self, learner, extra) -> None:
         self.model.td = learner
         self.model.touched = set(extra.get("touched", []))
-        x = extra.get("x_prev")
-        self.model._x_prev = None if x is None else np.asarray(x, dtype=np.int64)
+        x = extra.get("x_prev")  # lockstep: the next step continues the same transition
+        self.model._x_prev = None if x is None or not self.lockstep else np.asarray(x, dtype=np.int64)
 
     def run(self, t_ns: int, inputs) -> None:
         js = inputs["joints"]
@@ -214,6 +215,7 @@ class SwitchPredictorNode(_LearnerNode):
         self.k = 0
         self.last_t_ns = None
         self.pending_switches: list = []
+        self.selected: str | None = None
         self.setup_checkpoints()
         if self.lockstep:
             self.pump = SubscriptionPump(self, subs)
@@ -221,11 +223,13 @@ class SwitchPredictorNode(_LearnerNode):
             self.stale_timer = steady_timer(self, self.dt_ns / NS_PER_S, self.check_stale)
 
     def on_state(self, msg: DiagnosticArray) -> None:
-        switches = parse_switches(key_values(msg).get("step_switches", ""))
+        values = key_values(msg)
+        switches = parse_switches(values.get("step_switches", ""))
         if self.lockstep:
-            self.take("state", msg, switches)
+            self.take("state", msg, (switches, values.get("selected")))
         else:
             self.pending_switches += switches
+            self.selected = values.get("selected")
 
     def learner_and_config(self):
         return self.model.gtd, self.model.coder.config
@@ -243,13 +247,14 @@ class SwitchPredictorNode(_LearnerNode):
     def run(self, t_ns: int, inputs) -> None:
         js, env = inputs["joints"], inputs.get("envelope")
         if self.lockstep:
-            switches = inputs["state"] or []
+            switches, selected = inputs["state"] or ([], None)
         else:
             switches, self.pending_switches = self.pending_switches, []
+            selected = self.selected
         if env is None or len(env) != 2:
             env = [math.nan, math.nan]
         d = self.model.step(self.k, (t_ns - self.dt_ns) / NS_PER_S, switches, js.position,
-                            js.velocity, js.effort, env)
+                            js.velocity, js.effort, env, selected)
         self.k += 1
         self.last_t_ns = t_ns
         self.note_bad(d.stale, "joint state or envelope")

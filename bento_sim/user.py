@@ -212,11 +212,11 @@ class SimUser:
             return Intent(proportional=self._push())
         if self._mode == "decide":
             self._auto_seen |= auto
+            if auto and s.vibration is None and self._at - s.t <= self.p.commit_time \
+                    and self.rng.random() < self.p.err_p:
+                return self._press(s.t)  # already committed to pressing: presses anyway
             if auto and self.selected == joint:
                 self._at = self._reaction(s.t)  # take the gift after a reaction time
-            elif auto and s.vibration is None and self._at - s.t <= self.p.commit_time \
-                    and self.rng.random() < self.p.err_p:
-                return self._press(s.t)  # already committed: presses anyway (error)
             if s.t < self._at:
                 return Intent()
             if self.selected == joint:

@@ -79,3 +79,18 @@ def test_bad_rankings_and_configuration():
         SwitchingController("telepathic")
     with pytest.raises(ValueError, match="max_velocity"):
         SwitchingController(max_velocity=[1.0, 2.0])
+
+
+def test_a_press_in_the_same_step_beats_the_automatic_switch():
+    c = SwitchingController("autonomous")
+    r = c.step(0.0, 0.0, True, STILL, RANK, auto_request=True)
+    assert r.auto_rejected and [(e.kind, e.to_joint) for e in r.events] == [("manual", "gripper")]
+
+
+def test_unknown_velocities_are_neither_moving_nor_still():
+    c = SwitchingController("autonomous")
+    c.step(0.0, 0.0, True, STILL)  # a sequence opens
+    c.step(0.05, 0.0, False, [math.nan] * 5)
+    assert c.list.sequences.in_sequence  # NaN did not end it
+    c.step(0.1, 0.0, False, [0.0, 0.3, 0, 0, 0])  # elbow moves: ends
+    assert c.step(0.15, 0.0, False, [math.nan] * 5, RANK, auto_request=True).auto_rejected

@@ -61,6 +61,21 @@ def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect
         assert commands.last().axes[0] == 0.0 and proc.poll() is None
 
 
+def test_an_lsl_stream_at_the_wrong_rate_or_too_narrow_is_refused_not_crashed():
+    from bento_control.emg import Calibration, EmgProcessor
+    from bento_control.lsl_input import LslEmgSource, StreamLost
+    name = f"bento-test-{uuid.uuid4().hex[:8]}"
+    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "EMG", 4, 200, "float32", name))
+    cal = Calibration((0.02,) * 3, (0.8,) * 3)
+    with pytest.raises(StreamLost, match="200 Hz but emg.rate is 1000 Hz"):
+        LslEmgSource(EmgProcessor(cal), name=name).connect()
+    with pytest.raises(StreamLost, match="4 channels"):
+        LslEmgSource(EmgProcessor(cal), name=name, channel_map=(0, 1, 7)).connect()
+    with pytest.raises(StreamLost, match="no LSL stream"):
+        LslEmgSource(EmgProcessor(cal), name="nobody-streams-this", resolve_timeout=0.2).connect()
+    del outlet
+
+
 def test_gamepad_fifo_drives_the_command_and_unplugging_gives_zero(ros, collect, tmp_path):
     fifo = tmp_path / "event-pad"
     os.mkfifo(fifo)

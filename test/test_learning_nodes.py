@@ -65,7 +65,8 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
                 if auto:  # real time: the LED lights at once, with the last vibration
                     n = len(feedback.items)
                     state.publish(diagnostic_array(ros.node.get_clock().now().nanoseconds,
-                                                   "switching_controller", {"cue_kind": "auto"}))
+                                                   "switching_controller",
+                                                   {"step_switches": "auto:shoulder>gripper"}))
                     ros.spin_until(lambda: len(feedback.items) > n, 5.0, "the LED message")
                 n = len(feedback.items)
                 msg = Joy(axes=[p, 0.3], buttons=[0, 0])

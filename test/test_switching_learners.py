@@ -173,3 +173,20 @@ def test_adaptive_ranking_learns_which_joint_comes_next():
     others = [j for j in out_pause.ranking if j != "shoulder"]
     assert others[0] == "gripper"
     assert out_pause.predictions[4] > 3 * max(out_pause.predictions[1:4])
+
+
+def test_an_ended_sequence_ends_its_episode_even_if_another_opens_in_the_same_step():
+    q = SwitchQuestion()
+    q.observe(0.0, STILL, [("manual", "shoulder", "gripper")])  # sequence opens
+    sig = q.observe(0.05, moving(4), [("manual", "gripper", "shoulder")])  # ends, new opens
+    assert sig.cumulant[0] == 1 and sig.gamma == 0.0 and q.tracker.in_sequence
+    nxt = q.observe(0.1, STILL, [])
+    assert nxt.rho_prev[4] == 1 and nxt.gamma == 1.0  # the new one, begun with the gripper
+
+
+def test_the_switching_state_corrects_a_late_tracker():
+    q = SwitchQuestion()  # believes the shoulder is selected
+    q.observe(0.0, STILL, [], selected_after="gripper")
+    assert q.selected == "gripper"
+    q.observe(0.05, moving(4), [])
+    assert q.last_moved == "gripper"

@@ -96,3 +96,12 @@ def test_bad_task_and_parameters():
         SimUser(JOINTS, LOWER, UPPER, task="juggling")
     with pytest.raises(ValueError, match="unknown parameters"):
         UserParams.from_mapping({"reaction_median": 0.4, "patience": 3})
+
+
+def test_without_feedback_a_committed_user_presses_over_a_correct_automatic_switch():
+    user = waiting_user(err_p=1.0, reaction_spread=0.0, reaction_median=0.4)
+    t = 0.0
+    while t < 0.3:  # reacting; the press is due at 0.4 s
+        assert not user.step(perceive(t)).press
+        t += 0.05
+    assert user.step(perceive(t, cue="shoulder")).press  # 0.05 s before it: too late to stop
