@@ -36,7 +36,7 @@ setup(
         "matplotlib>=3.8",
     ],
     extras_require={
-        "test": ["pytest>=8", "hypothesis>=6.100"],
+        "test": ["pytest>=8", "hypothesis>=6.100", "rosbags>=0.10", "mcap-ros2-support>=0.5"],
     },
     package_data={"bento_sim": ["urdf/*.urdf"]},
     zip_safe=False,
