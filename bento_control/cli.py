@@ -3,6 +3,7 @@
     bento bench [--json] ...    time one learning tick (see bento_learning.bench)
     bento demo ...              show the learners on a scripted task (bento_learning.demo)
     bento session ...           a whole simulated session without ROS (bento_control.session_cli)
+    bento bag info|recover PATH rosbag2-compatible MCAP bags (bento_control.bag)
 
 Verbs are imported only when used, so ``bento --help`` is fast and ROS-free.
 """
@@ -17,6 +18,7 @@ import sys
 VERBS = {
     "bench": ("bento_learning.bench", "time one full learning tick against a dense reference"),
     "demo": ("bento_learning.demo", "show both GVF sets learning a scripted switching task"),
+    "bag": ("bento_control.bag.cli", "bag info / recover (rosbag2-compatible MCAP)"),
     "session": ("bento_control.session_cli", "a whole simulated session without ROS (quick studies, figures)"),
 }
 

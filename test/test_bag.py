@@ -1,5 +1,4 @@
 """Bag writing, reading, recovery and info; checked with rosbags and mcap-ros2-support."""
-import os
 import shutil
 
 import numpy as np
@@ -131,3 +130,20 @@ def test_info_reads_bags_written_by_rosbags(tmp_path, version):
     assert bag.message_count == 5 and bag.topics["/chatter"].type == "std_msgs/msg/String"
     assert "Count: 5" in format_info(bag)
     assert [t for _, _, t, _ in bag.messages()] == [0, 1000, 2000, 3000, 4000]
+
+
+def test_bento_bag_cli(tmp_path):
+    import subprocess
+    import sys
+    bag = write_bag(tmp_path / "c1", n=5)
+    run = lambda *a: subprocess.run([sys.executable, "-m", "bento_control.cli", "bag", *a],
+                                    capture_output=True, text=True, timeout=120)
+    out = run("info", str(bag))
+    assert out.returncode == 0 and "Messages:          15" in out.stdout
+    bad = run("info", str(tmp_path / "missing"))
+    assert bad.returncode == 1 and "no such bag" in bad.stderr and "Traceback" not in bad.stderr
+    data = (bag / "c1_0.mcap").read_bytes()
+    (bag / "c1_0.mcap").write_bytes(data[: len(data) // 2])
+    rec = run("recover", str(bag))
+    assert rec.returncode == 0 and "recovered" in rec.stdout
+    assert run("nonsense").returncode == 2
