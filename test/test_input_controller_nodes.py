@@ -153,23 +153,33 @@ def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path, s
     states = collect(DiagnosticArray, topics.SWITCHING_STATE)
     events = collect(DiagnosticArray, topics.SWITCHING_EVENT)
     commands = collect(Joy, topics.USER_COMMAND)
-    with node_process("bento_sim.node", {"expected_subscribers": 3}, tmp_path, "arm",
-                      params_file=config_file("sim")), \
-            node_process("bento_control.input_node", {"seed": 4, "source": source}, tmp_path, "input",
-                         params_file=config_file("input")), \
+    # everything else first; the arm (the clock) last, once our subscriptions are matched
+    with node_process("bento_control.input_node", {"seed": 4, "source": source}, tmp_path,
+                      "input", params_file=config_file("input")), \
             node_process("bento_control.controller_node", {}, tmp_path, "controller",
                          params_file=config_file("controller")):
-        ros.spin_until(lambda: joints.items and stamp_ns(joints.last().header.stamp) >= 40e9,
-                       120.0, "40 s of simulated time")
-        # our other subscriptions may match later than joint_states (discovery takes up to
-        # a few seconds); transient-local history then brings what they missed
-        # step 799 (39.95 s) was answered before joint_states(800) existed; wait for it
-        ros.spin_until(lambda: all(c.items and stamp_ns(c.last().header.stamp) >= 39.95e9
-                                   for c in (states, commands)), DISCOVERY_S,
-                       "switching state and user commands of step 799")
-        manual = int(key_values(states.last())["manual_switches"])
-        ros.spin_until(lambda: sum(m.status[0].name == "switch" for _, m in events.items)
-                       >= manual - 1, DISCOVERY_S, "every switch event")
+        ros.spin_until(lambda: all(c.sub.get_publisher_count() >= 1
+                                   for c in (states, events, commands)), DISCOVERY_S,
+                       "input and controller publishers")
+        with node_process("bento_sim.node", {"expected_subscribers": 3}, tmp_path, "arm",
+                          params_file=config_file("sim")):
+            run_until_40_s(ros, joints, states, commands, events)
+    check_closed_loop(joints, states, events, commands)
+
+
+def run_until_40_s(ros, joints, states, commands, events):
+    ros.spin_until(lambda: joints.items and stamp_ns(joints.last().header.stamp) >= 40e9,
+                   120.0, "40 s of simulated time")
+    # step 799 (39.95 s) was answered before joint_states(800) existed; wait for it
+    ros.spin_until(lambda: all(c.items and stamp_ns(c.last().header.stamp) >= 39.95e9
+                               for c in (states, commands)), DISCOVERY_S,
+                   "switching state and user commands of step 799")
+    manual = int(key_values(states.last())["manual_switches"])
+    ros.spin_until(lambda: sum(m.status[0].name == "switch" for _, m in events.items)
+                   >= manual - 1, DISCOVERY_S, "every switch event")
+
+
+def check_closed_loop(joints, states, events, commands):
     stamps = [stamp_ns(m.header.stamp) for _, m in joints.items]
     assert stamps[:801] == [k * 50_000_000 for k in range(801)]  # every step, in order
     shoulder = [m.position[0] for _, m in joints.items]

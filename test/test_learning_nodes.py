@@ -173,20 +173,24 @@ def test_the_whole_loop_learns_to_switch_and_the_vibration_comes_first(ros, coll
     haptic = collect(JoyFeedbackArray, topics.HAPTIC)
     events = collect(DiagnosticArray, topics.SWITCHING_EVENT)
     paper = config_file("paper")
-    with node_process("bento_sim.node", {"expected_subscribers": 5}, tmp_path, "arm",
-                      params_file=config_file("sim")), \
-            node_process("bento_control.input_node", {"task": "experiment1", "feedback": True},
-                         tmp_path, "input", params_file=config_file("input")), \
+    # everything else first; the arm (the clock) last, once our subscriptions are matched
+    with node_process("bento_control.input_node", {"task": "experiment1", "feedback": True},
+                      tmp_path, "input", params_file=config_file("input")), \
             node_process("bento_control.controller_node", {"method": "autonomous"}, tmp_path,
                          "controller", params_file=config_file("controller")), \
             node_process("bento_learning.learner_node", {}, tmp_path, "learner", params_file=paper), \
             node_process("bento_learning.predictor_node", {}, tmp_path, "predictor", params_file=paper), \
             node_process("bento_control.haptic_node", {}, tmp_path, "haptic", params_file=paper):
-        ros.spin_until(lambda: joints.items and stamp_ns(joints.last().header.stamp) >= 90e9,
-                       240.0, "90 s of simulated time")
-        ros.spin_until(lambda: all(c.items and stamp_ns(c.last().header.stamp) >= 89.9e9
-                                   for c in (ranking, prediction, vibration)), DISCOVERY_S,
-                       "learner, predictor and haptic outputs")
+        ros.spin_until(lambda: all(c.sub.get_publisher_count() >= 1
+                                   for c in (ranking, prediction, vibration, haptic, events)),
+                       DISCOVERY_S, "every node's publishers")
+        with node_process("bento_sim.node", {"expected_subscribers": 5}, tmp_path, "arm",
+                          params_file=config_file("sim")):
+            ros.spin_until(lambda: joints.items and stamp_ns(joints.last().header.stamp) >= 90e9,
+                           240.0, "90 s of simulated time")
+            ros.spin_until(lambda: all(c.items and stamp_ns(c.last().header.stamp) >= 89.9e9
+                                       for c in (ranking, prediction, vibration)), DISCOVERY_S,
+                           "learner, predictor and haptic outputs")
     assert len(haptic.items) >= 1790
     vib = {stamp_ns(m.header.stamp): m.axes[0] for _, m in vibration.items}
     assert sorted(vib)[:1790] == [k * DT for k in range(1790)]  # every step
