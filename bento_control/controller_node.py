@@ -70,7 +70,6 @@ class ControllerNode(Node):
         self._nonfinite_burst = False
         self._stale = False
         self.last_user = time.monotonic()
-        self.last_progress = time.monotonic()
         if self.lockstep:
             self.pump = SubscriptionPump(self, subs)
             self.check_timer = steady_timer(self, 0.5, self.check_lockstep)
@@ -117,11 +116,8 @@ class ControllerNode(Node):
             self._put("auto", msg, request)
 
     def _put(self, name: str, msg, value) -> None:
-        self.inputs.put(name, stamp_ns(msg.header.stamp), value)
-        while (ready := self.inputs.pop_ready()) is not None:
-            t_ns, v = ready
+        for t_ns, v in self.inputs.feed(name, stamp_ns(msg.header.stamp), value):
             self.run_step(t_ns, v["user"], v["joints"], v.get("ranking"), bool(v.get("auto")))
-            self.last_progress = time.monotonic()
 
     # -- the step -------------------------------------------------------------------------
     def run_step(self, t_ns: int, user, joint_velocity, ranking, auto: bool) -> None:
@@ -172,10 +168,8 @@ class ControllerNode(Node):
         self._stale = stale
 
     def check_lockstep(self) -> None:
-        if self.inputs.next_ns is not None and \
-                time.monotonic() - self.last_progress > self.lockstep_timeout:
-            raise NodeFailure(f"lockstep: step at {self.inputs.next_ns} ns still waits for "
-                              f"{self.inputs.missing()} after {self.lockstep_timeout} s")
+        if (stalled := self.inputs.stall(self.lockstep_timeout)) is not None:
+            raise NodeFailure(stalled)
 
 
 main = main_for(ControllerNode)

@@ -84,9 +84,7 @@ class HapticNode(Node):
             self.run(self.get_clock().now().nanoseconds, float("nan"), False)
 
     def _put(self, name, msg, value) -> None:
-        self.inputs.put(name, stamp_ns(msg.header.stamp), value)
-        while (ready := self.inputs.pop_ready()) is not None:
-            t_ns, v = ready
+        for t_ns, v in self.inputs.feed(name, stamp_ns(msg.header.stamp), value):
             self.run(t_ns, v["prediction"], bool(v["state"]))
 
     def run(self, t_ns: int, prediction: float, auto: bool) -> None:

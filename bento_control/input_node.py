@@ -133,9 +133,7 @@ class InputNode(Node):
                 return  # real time: keep an unconsumed cue
             self.latest[name] = value
             return
-        self.inputs.put(name, stamp_ns(msg.header.stamp), value)
-        while (ready := self.inputs.pop_ready()) is not None:
-            t_ns, v = ready
+        for t_ns, v in self.inputs.feed(name, stamp_ns(msg.header.stamp), value):
             self.user_step(t_ns, v["joints"], v["state"], v.get("vibration"))
 
     def user_step(self, t_ns: int, joints: JointState, cue, vibration) -> None:

@@ -7,6 +7,7 @@ starts (or restarts) mid-session joins at the step in progress.
 """
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable
 from typing import Any
 
@@ -22,6 +23,7 @@ class StepInputs:
         self._data: dict[str, dict[int, Any]] = {n: {} for n in self.current + self.previous}
         self.next_ns: int | None = None
         self._first = True
+        self.last_progress = time.monotonic()  #: when a step last completed (monotonic s)
 
     def start_at(self, stamp_ns: int) -> None:
         """Begin with the step at ``stamp_ns`` (e.g. after a checkpoint); older inputs are
@@ -55,7 +57,23 @@ class StepInputs:
                 del by_stamp[s]
         self._first = False
         self.next_ns = t + self.dt_ns
+        self.last_progress = time.monotonic()
         return t, out
+
+    def feed(self, name: str, stamp_ns: int, value: Any) -> list[tuple[int, dict[str, Any]]]:
+        """:meth:`put` one input; returns every step it completed, in order."""
+        self.put(name, stamp_ns, value)
+        ready = []
+        while (step := self.pop_ready()) is not None:
+            ready.append(step)
+        return ready
+
+    def stall(self, timeout_s: float) -> str | None:
+        """A message if a step has waited more than ``timeout_s`` s for its inputs, else None."""
+        if self.next_ns is None or time.monotonic() - self.last_progress <= timeout_s:
+            return None
+        return (f"lockstep: step at {self.next_ns} ns still waits for {self.missing()} "
+                f"after {timeout_s} s")
 
     def missing(self) -> list[str]:
         """Inputs the next step still waits for (for a loud timeout message)."""

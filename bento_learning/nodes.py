@@ -82,7 +82,6 @@ class _LearnerNode(Node):
         self.tiles = {"n_tiles": d("tiles", 6).value, "n_tilings": d("tilings", 4).value,
                       "memory": d("memory", 2**20).value, "seed": d("tile_seed", 0).value}
         self.inputs = StepInputs(current, previous, self.dt_ns)
-        self.last_progress = time.monotonic()
         if self.lockstep:
             self.lockstep_timer = steady_timer(self, 0.5, self.check_lockstep)
         self.latest: dict = {}
@@ -120,16 +119,12 @@ class _LearnerNode(Node):
             if name == self.inputs.current[0]:
                 self.run(self.get_clock().now().nanoseconds, self.latest)
             return
-        self.inputs.put(name, stamp_ns(msg.header.stamp), value)
-        while (ready := self.inputs.pop_ready()) is not None:
-            self.run(*ready)
-            self.last_progress = time.monotonic()
+        for t_ns, values in self.inputs.feed(name, stamp_ns(msg.header.stamp), value):
+            self.run(t_ns, values)
 
     def check_lockstep(self) -> None:
-        if self.inputs.next_ns is not None and \
-                time.monotonic() - self.last_progress > self.lockstep_timeout:
-            raise NodeFailure(f"lockstep: step at {self.inputs.next_ns} ns still waits for "
-                              f"{self.inputs.missing()} after {self.lockstep_timeout} s")
+        if (stalled := self.inputs.stall(self.lockstep_timeout)) is not None:
+            raise NodeFailure(stalled)
 
     def note_bad(self, bad: bool, what: str) -> None:
         if bad:

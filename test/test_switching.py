@@ -123,3 +123,16 @@ def test_step_inputs_wait_for_current_and_previous_and_can_start_later():
     s.put("joints", 50, "j5")
     s.put("state", 40, "s4")
     assert s.pop_ready() == (50, {"joints": "j5", "state": "s4"})
+
+
+def test_step_inputs_feed_returns_completed_steps_and_stall_names_what_is_missing():
+    from bento_control.lockstep import StepInputs
+    s = StepInputs(["joints"], ["state"], dt_ns=10)
+    assert s.stall(0.0) is None  # nothing started yet
+    assert s.feed("joints", 0, "j0") == [(0, {"joints": "j0", "state": None})]
+    assert s.feed("joints", 10, "j1") == []
+    s.last_progress -= 5.0  # as if 5 s had passed since step 0
+    assert s.stall(10.0) is None
+    assert s.stall(1.0) == "lockstep: step at 10 ns still waits for ['state@0'] after 1.0 s"
+    assert s.feed("state", 0, "s0") == [(10, {"joints": "j1", "state": "s0"})]
+    assert s.stall(1.0) is None
