@@ -19,6 +19,7 @@ import time
 
 import numpy as np
 
+from . import _kernels
 from .gtd import GTDLambda
 from .reference import DenseGTD, DenseTD
 from .synthetic import HIGH_11, HIGH_13, LOW_11, LOW_13, ScriptedTask, questions
@@ -64,20 +65,22 @@ def _run(tick_fn, learners, coders, ticks):
     return np.array(times) / 1e3, np.array(preds)
 
 
+def paper_learners(seed: int = 0):
+    """((11-input coder, 13-input coder), 5-head TD(lambda), 5-head GTD(lambda)) with the
+    paper's parameters over the synthetic stream's ranges."""
+    coders = (TileCoder(LOW_11, HIGH_11, memory=MEMORY, seed=seed),
+              TileCoder(LOW_13, HIGH_13, memory=MEMORY, seed=seed + 1))
+    return (coders, TDLambda(MEMORY, n_heads=HEADS, **TD_PARAMS),
+            GTDLambda(MEMORY, n_heads=HEADS, **GTD_PARAMS))
+
+
 def run(n_ticks: int = 3600, dense_ticks: int = 50, seed: int = 0) -> dict[str, float]:
     """Run the benchmark; returns the numbers it prints (times in microseconds)."""
     t0 = time.perf_counter()
-    coders = (TileCoder(LOW_11, HIGH_11, memory=MEMORY, seed=seed),
-              TileCoder(LOW_13, HIGH_13, memory=MEMORY, seed=seed + 1))
-    ticks = list(ScriptedTask(seed).ticks(n_ticks + 1))
-    td = TDLambda(MEMORY, n_heads=HEADS, **TD_PARAMS)
-    gtd = GTDLambda(MEMORY, n_heads=HEADS, **GTD_PARAMS)
-    # start-up: first calls load (or compile) the numba kernels; measured on throwaway learners
-    _run(_sparse_tick, (TDLambda(64, n_heads=HEADS, **TD_PARAMS),
-                        GTDLambda(64, n_heads=HEADS, **GTD_PARAMS)),
-         (TileCoder(LOW_11, HIGH_11, memory=64), TileCoder(LOW_13, HIGH_13, memory=64)),
-         ticks[:3])
+    _kernels.warm_up()  # start-up: load (or compile) the numba kernels
     startup_s = time.perf_counter() - t0
+    coders, td, gtd = paper_learners(seed)
+    ticks = list(ScriptedTask(seed).ticks(n_ticks + 1))
     sparse_us, sparse_pred = _run(_sparse_tick, (td, gtd), coders, ticks)
     dense = ([DenseTD(MEMORY, **TD_PARAMS) for _ in range(HEADS)],
              [DenseGTD(MEMORY, **GTD_PARAMS) for _ in range(HEADS)])

@@ -15,19 +15,13 @@ import sys
 
 import numpy as np
 
-from .bench import GAMMA_TD, GTD_PARAMS, HEADS, MEMORY, TD_PARAMS
-from .gtd import GTDLambda
-from .synthetic import HIGH_11, HIGH_13, JOINTS, LOW_11, LOW_13, ScriptedTask, questions
-from .td import TDLambda
-from .tiles import TileCoder
+from .bench import GAMMA_TD, paper_learners
+from .synthetic import JOINTS, ScriptedTask, questions
 
 
 def run(seed: int = 0, n_ticks: int = 3600, threshold: float = 0.3) -> list[dict]:
     """Learn over the stream; one record per switching span (at its first still step)."""
-    c11 = TileCoder(LOW_11, HIGH_11, memory=MEMORY, seed=seed)
-    c13 = TileCoder(LOW_13, HIGH_13, memory=MEMORY, seed=seed + 1)
-    td = TDLambda(MEMORY, n_heads=HEADS, **TD_PARAMS)
-    gtd = GTDLambda(MEMORY, n_heads=HEADS, **GTD_PARAMS)
+    (c11, c13), td, gtd = paper_learners(seed)
     ticks = list(ScriptedTask(seed).ticks(n_ticks))
     spans: list[dict] = []
     prev = ticks[0]
