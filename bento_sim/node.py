@@ -16,7 +16,9 @@ true: simulated time), ``dt`` (s), ``substeps``, ``seed``, ``watchdog_timeout`` 
 time: no joint moves on a command older than this; a step that would end past the deadline
 runs with every joint stopped), ``lockstep_timeout`` (s of wall
 time to wait for a step's command before failing), ``expected_subscribers`` (lockstep starts
-when joint_states has this many subscribers and the command topic a publisher).
+when joint_states has this many subscribers and the command topic a publisher),
+``recorder_lag_steps`` (lockstep: 0, or hold a step while the recorder's progress is more
+than this many steps behind, so a fast session slows down instead of losing messages).
 
 Lockstep (see DESIGN.md): joint_states(k) is stamped t_k = k·dt (integer ns) and follows
 /clock(t_k); the node steps to k+1 only when the command stamped t_k has arrived.
@@ -35,7 +37,7 @@ from bento_control.node_common import (NS_PER_S, STEP_QOS, NodeFailure, Subscrip
                                        diagnostic_array, joint_array, main_for, set_stamp,
                                        stamp_ns, steady_timer)
 
-from bento_control.topics import JOINT_STATES, VELOCITY_COMMAND
+from bento_control.topics import JOINT_STATES, RECORDER_PROGRESS, VELOCITY_COMMAND
 
 from .arm import JOINTS, ArmSim, ArmState
 
@@ -62,7 +64,8 @@ class ArmSimNode(Node):
         p = {name: self.declare_parameter(name, default).value for name, default in (
             ("lockstep", False), ("dt", 0.05), ("substeps", 12), ("seed", 0),
             ("watchdog_timeout", 0.25), ("lockstep_timeout", 30.0),
-            ("expected_subscribers", 1), ("diagnostics_period", 1.0))}
+            ("expected_subscribers", 1), ("diagnostics_period", 1.0),
+            ("recorder_lag_steps", 0))}
         self.lockstep = bool(p["lockstep"])
         self.dt_ns = round(p["dt"] * NS_PER_S)
         self.watchdog_timeout, self.lockstep_timeout = p["watchdog_timeout"], p["lockstep_timeout"]
@@ -77,6 +80,9 @@ class ArmSimNode(Node):
                                                     self.on_command, STEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.command: dict[str, float] = {}
+        self.recorder_lag_ns = int(p["recorder_lag_steps"]) * self.dt_ns
+        self.recorder_ns = 0  # how far the recorder has caught up (sim ns)
+        self.held: dict[str, float] | None = None  # a command waiting for the recorder
         self.last_command = -math.inf  # monotonic s
         self.last_tick = None
         self._diag_mark = (time.monotonic(), 0)
@@ -85,7 +91,11 @@ class ArmSimNode(Node):
             self.started = False
             self.waiting_since = time.monotonic()
             self.lockstep_timer = steady_timer(self, 0.05, self.lockstep_check)
-            self.pump = SubscriptionPump(self, [self.command_sub])
+            subs = [self.command_sub]
+            if self.recorder_lag_ns:
+                subs.append(self.create_subscription(Clock, RECORDER_PROGRESS,
+                                                     self.on_recorder_progress, STEP_QOS))
+            self.pump = SubscriptionPump(self, subs)
         else:
             self.step_timer = steady_timer(self, p["dt"], self.real_time_tick)
         self.diag_timer = steady_timer(self, p["diagnostics_period"], self.publish_diagnostics)
@@ -113,7 +123,16 @@ class ArmSimNode(Node):
             self.get_logger().warning(f"rejected velocity command stamped {stamp} ns: "
                                       f"step {self.step_k} (t = {expected} ns) has not run yet")
             return
+        if self.recorder_lag_ns and self.recorder_ns < expected - self.recorder_lag_ns:
+            self.held = command  # the recorder is behind: wait for it rather than lose data
+            return
         self.advance(command)
+
+    def on_recorder_progress(self, msg: Clock) -> None:
+        self.recorder_ns = stamp_ns(msg.clock)
+        if self.held is not None and self.recorder_ns >= self.step_k * self.dt_ns - self.recorder_lag_ns:
+            command, self.held = self.held, None
+            self.advance(command)
 
     def advance(self, command: dict[str, float]) -> None:
         self.state = self.sim.step(command)
@@ -156,9 +175,11 @@ class ArmSimNode(Node):
                 self.publish_state(0)
             return
         if now - self.waiting_since > self.lockstep_timeout:
-            raise NodeFailure(f"lockstep: no velocity command for step {self.step_k} "
-                              f"(t = {self.step_k * self.dt_ns / NS_PER_S:.2f} s) within "
-                              f"{self.lockstep_timeout} s")
+            what = ("the recorder to catch up (/bento/recorder/progress)" if self.held is not None
+                    else "a velocity command")
+            raise NodeFailure(f"lockstep: step {self.step_k} "
+                              f"(t = {self.step_k * self.dt_ns / NS_PER_S:.2f} s) waited for "
+                              f"{what} for {self.lockstep_timeout} s")
 
     def publish_diagnostics(self) -> None:
         now = time.monotonic()

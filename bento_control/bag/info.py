@@ -15,8 +15,13 @@ def _size(n: int) -> str:
 
 
 def _time(ns: int) -> str:
-    t = dt.datetime.fromtimestamp(ns / 1e9, tz=dt.timezone.utc)
-    return f"{t:%b %d %Y %H:%M:%S}.{ns % 1_000_000_000:09d} ({ns / 1e9:.9f})"
+    t = dt.datetime.fromtimestamp(int(ns) // 1_000_000_000, tz=dt.timezone.utc)
+    return f"{t:%b %d %Y %H:%M:%S}.{int(ns) % 1_000_000_000:09d} ({_seconds(ns)})"
+
+
+def _seconds(ns: int) -> str:
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return f"{sec}.{nsec:09d}"
 
 
 def format_info(bag: Bag) -> str:
@@ -26,7 +31,7 @@ def format_info(bag: Bag) -> str:
     lines += [f"Bag size:          {_size(bag.size_bytes)}",
               f"Storage id:        {bag.storage_id}",
               f"ROS Distro:        {bag.ros_distro or 'unknown'}",
-              f"Duration:          {bag.duration_ns / 1e9:.9f}s",
+              f"Duration:          {_seconds(bag.duration_ns)}s",
               f"Start:             {_time(bag.start_ns)}",
               f"End:               {_time(bag.end_ns)}",
               f"Messages:          {bag.message_count}"]

@@ -101,3 +101,13 @@ def type_hash(type_name: str) -> str:
         return next(h["hash_string"] for h in hashes if h["type_name"] == full)
     except (ValueError, KeyError, StopIteration) as err:
         raise BagError(f"{path}: no type hash for {type_name}") from err
+
+
+def message_class(type_name: str):
+    """``pkg/msg/Type`` -> its Python message class; :class:`BagError` if not installed."""
+    import importlib
+    try:
+        pkg, kind, name = type_name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    except (ValueError, ImportError, AttributeError) as err:
+        raise BagError(f"message type {type_name!r} is not installed here") from err
