@@ -19,6 +19,7 @@ VERBS = {
     "bench": ("bento_learning.bench", "time one full learning tick against a dense reference"),
     "demo": ("bento_learning.demo", "show both GVF sets learning a scripted switching task"),
     "bag": ("bento_control.bag.cli", "bag info / recover (rosbag2-compatible MCAP)"),
+    "launch": ("bento_control.launch", "start, supervise and record the whole graph; print a summary"),
     "session": ("bento_control.session_cli", "a whole simulated session without ROS (quick studies, figures)"),
 }
 

@@ -153,6 +153,7 @@ class ControllerNode(Node):
             "manual_switches": sum(e.kind == "manual" for e in sl.events),
             "autonomous_switches": sum(e.kind == "auto" for e in sl.events),
             "sequences": len(sl.sequences.done),
+            "time_switching_s": f"{sum(q.duration for q in sl.sequences.done):.3f}",
             "presentation": ",".join(sl.presentation()),
             **self.counters}))
 

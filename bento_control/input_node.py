@@ -14,7 +14,10 @@ Parameter ``source``:
 
 Out: /bento/user/command (sensor_msgs/Joy: axes[0] proportional in [-1, 1], buttons[0]
 switch, held 1 for one step per press), /bento/emg/envelope (sensor_msgs/Joy: axes =
-[flexor, extensor] normalised envelopes, 0..1). In lockstep (simulated sources only) step
+[flexor, extensor] normalised envelopes, 0..1), /bento/user/task (simulated user only;
+diagnostic_msgs/DiagnosticArray at its first step and when its progress changes: ``task``,
+``phase``, ``repetitions`` per phase, ``completions`` = completed repetitions after the
+set-up, ``done``). In lockstep (simulated sources only) step
 k is answered when joint_states(k), the switching state of k-1 and, with feedback, the
 vibration of k-1 are in; otherwise a 20 Hz wall-clock timer publishes. A lost gamepad or
 LSL stream gives velocity 0 (proportional 0, no press) and a reconnect attempt every
@@ -32,8 +35,8 @@ from sensor_msgs.msg import JointState, Joy
 from . import topics
 from .emg import Calibration, CommandEnvelope, EmgProcessor, EmgSettings
 from .lockstep import StepInputs
-from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, key_values, main_for, set_stamp,
-                          stamp_ns, steady_timer)
+from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, diagnostic_array, key_values,
+                          main_for, set_stamp, stamp_ns, steady_timer)
 from .switching import STATIC_ORDER
 
 SOURCES = ("sim_user", "emg_synthetic", "gamepad", "emg_lsl")
@@ -110,6 +113,8 @@ class InputNode(Node):
             self.synth = SyntheticEmg(cal, settings, seed=seed + 1)
             self.processor = EmgProcessor(cal, settings)
         self.latest = {"joints": None, "state": None, "vibration": None}
+        self.task_pub = self.create_publisher(DiagnosticArray, topics.USER_TASK, STEP_QOS)
+        self._task_reported = None
         self.subs = [
             self.create_subscription(JointState, topics.JOINT_STATES, self.on_joints, STEP_QOS),
             self.create_subscription(DiagnosticArray, topics.SWITCHING_STATE, self.on_state, STEP_QOS)]
@@ -141,6 +146,7 @@ class InputNode(Node):
         s = Perception(t_ns / NS_PER_S, np.asarray(joints.position), np.asarray(joints.velocity),
                        np.asarray(joints.effort), cue, vibration if self.feedback else None)
         intent = self.user.step(s)
+        self.report_task(t_ns)
         if self.source == "emg_synthetic":
             raw = self.synth.samples(intent.proportional, intent.press, self.dt)
             p, pressed, env = self.processor.update(raw)
@@ -148,6 +154,17 @@ class InputNode(Node):
             p, pressed = intent.proportional, intent.press
             env = self.envelope.update(p)
         self.publish(t_ns, p, pressed, env)
+
+    def report_task(self, t_ns: int) -> None:
+        """/bento/user/task at the first step and whenever the user's task progress changes."""
+        u = self.user
+        progress = (u.phase, tuple(u.repetitions), u.done)
+        if progress == self._task_reported:
+            return
+        self._task_reported = progress
+        self.task_pub.publish(diagnostic_array(t_ns, "sim_user", {
+            "task": u.task, "phase": u.phase, "repetitions": ",".join(map(str, u.repetitions)),
+            "completions": sum(u.repetitions[1:]), "done": str(u.done).lower()}))
 
     # -- hardware and real time -----------------------------------------------------------
     def tick(self) -> None:

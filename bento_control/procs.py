@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 
@@ -31,15 +31,21 @@ def ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | None = No
 def _param_text(value: object) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_param_text(v) if not isinstance(v, str) else repr(v)
+                              for v in value) + "]"
     return str(value)
 
 
 def node_command(module: str, params: Mapping[str, object] | None = None,
-                 params_file: str | os.PathLike | None = None) -> list[str]:
-    """argv running ``python -m module`` with ROS parameters (file first, then overrides)."""
+                 params_file: str | os.PathLike | Sequence[str | os.PathLike] | None = None
+                 ) -> list[str]:
+    """argv running ``python -m module`` with ROS parameters (files in order, then overrides)."""
     argv = [sys.executable, "-m", module, "--ros-args"]
-    if params_file is not None:
-        argv += ["--params-file", str(Path(params_file))]
+    files = [] if params_file is None else (
+        [params_file] if isinstance(params_file, (str, os.PathLike)) else list(params_file))
+    for f in files:
+        argv += ["--params-file", str(Path(f))]
     for name, value in (params or {}).items():
         argv += ["-p", f"{name}:={_param_text(value)}"]
     return argv

@@ -24,8 +24,10 @@ from __future__ import annotations
 import functools
 import time
 
+import rclpy
 import rclpy.logging
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -34,7 +36,7 @@ from bento_control.bag import qos as bag_qos
 from bento_control.bag.errors import BagError
 from bento_control.bag.msgdef import message_class, schema_text
 from bento_control.bag.record import SessionRecorder, new_bag_path, wanted
-from bento_control.node_common import NS_PER_S, STEP_QOS, NodeFailure, main_for, set_stamp
+from bento_control.node_common import NS_PER_S, STEP_QOS, NodeFailure, set_stamp
 from bento_control.topics import RECORDER_PROGRESS
 
 
@@ -153,6 +155,7 @@ class _RecorderPump:
 
     def __init__(self, node: RecorderNode) -> None:
         self.node, self.changed, self._wait_set = node, True, None
+        self.stop_requested = False
 
     def _entities(self) -> list:
         clock = [self.node.clock_sub] if self.node.clock_sub is not None else []
@@ -160,21 +163,16 @@ class _RecorderPump:
 
     def pump(self, timeout_s: float) -> int:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-        from rclpy.signals import SignalHandlerGuardCondition
         node = self.node
         if self.changed:
             self.entities = self._entities()
-            self._wait_set = _rclpy.WaitSet(len(self.entities), 1, 0, 0, 0, 0, node.context.handle)
-            self._sigint = getattr(self, "_sigint", None) or SignalHandlerGuardCondition(node.context)
+            self._wait_set = _rclpy.WaitSet(len(self.entities), 0, 0, 0, 0, 0, node.context.handle)
             self.changed = False
         ws = self._wait_set
         ws.clear_entities()
         for sub in self.entities:
             ws.add_subscription(sub.handle)
-        ws.add_guard_condition(self._sigint.handle)
         ws.wait(int(timeout_s * NS_PER_S))
-        if self._sigint.handle.pointer in ws.get_ready_entities("guard_condition"):
-            raise KeyboardInterrupt
         ready_ptrs = ws.get_ready_entities("subscription")
         ready = [s for s in self.entities if s.handle.pointer in ready_ptrs]
         taken = 0
@@ -197,6 +195,11 @@ class _RecorderPump:
         node = self.node
         next_discovery = 0.0
         while node.context.ok():
+            if self.stop_requested:
+                # SIGINT/SIGTERM: take what is still queued, then close (nothing lost)
+                while self.pump(0.1):
+                    pass
+                return
             self.pump(housekeeping_period_s)
             node.publish_progress()
             now = time.monotonic()
@@ -207,7 +210,39 @@ class _RecorderPump:
                 next_discovery = now + node.p["discovery_period"]
 
 
-main = main_for(RecorderNode)
+def main(args: list[str] | None = None) -> None:
+    """Entry point: like the other nodes, but SIGINT/SIGTERM let the recorder drain its
+    subscriptions before it closes the bag (rclpy's own handlers would end it at once)."""
+    import signal
+    import sys
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=sys.argv if args is None else args,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+
+    def request_stop(signum, frame):
+        if node is not None:
+            node.pump.stop_requested = True
+        else:
+            raise KeyboardInterrupt
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    try:
+        node = RecorderNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.pump.spin(executor)
+    except KeyboardInterrupt:
+        pass
+    except NodeFailure as err:
+        (node.get_logger() if node else rclpy.logging.get_logger("recorder")).fatal(str(err))
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
 
 if __name__ == "__main__":
     main()

@@ -2,6 +2,8 @@
 JOINT_STATES = "/bento/arm/joint_states"
 VELOCITY_COMMAND = "/bento/arm/velocity_command"
 USER_COMMAND = "/bento/user/command"
+USER_TASK = "/bento/user/task"
+LAUNCH_EVENT = "/bento/launch/event"
 EMG_ENVELOPE = "/bento/emg/envelope"
 SWITCHING_STATE = "/bento/switching/state"
 SWITCHING_EVENT = "/bento/switching/event"

@@ -17,7 +17,8 @@ time: no joint moves on a command older than this; a step that would end past th
 runs with every joint stopped), ``lockstep_timeout`` (s of wall
 time to wait for a step's command before failing), ``expected_subscribers`` (lockstep starts
 when joint_states has this many subscribers and the command topic a publisher),
-``recorder_lag_steps`` (lockstep: 0, or hold a step while the recorder's progress is more
+``stop_after`` (lockstep: s of simulated time after which the arm no longer steps; 0: no
+end), ``recorder_lag_steps`` (lockstep: 0, or hold a step while the recorder's progress is more
 than this many steps behind, so a fast session slows down instead of losing messages).
 
 Lockstep (see DESIGN.md): joint_states(k) is stamped t_k = k·dt (integer ns) and follows
@@ -65,7 +66,7 @@ class ArmSimNode(Node):
             ("lockstep", False), ("dt", 0.05), ("substeps", 12), ("seed", 0),
             ("watchdog_timeout", 0.25), ("lockstep_timeout", 30.0),
             ("expected_subscribers", 1), ("diagnostics_period", 1.0),
-            ("recorder_lag_steps", 0))}
+            ("recorder_lag_steps", 0), ("stop_after", 0.0))}
         self.lockstep = bool(p["lockstep"])
         self.dt_ns = round(p["dt"] * NS_PER_S)
         self.watchdog_timeout, self.lockstep_timeout = p["watchdog_timeout"], p["lockstep_timeout"]
@@ -80,6 +81,7 @@ class ArmSimNode(Node):
                                                     self.on_command, STEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.command: dict[str, float] = {}
+        self.stop_after_ns = round(p["stop_after"] * NS_PER_S)
         self.recorder_lag_ns = int(p["recorder_lag_steps"]) * self.dt_ns
         self.recorder_ns = 0  # how far the recorder has caught up (sim ns)
         self.held: dict[str, float] | None = None  # a command waiting for the recorder
@@ -123,10 +125,17 @@ class ArmSimNode(Node):
             self.get_logger().warning(f"rejected velocity command stamped {stamp} ns: "
                                       f"step {self.step_k} (t = {expected} ns) has not run yet")
             return
+        if self.finished:
+            return
         if self.recorder_lag_ns and self.recorder_ns < expected - self.recorder_lag_ns:
             self.held = command  # the recorder is behind: wait for it rather than lose data
             return
         self.advance(command)
+
+    @property
+    def finished(self) -> bool:
+        """Lockstep with ``stop_after``: the last step has run; the arm idles."""
+        return bool(self.stop_after_ns) and self.step_k * self.dt_ns >= self.stop_after_ns
 
     def on_recorder_progress(self, msg: Clock) -> None:
         self.recorder_ns = stamp_ns(msg.clock)
@@ -174,7 +183,7 @@ class ArmSimNode(Node):
                 self.get_logger().info("lockstep: subscribers matched, starting at t = 0")
                 self.publish_state(0)
             return
-        if now - self.waiting_since > self.lockstep_timeout:
+        if now - self.waiting_since > self.lockstep_timeout and not self.finished:
             what = ("the recorder to catch up (/bento/recorder/progress)" if self.held is not None
                     else "a velocity command")
             raise NodeFailure(f"lockstep: step {self.step_k} "

@@ -1,0 +1,326 @@
+"""``bento launch``: start the whole graph, supervise it, record it, summarise it.
+
+    bento launch [--config FILE] [--method static|adaptive|autonomous|autonomous-feedback]
+                 [--input sim_user|gamepad|emg_lsl|emg_synthetic] [--duration S]
+                 [--sim-time|--real-time] [--seed N] [--bag-dir DIR] [--label L]
+                 [--no-record] [--domain-id N] [--nodes a,b,...] [--network] [--json]
+
+Every node is its own process (this venv's python, ``--ros-args --params-file``). The
+launcher starts the recorder and the nodes, waits until every expected topic has its
+publisher, starts the arm (the clock) last, restarts a node that dies (with backoff; the
+event is logged and published on /bento/launch/event, so the bag has it), and at the end of
+``--duration`` (s of simulated time in a simulated session), when the simulated user's task
+is done, or on Ctrl-C stops the nodes in order (the recorder last), and prints the bag path
+and a summary computed from the controller's live counters.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+
+from . import topics
+from .bag.errors import BagError
+from .bag.record import new_bag_path
+from .graph import INPUTS, METHODS, NodeSpec, Plan, PlanError, plan, summary
+from .node_common import NS_PER_S, STEP_QOS, diagnostic_array, key_values, stamp_ns
+from .procs import node_command, ros_env
+
+MAX_RESTARTS = 5
+
+
+class LaunchError(RuntimeError):
+    """The session cannot go on (one line for the command line)."""
+
+
+@dataclass
+class Running:
+    spec: NodeSpec
+    proc: subprocess.Popen
+    log: Path
+    restarts: int = 0
+    restart_at: float | None = None  #: monotonic s of a pending restart
+
+
+def _status(msg: str) -> None:
+    print(f"bento launch: {msg}", file=sys.stderr, flush=True)
+
+
+class Session:
+    """One launched session: processes, a small monitor node, the summary."""
+
+    def __init__(self, graph: Plan, session_dir: Path, bag: Path | None, domain_id: int | None,
+                 network: bool = False, discovery_timeout_s: float = 30.0,
+                 quiet: bool = False) -> None:
+        self.graph, self.dir, self.bag = graph, session_dir, bag
+        self.logs = session_dir / "logs" if bag is None else session_dir.with_name(
+            session_dir.name + ".logs")
+        self.logs.mkdir(parents=True, exist_ok=True)
+        self.env = ros_env(domain_id, self.logs / "ros")
+        if network:  # the default range (SUBNET) for the nodes and for our monitor
+            self.env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+            os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
+        else:
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.discovery_timeout_s = discovery_timeout_s
+        self.quiet = quiet
+        self.running: dict[str, Running] = {}
+        self.state: dict[str, str] = {}
+        self.state_ns = -1
+        self.task: dict[str, str] | None = None
+        self.predictions: dict[str, dict[str, float]] = {}
+        self.events: list[dict[str, str]] = []
+        self.started_wall: float | None = None
+
+    # -- processes ------------------------------------------------------------------------
+    def _start(self, spec: NodeSpec, restart: bool = False) -> subprocess.Popen:
+        argv = node_command(spec.module, spec.restart_params() if restart else spec.params,
+                            spec.params_files)
+        log = self.logs / f"{spec.name}.log"
+        with open(log, "ab") as fh:
+            proc = subprocess.Popen(argv, env=self.env, stdout=fh, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, start_new_session=True)
+        if spec.name in self.running:
+            self.running[spec.name].proc = proc
+        else:
+            self.running[spec.name] = Running(spec, proc, log)
+        return proc
+
+    def _supervise(self) -> None:
+        now = time.monotonic()
+        for r in self.running.values():
+            if r.restart_at is not None:
+                if now >= r.restart_at:
+                    r.restart_at = None
+                    self._start(r.spec, restart=True)
+                    self._event("restarted", r.spec.name, restarts=r.restarts)
+                continue
+            code = r.proc.poll()
+            if code is None:
+                continue
+            if r.restarts >= MAX_RESTARTS:
+                raise LaunchError(f"{r.spec.name} died {r.restarts + 1} times (exit {code}); "
+                                  f"see {r.log}")
+            backoff = min(8.0, 0.5 * 2 ** r.restarts)
+            r.restarts += 1
+            r.restart_at = now + backoff
+            self._event("died", r.spec.name, exit_code=code, restart_in_s=backoff)
+
+    def _event(self, what: str, node: str, **values) -> None:
+        values = {"event": what, "node": node, **{k: str(v) for k, v in values.items()}}
+        self.events.append(values)
+        _status(f"{node} {what} " + " ".join(f"{k}={v}" for k, v in values.items()
+                                             if k not in ("event", "node")))
+        self.event_pub.publish(diagnostic_array(time.time_ns(), "launch", values, level=1))
+
+    def stop_all(self) -> None:
+        for spec in self.graph.stop_order():
+            r = self.running.get(spec.name)
+            if r is None or r.proc.poll() is not None:
+                continue
+            r.proc.send_signal(signal.SIGINT)
+            try:
+                r.proc.wait(10 if spec.name == "recorder" else 5)
+            except subprocess.TimeoutExpired:
+                _status(f"{spec.name} did not stop on SIGINT; killing it")
+                r.proc.kill()
+                r.proc.wait()
+
+    # -- monitor --------------------------------------------------------------------------
+    def _monitor(self) -> None:
+        self.context = rclpy.Context()
+        domain = int(self.env["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in self.env else None
+        rclpy.init(args=[], context=self.context,
+                   **({"domain_id": domain} if domain is not None else {}))
+        node = rclpy.create_node("bento_launch", context=self.context)
+        self.node = node
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(node)
+        self.event_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_EVENT, STEP_QOS)
+        node.create_subscription(DiagnosticArray, topics.SWITCHING_STATE, self._on_state, STEP_QOS)
+        node.create_subscription(DiagnosticArray, topics.USER_TASK, self._on_task, STEP_QOS)
+        for topic in (topics.JOINT_PREDICTIONS, topics.SWITCH_PREDICTION):
+            node.create_subscription(JointState, topic,
+                                     lambda m, t=topic: self._on_prediction(t, m), STEP_QOS)
+
+    def _on_state(self, msg: DiagnosticArray) -> None:
+        t = stamp_ns(msg.header.stamp)
+        if t >= self.state_ns:
+            self.state_ns, self.state = t, key_values(msg)
+
+    def _on_task(self, msg: DiagnosticArray) -> None:
+        self.task = key_values(msg)
+
+    def _on_prediction(self, topic: str, msg: JointState) -> None:
+        self.predictions[topic] = {n: round(float(p), 4) for n, p in zip(msg.name, msg.position)}
+
+    def _spin_until(self, condition, timeout_s: float, what: str) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            self._supervise()
+            if time.monotonic() > deadline:
+                raise LaunchError(f"timed out after {timeout_s:g} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def _publishers_missing(self, specs) -> list[str]:
+        return [t for s in specs for t in s.publishes if self.node.count_publishers(t) == 0]
+
+    # -- the session ----------------------------------------------------------------------
+    def run(self) -> dict:
+        self._monitor()
+        try:
+            specs = {s.name: s for s in self.graph.nodes}
+            if "recorder" in specs:
+                self._start(specs["recorder"])
+                self._spin_until(lambda: self.bag.exists(), self.discovery_timeout_s,
+                                 "the recorder to create the bag")
+            for s in self.graph.nodes:
+                if s.name not in ("recorder", "arm"):
+                    self._start(s)
+            others = [s for s in self.graph.nodes if s.name != "arm"]
+            self._spin_until(lambda: not self._publishers_missing(others),
+                             self.discovery_timeout_s,
+                             f"publishers of {', '.join(self._publishers_missing(others))}")
+            if "arm" in specs:
+                self._start(specs["arm"])
+            self._spin_until(lambda: not self._publishers_missing(self.graph.nodes),
+                             self.discovery_timeout_s, "the arm's joint_states")
+            if not self.quiet:
+                _status("graph up; session running (Ctrl-C ends it)")
+            self.started_wall = time.monotonic()
+            self._wait_for_end()
+        except KeyboardInterrupt:
+            _status("Ctrl-C: stopping")
+        finally:
+            # stop first, then read what is left (the last steps' counters)
+            self.stop_all()
+            for _ in range(20):
+                self.executor.spin_once(timeout_sec=0.01)
+            self.executor.shutdown()
+            self.node.destroy_node()
+            rclpy.try_shutdown(context=self.context)
+        return self.result()
+
+    def _t(self) -> float:
+        """Session time so far (s): sim time of the last state, or wall time."""
+        if self.graph.sim_time:
+            return max(0, self.state_ns) / NS_PER_S
+        return 0.0 if self.started_wall is None else time.monotonic() - self.started_wall
+
+    def _wait_for_end(self) -> None:
+        end = self.graph.duration_s
+        last_report = time.monotonic()
+        while True:
+            self._supervise()
+            self.executor.spin_once(timeout_sec=0.05)
+            t = self._t()
+            task_done = self.task is not None and self.task.get("done") == "true"
+            if t >= end - 1e-9 or (task_done and self.state_ns >= 0):
+                return
+            if not self.quiet and time.monotonic() - last_report >= 5.0:
+                last_report = time.monotonic()
+                _status(f"t = {t:.1f} / {end:g} s, {self.state.get('manual_switches', 0)} manual / "
+                        f"{self.state.get('autonomous_switches', 0)} automatic switches")
+
+    def result(self) -> dict:
+        out = summary(self.state, self.task, self._t())
+        out |= {"method": self.graph.method, "input": self.graph.input, "seed": self.graph.seed,
+                "clock": "sim_time" if self.graph.sim_time else "system_time",
+                "restarts": sum(r.restarts for r in self.running.values()),
+                "final_predictions": self.predictions,
+                "bag": str(self.bag) if self.bag else None}
+        return out
+
+
+def format_summary(s: dict) -> str:
+    """One screen of the launch summary."""
+    def num(v, fmt):
+        return "-" if v is None else format(v, fmt)
+    lines = [f"session: method {s['method']}, input {s['input']}, seed {s['seed']}, "
+             f"{s['clock'].replace('_', ' ')}, {s['duration_s']:.1f} s",
+             f"  switches:        {s['manual_switches']} manual, {s['autonomous_switches']} automatic",
+             f"  sequences:       {s['sequences']} "
+             f"({num(s['manual_switches_per_sequence'], '.2f')} manual switches and "
+             f"{num(s['seconds_per_sequence'], '.2f')} s each)",
+             f"  time switching:  {s['time_switching_s']:.1f} s",
+             f"  task completions: {num(s['task_completions'], 'd')}"]
+    for topic, values in s["final_predictions"].items():
+        lines.append(f"  final {topic.rsplit('/', 1)[-1]}: " +
+                     ", ".join(f"{k} {v:.3f}" for k, v in values.items()))
+    if s["restarts"]:
+        lines.append(f"  node restarts:   {s['restarts']}")
+    lines.append(f"  bag:             {s['bag'] or '(not recorded)'}")
+    return "\n".join(lines)
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="bento launch", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", action="append", default=[], metavar="FILE",
+                    help="a ROS parameter file applied after config/*.yaml (repeatable)")
+    ap.add_argument("--method", default="autonomous-feedback", choices=METHODS)
+    ap.add_argument("--input", default="sim_user", choices=INPUTS)
+    ap.add_argument("--task", default="experiment2", choices=("experiment1", "experiment2"),
+                    help="the simulated user's task")
+    ap.add_argument("--duration", type=float, default=180.0, metavar="S",
+                    help="s of session (simulated s in a simulated session); default 180")
+    clock = ap.add_mutually_exclusive_group()
+    clock.add_argument("--sim-time", dest="sim_time", action="store_true", default=None,
+                       help="lockstep on simulated time (default for simulated inputs)")
+    clock.add_argument("--real-time", dest="sim_time", action="store_false",
+                       help="wall clock, 20 Hz (default for hardware inputs)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--bag-dir", default="bags", metavar="DIR")
+    ap.add_argument("--label", default=None, help="bag name suffix (default: the method)")
+    ap.add_argument("--no-record", action="store_true")
+    ap.add_argument("--domain-id", type=int, default=None, metavar="N",
+                    help="ROS_DOMAIN_ID 0..232 (default: inherited)")
+    ap.add_argument("--nodes", default=None, metavar="a,b,...",
+                    help="start only these nodes (recorder, learner, predictor, haptic, "
+                         "controller, input, arm): one graph over two machines")
+    ap.add_argument("--network", action="store_true",
+                    help="let DDS discovery leave this host (two-machine graphs)")
+    ap.add_argument("--json", action="store_true", help="print the summary as one JSON line")
+    return ap
+
+
+def launch(args: argparse.Namespace) -> dict:
+    """Plan and run one session from parsed arguments; returns the summary dict."""
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise PlanError(f"--domain-id must be in 0..232, got {args.domain_id}")
+    label = args.label or args.method
+    session_dir = new_bag_path(args.bag_dir, label)
+    record = not args.no_record
+    only = args.nodes.split(",") if args.nodes else None
+    graph = plan(args.method, args.input, args.sim_time, args.seed, args.duration,
+                 session_dir if record else None, record, [Path(c) for c in args.config], only,
+                 checkpoint_dir=session_dir.with_name(session_dir.name + ".logs") / "checkpoints",
+                 task=args.task)
+    session = Session(graph, session_dir, session_dir if record else None, args.domain_id,
+                      args.network, quiet=args.json)
+    return session.run()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        result = launch(args)
+    except (PlanError, LaunchError, BagError, OSError) as err:
+        print(f"bento launch: {err}", file=sys.stderr)
+        return 1
+    print(json.dumps(result) if args.json else format_summary(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
