@@ -20,6 +20,7 @@ VERBS = {
     "demo": ("bento_learning.demo", "show both GVF sets learning a scripted switching task"),
     "bag": ("bento_control.bag.cli", "bag info / recover (rosbag2-compatible MCAP)"),
     "launch": ("bento_control.launch", "start, supervise and record the whole graph; print a summary"),
+    "evaluate": ("bento_control.evaluate_cli", "metrics, figures and a re-learning counterfactual from bags"),
     "session": ("bento_control.session_cli", "a whole simulated session without ROS (quick studies, figures)"),
 }
 

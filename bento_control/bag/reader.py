@@ -63,6 +63,21 @@ class Bag:
                 raise BagError(f"{path}: cannot read messages: {err}") from err
 
 
+    def decoded(self, topics: Sequence[str]) -> Iterator[tuple[str, Any, int]]:
+        """(topic, decoded message, log_time ns) in log-time order, decoded from the bag's own
+        ``ros2msg`` schemas (mcap-ros2-support; no ROS installation needed)."""
+        from mcap_ros2.decoder import DecoderFactory
+        for path in self.files:
+            try:
+                with open(path, "rb") as fh:
+                    reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+                    for _, channel, message, msg in reader.iter_decoded_messages(
+                            topics=list(topics), log_time_order=True):
+                        yield channel.topic, msg, message.log_time
+            except (McapError, OSError, ValueError) as err:
+                raise BagError(f"{path}: cannot decode messages: {err}") from err
+
+
 def _mcap_files(path: Path) -> list[Path]:
     if path.is_file():
         return [path]
