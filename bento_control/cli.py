@@ -21,6 +21,7 @@ VERBS = {
     "bag": ("bento_control.bag.cli", "bag info / recover (rosbag2-compatible MCAP)"),
     "launch": ("bento_control.launch", "start, supervise and record the whole graph; print a summary"),
     "evaluate": ("bento_control.evaluate_cli", "metrics, figures and a re-learning counterfactual from bags"),
+    "experiment": ("bento_control.experiment_cli", "the paper's Experiments 1 (unlearning) and 2 (compare), from bags"),
     "session": ("bento_control.session_cli", "a whole simulated session without ROS (quick studies, figures)"),
 }
 

@@ -225,7 +225,9 @@ def unlearning(s: Session, threshold: float = THRESHOLD) -> dict:
             break
         corrections += int(v.corrected)
     autos = [t for t, k, _, _ in s.switches if k == "auto"]
-    return {"visits_to_learn": max(learned) if len(learned) == 2 else None,
+    return {"right_phase2_predictions": [round(v.prediction, 4) for v in right2],
+            "right_phase2_corrections": sum(v.corrected for v in right2),
+            "visits_to_learn": max(learned) if len(learned) == 2 else None,
             "visits_to_learn_by_side": by_side, "corrections_to_unlearn": answer,
             "first_auto_switch_s": round(autos[0], 3) if autos else None,
             "phase1_repetitions": int(s.task[-1][1]["repetitions"].split(",")[1]) if s.task else None,
