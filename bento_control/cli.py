@@ -3,7 +3,12 @@
     bento bench [--json] ...    time one learning tick (see bento_learning.bench)
     bento demo ...              show the learners on a scripted task (bento_learning.demo)
     bento session ...           a whole simulated session without ROS (bento_control.session_cli)
-    bento bag info|recover PATH rosbag2-compatible MCAP bags (bento_control.bag)
+    bento bag info|play|recover rosbag2-compatible MCAP bags (bento_control.bag)
+    bento launch ...            the whole graph, recorded and summarised (bento_control.launch)
+    bento evaluate BAG...       metrics and figures from bags (bento_control.evaluate_cli)
+    bento experiment ...        the paper's Experiments 1 and 2 (bento_control.experiment_cli)
+    bento topic|node ...        ros2-style introspection of the live graph (bento_control.graph_cli)
+    bento bench graph|bag       the graph and recorder benchmarks
 
 Verbs are imported only when used, so ``bento --help`` is fast and ROS-free.
 """
@@ -18,12 +23,16 @@ import sys
 VERBS = {
     "bench": ("bento_learning.bench", "time one full learning tick against a dense reference"),
     "demo": ("bento_learning.demo", "show both GVF sets learning a scripted switching task"),
-    "bag": ("bento_control.bag.cli", "bag info / recover (rosbag2-compatible MCAP)"),
+    "bag": ("bento_control.bag.cli", "bag info / play / recover (rosbag2-compatible MCAP)"),
     "launch": ("bento_control.launch", "start, supervise and record the whole graph; print a summary"),
     "evaluate": ("bento_control.evaluate_cli", "metrics, figures and a re-learning counterfactual from bags"),
     "experiment": ("bento_control.experiment_cli", "the paper's Experiments 1 (unlearning) and 2 (compare), from bags"),
+    "topic": ("bento_control.graph_cli", "topic list|info|echo|hz on the live graph (like ros2 topic)"),
+    "node": ("bento_control.graph_cli", "node list|info on the live graph (like ros2 node)"),
     "session": ("bento_control.session_cli", "a whole simulated session without ROS (quick studies, figures)"),
 }
+#: ``bento bench WHAT``: the other benchmarks
+BENCHES = {"graph": "bento_control.graph_bench", "bag": "bento_control.bag.bench"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -36,8 +45,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="; ".join(f"{v}: {h}" for v, (_, h) in VERBS.items()))
     parser.add_argument("args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     ns = parser.parse_args(argv[:1])
+    rest = argv[1:]
+    if ns.verb == "bench" and rest[:1] and rest[0] in BENCHES:  # bento bench graph|bag
+        return int(importlib.import_module(BENCHES[rest[0]]).main(rest[1:]) or 0)
     module = importlib.import_module(VERBS[ns.verb][0])
-    return int(module.main(argv[1:]) or 0)
+    run = getattr(module, f"{ns.verb}_main", module.main)  # graph_cli: topic_main, node_main
+    return int(run(rest) or 0)
 
 
 if __name__ == "__main__":

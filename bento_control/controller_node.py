@@ -13,7 +13,8 @@ Out: /bento/arm/velocity_command, /bento/switching/state (diagnostic_msgs/Diagno
 
 Lockstep: step k runs when the user command and joint_states stamped t_k, and the
 learners' outputs stamped t_{k-1} (those the method uses), are in. Real time: each user
-command is answered at once; no user command for ``command_timeout`` s -> velocity 0.
+command is answered at once (a command older than ``command_timeout`` s is dropped); no user
+command for ``command_timeout`` s -> velocity 0.
 """
 from __future__ import annotations
 
@@ -66,15 +67,15 @@ class ControllerNode(Node):
         self.inputs = StepInputs(["user", "joints"], previous, self.dt_ns)
         self.latest = {"joints": None, "ranking": None, "auto": False}
         self.counters = {"rejected_rankings": 0, "nonfinite_inputs": 0, "stale_stops": 0,
-                         "rejected_autonomous": 0}
+                         "rejected_autonomous": 0, "old_commands": 0}
         self._nonfinite_burst = False
         self._stale = False
         self.last_user = time.monotonic()
+        # real time too: one hop, no executor wake-up; the stale-command watchdog on time
+        self.pump = SubscriptionPump(self, subs, tick=None if self.lockstep
+                                     else (p["dt"], self.check_stale))
         if self.lockstep:
-            self.pump = SubscriptionPump(self, subs)
             self.check_timer = steady_timer(self, 0.5, self.check_lockstep)
-        else:
-            self.watchdog = steady_timer(self, p["dt"], self.check_stale)
         self.get_logger().info(f"switching_controller: method {self.core.method}, "
                                f"{'lockstep' if self.lockstep else 'real time'}")
 
@@ -84,8 +85,13 @@ class ControllerNode(Node):
         if self.lockstep:
             self._put("user", msg, user)
             return
+        stamp = stamp_ns(msg.header.stamp)
+        if time.time_ns() - stamp > self.command_timeout * NS_PER_S:
+            self.counters["old_commands"] += 1  # e.g. a publisher's history: never act on it
+            return
         self.last_user = time.monotonic()
-        self.run_step(self.get_clock().now().nanoseconds, user, self.latest["joints"],
+        # stamped with the command it answers: the arm measures the graph's latency from it
+        self.run_step(stamp, user, self.latest["joints"],
                       self.latest["ranking"], self.latest["auto"])
         self.latest["auto"] = False
 

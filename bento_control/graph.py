@@ -41,8 +41,13 @@ class NodeSpec:
     publishes: tuple[str, ...]  #: topics the launcher waits for before the session starts
     resume_on_restart: bool = False  #: a restart resumes from the node's checkpoint
 
-    def restart_params(self) -> dict[str, object]:
-        return self.params | ({"resume": True} if self.resume_on_restart else {})
+    def restart_params(self, restarts: int) -> dict[str, object]:
+        """Parameters of the ``restarts``-th restart: learners resume from their checkpoint;
+        a restarted recorder writes a new bag beside the first (``<bag>-part<n+1>``)."""
+        out = self.params | ({"resume": True} if self.resume_on_restart else {})
+        if self.name == "recorder":
+            out["path"] = f"{self.params['path']}-part{restarts + 1}"
+        return out
 
 
 @dataclass

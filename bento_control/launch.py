@@ -82,10 +82,12 @@ class Session:
         self.predictions: dict[str, dict[str, float]] = {}
         self.events: list[dict[str, str]] = []
         self.started_wall: float | None = None
+        self.wall_s: float | None = None  #: wall s from graph up to the end (start-up excluded)
+        self.rss_mb: float | None = None  #: resident memory of the node processes at the end
 
     # -- processes ------------------------------------------------------------------------
-    def _start(self, spec: NodeSpec, restart: bool = False) -> subprocess.Popen:
-        argv = node_command(spec.module, spec.restart_params() if restart else spec.params,
+    def _start(self, spec: NodeSpec, restarts: int = 0) -> subprocess.Popen:
+        argv = node_command(spec.module, spec.restart_params(restarts) if restarts else spec.params,
                             spec.params_files)
         log = self.logs / f"{spec.name}.log"
         with open(log, "ab") as fh:
@@ -103,7 +105,7 @@ class Session:
             if r.restart_at is not None:
                 if now >= r.restart_at:
                     r.restart_at = None
-                    self._start(r.spec, restart=True)
+                    self._start(r.spec, restarts=r.restarts)
                     self._event("restarted", r.spec.name, restarts=r.restarts)
                 continue
             code = r.proc.poll()
@@ -227,6 +229,9 @@ class Session:
             t = self._t()
             task_done = self.task is not None and self.task.get("done") == "true"
             if t >= end - 1e-9 or (task_done and self.state_ns >= 0):
+                self.wall_s = time.monotonic() - self.started_wall
+                self.rss_mb = sum(_rss_mb(r.proc.pid) for r in self.running.values()
+                                  if r.proc.poll() is None)
                 return
             if not self.quiet and time.monotonic() - last_report >= 5.0:
                 last_report = time.monotonic()
@@ -239,8 +244,21 @@ class Session:
                 "clock": "sim_time" if self.graph.sim_time else "system_time",
                 "restarts": sum(r.restarts for r in self.running.values()),
                 "final_predictions": self.predictions,
+                "wall_s": None if self.wall_s is None else round(self.wall_s, 3),
+                "x_realtime": round(self._t() / self.wall_s, 2) if self.wall_s else None,
+                "graph_rss_mb": None if self.rss_mb is None else round(self.rss_mb, 1),
                 "bag": str(self.bag) if self.bag else None}
         return out
+
+
+def _rss_mb(pid: int) -> float:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return 0.0
 
 
 def format_summary(s: dict) -> str:
@@ -260,6 +278,9 @@ def format_summary(s: dict) -> str:
                      ", ".join(f"{k} {v:.3f}" for k, v in values.items()))
     if s["restarts"]:
         lines.append(f"  node restarts:   {s['restarts']}")
+    if s["x_realtime"]:
+        lines.append(f"  speed:           {s['x_realtime']:.1f}x real time "
+                     f"({s['wall_s']:.1f} s wall, start-up excluded), graph {s['graph_rss_mb']:.0f} MB")
     lines.append(f"  bag:             {s['bag'] or '(not recorded)'}")
     return "\n".join(lines)
 

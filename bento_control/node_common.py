@@ -91,10 +91,12 @@ class SubscriptionPump:
     call :meth:`spin` with that executor.
     """
 
-    def __init__(self, node: Node, subscriptions: Sequence) -> None:
+    def __init__(self, node: Node, subscriptions: Sequence,
+                 tick: tuple[float, Callable[[], None]] | None = None) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
         from rclpy.signals import SignalHandlerGuardCondition
         self.node, self.subs = node, list(subscriptions)
+        self.tick = tick  #: (period s, callback): a steady periodic callback run on time
         self._wait_set = _rclpy.WaitSet(len(self.subs), 1, 0, 0, 0, 0, node.context.handle)
         self._sigint = SignalHandlerGuardCondition(context=node.context)
 
@@ -119,10 +121,21 @@ class SubscriptionPump:
         return ran
 
     def spin(self, executor, housekeeping_period_s: float = 0.05) -> None:
-        """Pump forever; every ``housekeeping_period_s`` let ``executor`` run what is ready."""
+        """Pump forever; every ``housekeeping_period_s`` let ``executor`` run what is ready;
+        run the ``tick`` callback every period (steady clock, no drift)."""
         next_housekeeping = 0.0
+        next_tick = time.monotonic()
         while self.node.context.ok():
-            self.pump(housekeeping_period_s)
+            wait = housekeeping_period_s
+            if self.tick is not None:
+                now = time.monotonic()
+                if now >= next_tick:
+                    self.tick[1]()
+                    next_tick += self.tick[0]
+                    if next_tick < now:  # fell behind by more than a period: skip, don't burst
+                        next_tick = now + self.tick[0]
+                wait = max(0.0, min(wait, next_tick - time.monotonic()))
+            self.pump(wait)
             now = time.monotonic()
             if now >= next_housekeeping:
                 executor.spin_once(timeout_sec=0.0)

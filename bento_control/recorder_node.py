@@ -168,6 +168,9 @@ class _RecorderPump:
             self.entities = self._entities()
             self._wait_set = _rclpy.WaitSet(len(self.entities), 0, 0, 0, 0, 0, node.context.handle)
             self.changed = False
+        if not self.entities:  # nothing discovered yet: an empty wait set is an error
+            time.sleep(timeout_s)
+            return 0
         ws = self._wait_set
         ws.clear_entities()
         for sub in self.entities:

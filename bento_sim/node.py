@@ -9,11 +9,14 @@ Topics:
                                       every field decodes everywhere); in lockstep the header
                                       stamp says which step the command is for
     /clock                       out  rosgraph_msgs/Clock, in lockstep only
-    /diagnostics                 out  diagnostic_msgs/DiagnosticArray, once a second
+    /diagnostics                 out  diagnostic_msgs/DiagnosticArray, once a second (real
+                                      time: ``latency_p50_ms``/``latency_p99_ms`` of the last
+                                      2000 commands, receipt minus header stamp, from 1 s
+                                      after the first command: not the history at matching)
 
 Parameters (``config/sim.yaml``): ``lockstep`` (false: real time on a wall-clock timer;
 true: simulated time), ``dt`` (s), ``substeps``, ``seed``, ``watchdog_timeout`` (s, real
-time: no joint moves on a command older than this; a step that would end past the deadline
+time: no joint moves on a command older than this, by its header stamp or by its arrival; a step that would end past the deadline
 runs with every joint stopped), ``lockstep_timeout`` (s of wall
 time to wait for a step's command before failing), ``expected_subscribers`` (lockstep starts
 when joint_states has this many subscribers and the command topic a publisher),
@@ -26,6 +29,7 @@ Lockstep (see DESIGN.md): joint_states(k) is stamped t_k = k·dt (integer ns) an
 """
 from __future__ import annotations
 
+import collections
 import math
 import time
 
@@ -85,6 +89,10 @@ class ArmSimNode(Node):
         self.recorder_lag_ns = int(p["recorder_lag_steps"]) * self.dt_ns
         self.recorder_ns = 0  # how far the recorder has caught up (sim ns)
         self.held: dict[str, float] | None = None  # a command waiting for the recorder
+        #: real time: command receipt minus its header stamp (the user command it answers), ns
+        self.latency_ns: collections.deque[int] = collections.deque(maxlen=2000)
+        self.born_ns = time.time_ns()  # real time: older commands were for no arm of ours
+        self.first_command: float | None = None  # monotonic s
         self.last_command = -math.inf  # monotonic s
         self.last_tick = None
         self._diag_mark = (time.monotonic(), 0)
@@ -99,7 +107,10 @@ class ArmSimNode(Node):
                                                      self.on_recorder_progress, STEP_QOS))
             self.pump = SubscriptionPump(self, subs)
         else:
-            self.step_timer = steady_timer(self, p["dt"], self.real_time_tick)
+            # commands are taken as they come (no executor wake-up per message); the step
+            # runs on time between them
+            self.pump = SubscriptionPump(self, [self.command_sub],
+                                         tick=(p["dt"], self.real_time_tick))
         self.diag_timer = steady_timer(self, p["diagnostics_period"], self.publish_diagnostics)
         self.get_logger().info(f"arm_sim: {'lockstep (simulated time)' if self.lockstep else 'real time'}, "
                                f"dt {p['dt']} s, {p['substeps']} substeps")
@@ -113,7 +124,15 @@ class ArmSimNode(Node):
             self.get_logger().warning(f"rejected velocity command: {err}")
             return
         if not self.lockstep:
+            stamp = stamp_ns(msg.header.stamp)
+            age_ns = time.time_ns() - stamp
+            if age_ns > self.watchdog_timeout * NS_PER_S or stamp < self.born_ns:
+                self.stats["stale_commands"] += 1  # e.g. a publisher's history: never act on it
+                return
             self.command, self.last_command = command, time.monotonic()
+            self.first_command = self.first_command or self.last_command
+            if self.last_command - self.first_command > 1.0:  # not the history at matching
+                self.latency_ns.append(age_ns)
             return
         stamp = stamp_ns(msg.header.stamp)
         expected = self.step_k * self.dt_ns
@@ -184,11 +203,13 @@ class ArmSimNode(Node):
                 self.publish_state(0)
             return
         if now - self.waiting_since > self.lockstep_timeout and not self.finished:
-            what = ("the recorder to catch up (/bento/recorder/progress)" if self.held is not None
-                    else "a velocity command")
-            raise NodeFailure(f"lockstep: step {self.step_k} "
-                              f"(t = {self.step_k * self.dt_ns / NS_PER_S:.2f} s) waited for "
-                              f"{what} for {self.lockstep_timeout} s")
+            t = self.step_k * self.dt_ns / NS_PER_S
+            if self.held is not None:
+                raise NodeFailure(f"lockstep: step {self.step_k} (t = {t:.2f} s) waited for the "
+                                  f"recorder to catch up (/bento/recorder/progress) for "
+                                  f"{self.lockstep_timeout} s")
+            raise NodeFailure(f"lockstep: no velocity command for step {self.step_k} "
+                              f"(t = {t:.2f} s) within {self.lockstep_timeout} s")
 
     def publish_diagnostics(self) -> None:
         now = time.monotonic()
@@ -200,6 +221,11 @@ class ArmSimNode(Node):
                   else f"{self.sim.t:.3f}",
                   "nonfinite_commands": str(self.sim.nonfinite_commands)}
         values |= {k: str(v) for k, v in self.stats.items()}
+        if self.latency_ns:
+            lat = sorted(self.latency_ns)
+            values |= {"latency_p50_ms": f"{lat[len(lat) // 2] / 1e6:.3f}",
+                       "latency_p99_ms": f"{lat[min(len(lat) - 1, int(0.99 * len(lat)))] / 1e6:.3f}",
+                       "latency_n": str(len(lat))}
         bad = self.stats["rejected_commands"] or self.stats["missed_steps"]
         self.diag_pub.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, "arm_sim: simulated Bento Arm", values,
