@@ -14,6 +14,7 @@ import json
 import sys
 from pathlib import Path
 
+from .cliargs import OneLineParser
 from .bag.errors import BagError
 from .stats import Progress
 
@@ -35,7 +36,7 @@ def table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="bento evaluate", description=__doc__.split("\n\n")[0])
+    ap = OneLineParser(prog="bento evaluate", description=__doc__.split("\n\n")[0])
     ap.add_argument("bags", nargs="+", metavar="BAG", help="session bag directories (or .mcap)")
     ap.add_argument("--json", action="store_true", help="one JSON line per bag")
     ap.add_argument("--plots", metavar="DIR", help="write Figs 2-5 (PNG) here")

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cliargs import OneLineParser
 from .bag.errors import BagError
 from .graph import METHODS, PlanError
 from .launch import LaunchError, launch, parser as launch_parser
@@ -122,7 +123,7 @@ def markdown(methods: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="bento experiment", description=__doc__.split("\n\n")[0])
+    ap = OneLineParser(prog="bento experiment", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="which", required=True, metavar="EXPERIMENT")
     u = sub.add_parser("unlearning", help="Experiment 1: learning, then unlearning, a switch")
     u.add_argument("--seed", type=int, default=0)

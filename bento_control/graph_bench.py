@@ -15,6 +15,7 @@ import sys
 import tempfile
 import time
 
+from .cliargs import OneLineParser
 from .launch import launch, parser as launch_parser
 
 
@@ -23,7 +24,7 @@ def _run(argv: list[str]) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="bento bench graph", description=__doc__.split("\n\n")[0])
+    ap = OneLineParser(prog="bento bench graph", description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--duration", type=float, default=180.0, help="simulated s per lockstep run")
     ap.add_argument("--real-time-duration", type=float, default=20.0, help="s of the latency run")

@@ -30,6 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
+from .cliargs import OneLineParser
 from . import topics
 from .bag.errors import BagError
 from .bag.record import new_bag_path
@@ -286,7 +287,7 @@ def format_summary(s: dict) -> str:
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="bento launch", description=__doc__.split("\n\n")[0])
+    ap = OneLineParser(prog="bento launch", description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", action="append", default=[], metavar="FILE",
                     help="a ROS parameter file applied after config/*.yaml (repeatable)")
     ap.add_argument("--method", default="autonomous-feedback", choices=METHODS)

@@ -4,11 +4,12 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..cliargs import OneLineParser
 from .errors import BagError
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bento bag", description="rosbag2-compatible MCAP bags")
+    parser = OneLineParser(prog="bento bag", description="rosbag2-compatible MCAP bags")
     sub = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
     info = sub.add_parser("info", help="summary like `ros2 bag info`")
     info.add_argument("path", help="bag directory or .mcap file")

@@ -1,0 +1,194 @@
+"""`bento launch`, `bento evaluate` and `bento experiment` with real node processes."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from mcap_ros2.reader import read_ros2_messages
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState
+
+from bento_control import evaluate as ev
+from bento_control import topics
+from bento_control.bag.reader import open_bag
+from bento_control.node_common import STEP_QOS
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+BENTO = [sys.executable, "-m", "bento_control.cli"]
+DOMAIN = os.environ["ROS_DOMAIN_ID"]
+GRAPH_TOPICS = {topics.JOINT_STATES, topics.VELOCITY_COMMAND, topics.USER_COMMAND,
+                topics.USER_TASK, topics.EMG_ENVELOPE, topics.SWITCHING_STATE,
+                topics.SWITCHING_EVENT, topics.JOINT_PREDICTIONS, topics.RANKING,
+                topics.SWITCH_PREDICTION, topics.AUTONOMOUS_SWITCH, topics.HAPTIC,
+                topics.VIBRATION, topics.RECORDER_PROGRESS, "/diagnostics"}
+MACHINE = ("wall_s", "x_realtime", "graph_rss_mb", "bag")
+
+
+def bento(*args, timeout=300):
+    return subprocess.run(BENTO + list(args), capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def two_sessions(tmp_path_factory):
+    """The same seeded 30 s simulated session, launched twice."""
+    out = []
+    for i in range(2):
+        d = tmp_path_factory.mktemp(f"run{i}")
+        r = bento("launch", "--duration", "30", "--seed", "3", "--bag-dir", str(d), "--json",
+                  "--domain-id", DOMAIN)
+        assert r.returncode == 0, r.stderr
+        out.append(json.loads(r.stdout))
+    return out
+
+
+def test_a_launched_session_is_recorded_and_evaluates_as_it_summarised(two_sessions):
+    summary = two_sessions[0]
+    bag = open_bag(summary["bag"])
+    assert GRAPH_TOPICS <= {t for t, info in bag.topics.items() if info.count}
+    assert "/clock" not in bag.topics and bag.custom_data["clock"] == "sim_time"
+    assert bag.custom_data["messages_lost"] == "0" and bag.custom_data["method"] == "autonomous-feedback"
+    steps = 30 * 20 + 1
+    for topic in (topics.JOINT_STATES, topics.SWITCHING_STATE, topics.VIBRATION):
+        assert bag.topics[topic].count == steps, topic  # every step, nothing lost
+    metrics = ev.metrics(ev.load(summary["bag"]))
+    for key in ("manual_switches", "autonomous_switches", "sequences", "task_completions",
+                "manual_switches_per_sequence", "seconds_per_sequence", "duration_s"):
+        assert metrics[key] == pytest.approx(summary[key], abs=1e-3), key
+    assert metrics["time_switching_s"] == pytest.approx(summary["time_switching_s"], abs=2e-3)
+    assert summary["manual_switches"] > 5 and summary["task_completions"] >= 1
+    assert summary["duration_s"] == 30.0 and summary["restarts"] == 0
+    # the controller's own sequence events agree with the sequences rebuilt from the bag
+    s = ev.load(summary["bag"])
+    assert len(s.recorded_sequences) == len(ev.sequences(s))
+
+
+def test_every_recorded_message_decodes_in_rosbags_and_mcap_ros2(two_sessions):
+    path = Path(two_sessions[0]["bag"])
+    bag = open_bag(path)
+    with AnyReader([path], default_typestore=TYPESTORE) as reader:
+        n = sum(1 for c, _, raw in reader.messages() if reader.deserialize(raw, c.msgtype) is not None)
+    assert n == bag.message_count
+    assert sum(1 for _ in read_ros2_messages(str(next(path.glob("*.mcap"))))) == bag.message_count
+
+
+def test_the_same_seed_gives_the_same_session(two_sessions):
+    a, b = ({k: v for k, v in s.items() if k not in MACHINE} for s in two_sessions)
+    assert a == b
+    sa, sb = (ev.load(s["bag"]) for s in two_sessions)
+    assert sa.switches == sb.switches and len(sa.switches) > 5
+    assert (sa.position == sb.position).all()
+
+
+def _child(parent: int, module: str) -> int | None:
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (stat.parent / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == parent and module.encode() in cmd:
+            return int(stat.parent.name)
+    return None
+
+
+def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_path):
+    """Real time: kill -9 the controller while the arm moves (the arm stops within the
+    watchdog's 250 ms, the controller comes back), then the learner (it resumes from its
+    checkpoint); the session completes."""
+    moving = []
+    sub = ros.node.create_subscription(
+        JointState, topics.JOINT_STATES,
+        lambda m: moving.append(max(abs(v) for v in m.velocity) > 0.1), STEP_QOS)
+    launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--method", "adaptive",
+                                         "--duration", "22", "--bag-dir", str(tmp_path),
+                                         "--json", "--domain-id", DOMAIN],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ros.spin_until(lambda: len(moving) > 60 and moving[-1], 60.0, "the arm moving")
+        controller = _child(launcher.pid, "bento_control.controller_node")
+        os.kill(controller, signal.SIGKILL)
+        killed_ns = time.time_ns()
+        logs = next(tmp_path.glob("*.logs"))
+        ros.spin_until(lambda: (logs / "checkpoints" / "switching_learner.npz").exists(), 30.0,
+                       "a learner checkpoint")
+        ros.spin_until(lambda: _child(launcher.pid, "bento_control.controller_node") not in
+                       (None, controller), 30.0, "the controller's restart")
+        learner = _child(launcher.pid, "bento_learning.learner_node")
+        os.kill(learner, signal.SIGKILL)
+        out, err = launcher.communicate(timeout=120)
+    finally:
+        ros.node.destroy_subscription(sub)
+        if launcher.poll() is None:
+            launcher.kill()
+    assert launcher.returncode == 0, err
+    summary = json.loads(out)
+    assert summary["restarts"] == 2
+    s = ev.load(summary["bag"])
+    restarted = [e for e in s.launch_events if e["event"] == "restarted"]
+    assert [e["node"] for e in restarted] == ["controller", "learner"]
+    # from the bag: joint_states (system-time stamps) after the watchdog ran out and
+    # before the controller was back
+    bag = open_bag(summary["bag"])
+    back_ns = min(log for _, m, log in bag.decoded([topics.LAUNCH_EVENT])
+                  if ev._kv(m).get("event") == "restarted")
+    window = [(t, v) for t, v in zip(s.t, s.velocity)
+              if killed_ns / 1e9 + 0.25 + 0.05 <= t <= back_ns / 1e9]
+    assert len(window) >= 5
+    # stopped: no joint moves (wrist flexion sags at ~1 mrad/s under gravity, far below
+    # the 0.05 rad/s that counts as motion; a driven joint moves at ~1 rad/s here)
+    assert all(abs(x) < 0.005 for _, v in window for x in v), "the arm kept moving"
+    assert "resumed from" in (logs / "learner.log").read_text()
+    # learning goes on from the checkpoint: the restarted learner's first predictions are
+    # those of a learner that has learned (a fresh one starts at 0)
+    learner_back = max(log for _, m, log in bag.decoded([topics.LAUNCH_EVENT])
+                       if ev._kv(m).get("event") == "restarted")
+    after = [m for _, m, log in bag.decoded([topics.JOINT_PREDICTIONS]) if log > learner_back]
+    assert after and max(after[0].position) > 0.01
+
+
+def test_experiment_compare_runs_end_to_end(tmp_path):
+    r = bento("experiment", "compare", "--trials", "1", "--duration", "30", "--json", "--out",
+              str(tmp_path / "out"), "--bag-dir", str(tmp_path / "bags"), "--domain-id", DOMAIN,
+              timeout=600)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert set(out["methods"]) == {"static", "adaptive", "autonomous", "autonomous-feedback"}
+    for m in out["methods"].values():
+        assert m["duration_s"] == 30.0 and m["manual_switches_per_sequence"] > 0
+    assert out["methods"]["static"]["autonomous_switches"] == 0
+    assert len(out["bags"]) == 4 and all(Path(b).is_dir() for b in out["bags"])
+    assert (tmp_path / "out" / "compare.md").read_text().count("\n") == 6
+    assert (tmp_path / "out" / "fig5-method-means.png").stat().st_size > 5000
+    assert "compare [" in r.stderr  # the progress bar
+
+
+def test_experiment_unlearning_reports_the_papers_numbers(tmp_path):
+    r = bento("experiment", "unlearning", "--seed", "0", "--json", "--out", str(tmp_path / "out"),
+              "--bag-dir", str(tmp_path / "bags"), "--domain-id", DOMAIN, timeout=600)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert set(out["visits_to_learn_by_side"]) == {"left", "right"}
+    assert out["visits_to_learn"] == max(out["visits_to_learn_by_side"].values())
+    assert 2 <= out["visits_to_learn"] <= 8 and out["first_auto_switch_s"] > 0
+    assert len(out["right_phase2_predictions"]) == 5  # phase 2, five repetitions
+    assert all(Path(f).stat().st_size > 5000 for f in out["figures"])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["launch", "--method", "telepathy"], "invalid choice: 'telepathy'"),
+    (["launch", "--domain-id", "999"], "--domain-id must be in 0..232"),
+    (["launch", "--input", "gamepad", "--sim-time"], "runs in real time"),
+    (["launch", "--label", "a/b"], "label"),
+    (["launch", "--config", "/nonexistent.yaml"], "does not exist"),
+    (["evaluate", "/nonexistent/bag"], "no such bag"),
+    (["experiment", "compare", "--trials", "0"], "--trials must be >= 1"),
+])
+def test_bad_arguments_are_one_line_errors(args, message):
+    r = bento(*args, timeout=60)
+    assert r.returncode in (1, 2) and message in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
