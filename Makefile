@@ -20,13 +20,19 @@ install: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest
 
+# `bento launch` with the defaults (autonomous switching with feedback, the simulated user,
+# lockstep simulated time, 180 s, recorded to bags/), then `bento evaluate` of that bag.
 demo: $(STAMP)
-	$(VENV)/bin/bento bench
-	$(VENV)/bin/bento demo
-	$(VENV)/bin/bento session --task experiment1 --method autonomous --feedback --seeds 0-2
+	@$(VENV)/bin/bento launch --label demo | tee .demo-summary.txt
+	@bag=$$(sed -n 's/^  bag: *//p' .demo-summary.txt); rm -f .demo-summary.txt; \
+	  echo; echo "bento evaluate $$bag --plots $$bag.figures"; \
+	  $(VENV)/bin/bento evaluate "$$bag" --plots "$$bag.figures"
 
 bench: $(STAMP)
 	$(VENV)/bin/bento bench
+	$(PY) -m bento_sim.bench
+	$(PY) -m bento_control.bag.bench
+	$(VENV)/bin/bento bench graph
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache .hypothesis

@@ -34,9 +34,10 @@ setup(
         "pylsl>=1.16",
         "pyserial>=3.5",
         "matplotlib>=3.8",
+        "mcap-ros2-support>=0.5",  # bento evaluate decodes bags from their own schemas
     ],
     extras_require={
-        "test": ["pytest>=8", "hypothesis>=6.100", "rosbags>=0.10", "mcap-ros2-support>=0.5"],
+        "test": ["pytest>=8", "hypothesis>=6.100", "rosbags>=0.10"],
     },
     package_data={"bento_sim": ["urdf/*.urdf"]},
     zip_safe=False,
@@ -49,6 +50,7 @@ setup(
             "bento-learner = bento_learning.learner_node:main",
             "bento-predictor = bento_learning.predictor_node:main",
             "bento-haptic = bento_control.haptic_node:main",
+            "bento-recorder = bento_control.recorder_node:main",
         ],
     },
 )

@@ -85,6 +85,7 @@ class Session:
         self.started_wall: float | None = None
         self.wall_s: float | None = None  #: wall s from graph up to the end (start-up excluded)
         self.rss_mb: float | None = None  #: resident memory of the node processes at the end
+        self.cpu_s: dict[str, float] = {}  #: CPU s of each node process by the end
 
     # -- processes ------------------------------------------------------------------------
     def _start(self, spec: NodeSpec, restarts: int = 0) -> subprocess.Popen:
@@ -233,6 +234,8 @@ class Session:
                 self.wall_s = time.monotonic() - self.started_wall
                 self.rss_mb = sum(_rss_mb(r.proc.pid) for r in self.running.values()
                                   if r.proc.poll() is None)
+                self.cpu_s = {name: round(_cpu_s(r.proc.pid), 2) for name, r in self.running.items()
+                              if r.proc.poll() is None}
                 return
             if not self.quiet and time.monotonic() - last_report >= 5.0:
                 last_report = time.monotonic()
@@ -248,6 +251,7 @@ class Session:
                 "wall_s": None if self.wall_s is None else round(self.wall_s, 3),
                 "x_realtime": round(self._t() / self.wall_s, 2) if self.wall_s else None,
                 "graph_rss_mb": None if self.rss_mb is None else round(self.rss_mb, 1),
+                "cpu_s": self.cpu_s,
                 "bag": str(self.bag) if self.bag else None}
         return out
 
@@ -260,6 +264,15 @@ def _rss_mb(pid: int) -> float:
     except OSError:
         pass
     return 0.0
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU s of a process so far (0 if it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 def format_summary(s: dict) -> str:
