@@ -85,7 +85,7 @@ class Session:
         self.started_wall: float | None = None
         self.wall_s: float | None = None  #: wall s from graph up to the end (start-up excluded)
         self.rss_mb: float | None = None  #: resident memory of the node processes at the end
-        self.cpu_s: dict[str, float] = {}  #: CPU s of each node process by the end
+        self.cpu_s: dict[str, float] = {}  #: CPU s of each node process during the session
 
     # -- processes ------------------------------------------------------------------------
     def _start(self, spec: NodeSpec, restarts: int = 0) -> subprocess.Popen:
@@ -203,6 +203,7 @@ class Session:
             if not self.quiet:
                 _status("graph up; session running (Ctrl-C ends it)")
             self.started_wall = time.monotonic()
+            self._cpu0 = {name: _cpu_s(r.proc.pid) for name, r in self.running.items()}
             self._wait_for_end()
         except KeyboardInterrupt:
             _status("Ctrl-C: stopping")
@@ -234,8 +235,8 @@ class Session:
                 self.wall_s = time.monotonic() - self.started_wall
                 self.rss_mb = sum(_rss_mb(r.proc.pid) for r in self.running.values()
                                   if r.proc.poll() is None)
-                self.cpu_s = {name: round(_cpu_s(r.proc.pid), 2) for name, r in self.running.items()
-                              if r.proc.poll() is None}
+                self.cpu_s = {name: round(_cpu_s(r.proc.pid) - self._cpu0.get(name, 0.0), 2)
+                              for name, r in self.running.items() if r.proc.poll() is None}
                 return
             if not self.quiet and time.monotonic() - last_report >= 5.0:
                 last_report = time.monotonic()

@@ -132,8 +132,8 @@ class SubscriptionPump:
                 if now >= next_tick:
                     self.tick[1]()
                     next_tick += self.tick[0]
-                    if next_tick < now:  # fell behind by more than a period: skip, don't burst
-                        next_tick = now + self.tick[0]
+                    if next_tick < now:  # fell behind by more than a period: skip ticks on
+                        next_tick += self.tick[0] * math.ceil((now - next_tick) / self.tick[0])
                 wait = max(0.0, min(wait, next_tick - time.monotonic()))
             self.pump(wait)
             now = time.monotonic()

@@ -26,7 +26,7 @@ GRAPH_TOPICS = {topics.JOINT_STATES, topics.VELOCITY_COMMAND, topics.USER_COMMAN
                 topics.SWITCHING_EVENT, topics.JOINT_PREDICTIONS, topics.RANKING,
                 topics.SWITCH_PREDICTION, topics.AUTONOMOUS_SWITCH, topics.HAPTIC,
                 topics.VIBRATION, topics.RECORDER_PROGRESS, "/diagnostics"}
-MACHINE = ("wall_s", "x_realtime", "graph_rss_mb", "bag")
+MACHINE = ("wall_s", "x_realtime", "graph_rss_mb", "cpu_s", "bag")
 
 
 def bento(*args, timeout=300):

@@ -52,7 +52,7 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
     rumble = collect(JoyFeedback, "/joy/set_feedback", 10)  # volatile, as the joy driver
     pred = ros.node.create_publisher(Joy, topics.AUTONOMOUS_SWITCH, STEP_QOS)
     state = ros.node.create_publisher(DiagnosticArray, topics.SWITCHING_STATE, STEP_QOS)
-    params = {"lockstep": False, "serial_port": os.ttyname(slave)}
+    params = {"lockstep": False, "serial_port": os.ttyname(slave), "stale_after": 30.0}  # not tested here
     lines = b""
     try:
         with node_process("bento_control.haptic_node", params, tmp_path, "haptic",
@@ -77,7 +77,7 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
             send(0.02)
             send(0.8, auto=True)
             deadline = time.monotonic() + 3.0
-            while lines.count(b"\n") < 3 and time.monotonic() < deadline:
+            while lines.count(b"\n") < 4 and time.monotonic() < deadline:
                 try:
                     lines += os.read(master, 1024)
                 except BlockingIOError:
