@@ -16,6 +16,7 @@ and a summary computed from the controller's live counters.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import signal
@@ -27,7 +28,7 @@ from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from .cliargs import OneLineParser
@@ -35,7 +36,8 @@ from . import topics
 from .bag.errors import BagError
 from .bag.record import new_bag_path
 from .graph import INPUTS, METHODS, NodeSpec, Plan, PlanError, plan, summary
-from .node_common import NS_PER_S, STEP_QOS, diagnostic_array, key_values, stamp_ns
+from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, cdr_stamp_ns, diagnostic_array,
+                          key_values)
 from .procs import node_command, ros_env
 
 MAX_RESTARTS = 5
@@ -77,10 +79,10 @@ class Session:
         self.discovery_timeout_s = discovery_timeout_s
         self.quiet = quiet
         self.running: dict[str, Running] = {}
-        self.state: dict[str, str] = {}
+        self._raw_state: bytes | None = None
         self.state_ns = -1
         self.task: dict[str, str] | None = None
-        self.predictions: dict[str, dict[str, float]] = {}
+        self._raw_predictions: dict[str, bytes] = {}
         self.events: list[dict[str, str]] = []
         self.started_wall: float | None = None
         self.wall_s: float | None = None  #: wall s from graph up to the end (start-up excluded)
@@ -149,25 +151,41 @@ class Session:
                    **({"domain_id": domain} if domain is not None else {}))
         node = rclpy.create_node("bento_launch", context=self.context)
         self.node = node
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(node)
         self.event_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_EVENT, STEP_QOS)
-        node.create_subscription(DiagnosticArray, topics.SWITCHING_STATE, self._on_state, STEP_QOS)
-        node.create_subscription(DiagnosticArray, topics.USER_TASK, self._on_task, STEP_QOS)
+        # raw: the per-step topics are only kept as bytes (the stamp read from them) and
+        # deserialised when needed, so watching the session costs the graph little CPU
+        subs = [node.create_subscription(DiagnosticArray, topics.SWITCHING_STATE,
+                                         self._on_state, STEP_QOS, raw=True),
+                node.create_subscription(DiagnosticArray, topics.USER_TASK, self._on_task,
+                                         STEP_QOS, raw=True)]
         for topic in (topics.JOINT_PREDICTIONS, topics.SWITCH_PREDICTION):
-            node.create_subscription(JointState, topic,
-                                     lambda m, t=topic: self._on_prediction(t, m), STEP_QOS)
+            subs.append(node.create_subscription(
+                JointState, topic, functools.partial(self._raw_predictions.__setitem__, topic),
+                STEP_QOS, raw=True))
+        self.pump = SubscriptionPump(node, subs)
 
-    def _on_state(self, msg: DiagnosticArray) -> None:
-        t = stamp_ns(msg.header.stamp)
+    def _on_state(self, data: bytes) -> None:
+        t = cdr_stamp_ns(data)
         if t >= self.state_ns:
-            self.state_ns, self.state = t, key_values(msg)
+            self.state_ns, self._raw_state = t, data
 
-    def _on_task(self, msg: DiagnosticArray) -> None:
-        self.task = key_values(msg)
+    def _on_task(self, data: bytes) -> None:
+        self.task = key_values(deserialize_message(data, DiagnosticArray))
 
-    def _on_prediction(self, topic: str, msg: JointState) -> None:
-        self.predictions[topic] = {n: round(float(p), 4) for n, p in zip(msg.name, msg.position)}
+    @property
+    def state(self) -> dict[str, str]:
+        """The controller's last switching state (its live counters)."""
+        if self._raw_state is None:
+            return {}
+        return key_values(deserialize_message(self._raw_state, DiagnosticArray))
+
+    @property
+    def predictions(self) -> dict[str, dict[str, float]]:
+        out = {}
+        for topic, data in self._raw_predictions.items():
+            msg = deserialize_message(data, JointState)
+            out[topic] = {n: round(float(p), 4) for n, p in zip(msg.name, msg.position)}
+        return out
 
     def _spin_until(self, condition, timeout_s: float, what: str) -> None:
         deadline = time.monotonic() + timeout_s
@@ -175,7 +193,7 @@ class Session:
             self._supervise()
             if time.monotonic() > deadline:
                 raise LaunchError(f"timed out after {timeout_s:g} s waiting for {what}")
-            self.executor.spin_once(timeout_sec=0.02)
+            self.pump.pump(0.02)
 
     def _publishers_missing(self, specs) -> list[str]:
         return [t for s in specs for t in s.publishes if self.node.count_publishers(t) == 0]
@@ -204,15 +222,15 @@ class Session:
                 _status("graph up; session running (Ctrl-C ends it)")
             self.started_wall = time.monotonic()
             self._cpu0 = {name: _cpu_s(r.proc.pid) for name, r in self.running.items()}
+            self._cpu0["launcher"] = _cpu_s(os.getpid())
             self._wait_for_end()
         except KeyboardInterrupt:
             _status("Ctrl-C: stopping")
         finally:
             # stop first, then read what is left (the last steps' counters)
             self.stop_all()
-            for _ in range(20):
-                self.executor.spin_once(timeout_sec=0.01)
-            self.executor.shutdown()
+            for _ in range(5):
+                self.pump.pump(0.01)
             self.node.destroy_node()
             rclpy.try_shutdown(context=self.context)
         return self.result()
@@ -226,9 +244,12 @@ class Session:
     def _wait_for_end(self) -> None:
         end = self.graph.duration_s
         last_report = time.monotonic()
+        next_supervise = 0.0
         while True:
-            self._supervise()
-            self.executor.spin_once(timeout_sec=0.05)
+            if time.monotonic() >= next_supervise:  # process checks ~10 times a second
+                self._supervise()
+                next_supervise = time.monotonic() + 0.1
+            self.pump.pump(0.05)
             t = self._t()
             task_done = self.task is not None and self.task.get("done") == "true"
             if t >= end - 1e-9 or (task_done and self.state_ns >= 0):
@@ -237,6 +258,7 @@ class Session:
                                   if r.proc.poll() is None)
                 self.cpu_s = {name: round(_cpu_s(r.proc.pid) - self._cpu0.get(name, 0.0), 2)
                               for name, r in self.running.items() if r.proc.poll() is None}
+                self.cpu_s["launcher"] = round(_cpu_s(os.getpid()) - self._cpu0["launcher"], 2)
                 return
             if not self.quiet and time.monotonic() - last_report >= 5.0:
                 last_report = time.monotonic()

@@ -31,7 +31,7 @@ def predictions(s: Session, path: Path, threshold: float = THRESHOLD) -> Path:
     ax.plot(manual, [-0.05] * len(manual), "|", color="tab:gray", ms=8, label="manual switch")
     ax.set(xlabel="time (s)", ylabel="prediction", ylim=(-0.1, 1.1),
            title=f"{Path(s.path).name}: predictions and switches")
-    ax.legend(loc="upper left", fontsize=8, ncol=4)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), fontsize=8, ncol=4, frameon=False)
     return _save(fig, path)
 
 

@@ -132,10 +132,10 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     restarted = [e for e in s.launch_events if e["event"] == "restarted"]
     assert [e["node"] for e in restarted] == ["controller", "learner"]
     # from the bag: joint_states (system-time stamps) after the watchdog ran out and
-    # before the controller was back
+    # before the restarted controller's first command
     bag = open_bag(summary["bag"])
-    back_ns = min(log for _, m, log in bag.decoded([topics.LAUNCH_EVENT])
-                  if ev._kv(m).get("event") == "restarted")
+    back_ns = min(log for _, m, log in bag.decoded([topics.VELOCITY_COMMAND])
+                  if m.header.stamp.sec * 1e9 + m.header.stamp.nanosec > killed_ns)
     window = [(t, v) for t, v in zip(s.t, s.velocity)
               if killed_ns / 1e9 + 0.25 + 0.05 <= t <= back_ns / 1e9]
     assert len(window) >= 5
