@@ -85,10 +85,10 @@ class ControllerNode(Node):
         if self.lockstep:
             self._put("user", msg, user)
             return
-        stamp = stamp_ns(msg.header.stamp)
-        if time.time_ns() - stamp > self.command_timeout * NS_PER_S:
+        if self._old(msg):
             self.counters["old_commands"] += 1  # e.g. a publisher's history: never act on it
             return
+        stamp = stamp_ns(msg.header.stamp)
         self.last_user = time.monotonic()
         # stamped with the command it answers: the arm measures the graph's latency from it
         self.run_step(stamp, user, self.latest["joints"],
@@ -104,7 +104,14 @@ class ControllerNode(Node):
         if self.lockstep:
             self._put("joints", msg, velocity)
 
+    def _old(self, msg) -> bool:
+        """Real time: older than ``command_timeout`` (e.g. a publisher's history on restart)."""
+        return (not self.lockstep and
+                time.time_ns() - stamp_ns(msg.header.stamp) > self.command_timeout * NS_PER_S)
+
     def on_ranking(self, msg: JointState) -> None:
+        if self._old(msg):
+            return
         try:
             ranking = self.core.ranking_from(list(msg.name), list(msg.position))
         except ValueError as err:
@@ -116,6 +123,8 @@ class ControllerNode(Node):
             self._put("ranking", msg, ranking)
 
     def on_auto(self, msg: Joy) -> None:
+        if self._old(msg):
+            return  # never switch on a request made for another moment
         request = bool(msg.buttons[0]) if msg.buttons else False
         self.latest["auto"] = self.latest["auto"] or request
         if self.lockstep:

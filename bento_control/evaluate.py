@@ -29,7 +29,7 @@ from .switching import STATIC_ORDER
 
 NS = 1e9
 THRESHOLD = 0.3
-NEEDED = (topics.JOINT_STATES, topics.SWITCHING_EVENT)
+NEEDED = (topics.JOINT_STATES, topics.SWITCHING_STATE)
 
 
 @dataclass
@@ -47,7 +47,6 @@ class Session:
     decision_t: np.ndarray  #: autonomous_switch stamps
     decision: np.ndarray  #: the deciding prediction (axes[0]); empty without a predictor
     task: list[tuple[float, dict[str, str]]]  #: the simulated user's reports
-    last_state: dict[str, str] = field(default_factory=dict)
     launch_events: list[dict[str, str]] = field(default_factory=list)
 
     @property
@@ -79,7 +78,8 @@ def load(path: str | Path) -> Session:
     if missing:
         raise BagError(f"{bag.path}: not a switching session (no messages on {', '.join(missing)})")
     t, pos, vel, eff, switches, seqs, dt_, dec, task, launch = [], [], [], [], [], [], [], [], [], []
-    wanted = [*NEEDED, topics.AUTONOMOUS_SWITCH, topics.USER_TASK, topics.LAUNCH_EVENT]
+    wanted = [topics.JOINT_STATES, topics.SWITCHING_EVENT, topics.AUTONOMOUS_SWITCH,
+              topics.USER_TASK, topics.LAUNCH_EVENT]
     for topic, msg, _ in bag.decoded([w for w in wanted if w in bag.topics]):
         if topic == topics.JOINT_STATES:
             if list(msg.name) != list(STATIC_ORDER):
@@ -102,20 +102,10 @@ def load(path: str | Path) -> Session:
         elif topic == topics.LAUNCH_EVENT:
             launch.append(_kv(msg))
     order = np.argsort(t, kind="stable")
-    last_state = {}
-    if topics.SWITCHING_STATE in bag.topics:
-        from mcap.reader import make_reader
-        from mcap_ros2.decoder import DecoderFactory
-        with open(bag.files[-1], "rb") as fh:
-            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-            for *_, msg in reader.iter_decoded_messages(topics=[topics.SWITCHING_STATE],
-                                                        reverse=True):
-                last_state = _kv(msg)
-                break
     arr = lambda rows: np.asarray(rows, float).reshape(-1, len(STATIC_ORDER))[order]
     return Session(bag.path, bag.custom_data, np.asarray(t)[order], arr(pos), arr(vel), arr(eff),
                    sorted(switches, key=lambda s: s[0]), seqs, np.asarray(dt_), np.asarray(dec),
-                   sorted(task, key=lambda x: x[0]), last_state, launch)
+                   sorted(task, key=lambda x: x[0]), launch)
 
 
 def move_threshold() -> np.ndarray:
@@ -130,17 +120,20 @@ def sequences(s: Session, threshold: np.ndarray | None = None) -> list[SwitchSeq
     threshold = move_threshold() if threshold is None else threshold
     tracker = SequenceTracker()
     selected = STATIC_ORDER[0]
-    by_t: dict[float, list] = {}
-    for sw in s.switches:
-        by_t.setdefault(round(sw[0], 3), []).append(sw)
+    pending = list(s.switches)  # (t, kind, from, to), in time order
+    i = 0
     for k, tk in enumerate(s.t):
         j = STATIC_ORDER.index(selected)
-        speed = abs(s.velocity[k, j])
-        if speed > threshold[j]:  # NaN compares False: not moving
+        if abs(s.velocity[k, j]) > threshold[j]:  # NaN compares False: not moving
             tracker.motion(selected, True, float(tk))
-        for _, kind, a, b in by_t.pop(round(float(tk), 3), []):
-            tracker.switch(kind, a, b, float(tk))
+        # this step's switches: those before the next joint state (in sim time stamped t_k
+        # exactly; in real time stamped by the user's command, between two joint states)
+        t_next = s.t[k + 1] if k + 1 < len(s.t) else math.inf
+        while i < len(pending) and pending[i][0] < t_next - 1e-6:
+            t_sw, kind, a, b = pending[i]
+            tracker.switch(kind, a, b, t_sw)
             selected = b
+            i += 1
     return tracker.done
 
 

@@ -9,7 +9,6 @@ the ranking of a learner re-run over the recorded states with CONFIG's parameter
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -44,37 +43,37 @@ def main(argv: list[str] | None = None) -> int:
                     help="switching_learner parameters (ROS parameter file) to re-learn with")
     args = ap.parse_args(argv)
     from . import evaluate as ev
+    from mcap.exceptions import McapError
+    failed = 0
     try:
         params = ev.relearn_params(args.relearn) if args.relearn else None
-        progress = Progress(len(args.bags), "evaluate") if len(args.bags) > 1 else None
-        rows = []
-        for path in args.bags:
-            s = ev.load(path)
-            row = ev.metrics(s)
-            if params is not None:
-                row["relearn"] = ev.relearn(s, params)
-            if args.plots:
-                from . import plots
-                out = Path(args.plots)
-                name = Path(s.path).name
-                row["plots"] = [str(plots.sequence_costs(s, out / f"{name}-fig4-sequences.png"))]
-                if len(s.decision):
-                    row["plots"].append(str(plots.predictions(s, out / f"{name}-fig2-predictions.png")))
-                    row["plots"].append(str(plots.visit_predictions(
-                        ev.visits(s), out / f"{name}-fig3-visits.png")))
-            rows.append(row)
-            if progress:
-                progress.step(Path(path).name)
-        if args.plots:
-            from . import plots
-            fig5 = plots.method_means(rows, Path(args.plots) / "fig5-method-means.png")
     except BagError as err:
         print(f"bento evaluate: {err}", file=sys.stderr)
         return 1
+    progress = Progress(len(args.bags), "evaluate") if len(args.bags) > 1 else None
+    rows = []
+    for path in args.bags:
+        try:
+            rows.append(_evaluate(ev, path, params, args.plots))
+        except (BagError, McapError, OSError, ValueError, KeyError, TypeError) as err:
+            failed += 1
+            text = str(err) if isinstance(err, BagError) else f"{path}: {type(err).__name__}: {err}"
+            print(f"{chr(10) if progress else ''}bento evaluate: {text}", file=sys.stderr)
+        if progress:
+            progress.step(Path(path).name)
+    if not rows:
+        return 1
+    if args.plots:
+        from . import plots
+        try:
+            fig5 = plots.method_means(rows, Path(args.plots) / "fig5-method-means.png")
+        except OSError as err:
+            print(f"bento evaluate: {args.plots}: {err}", file=sys.stderr)
+            return 1
     if args.json:
         for r in rows:
             print(json.dumps(r))
-        return 0
+        return 1 if failed else 0
     print(table(rows))
     for r in rows:
         if "relearn" in r:
@@ -84,7 +83,25 @@ def main(argv: list[str] | None = None) -> int:
                   f"over {len(r['relearn']['sequences'])} sequences")
     if args.plots:
         print(f"figures in {args.plots} (per bag: fig2/fig3/fig4; {fig5.name})")
-    return 0
+    return 1 if failed else 0
+
+
+def _evaluate(ev, path: str, params: dict | None, plots_dir: str | None) -> dict:
+    """One bag's row (and figures)."""
+    s = ev.load(path)
+    row = ev.metrics(s)
+    if params is not None:
+        row["relearn"] = ev.relearn(s, params)
+    if plots_dir:
+        from . import plots
+        out = Path(plots_dir)
+        name = Path(s.path).name
+        row["plots"] = [str(plots.sequence_costs(s, out / f"{name}-fig4-sequences.png"))]
+        if len(s.decision):
+            row["plots"].append(str(plots.predictions(s, out / f"{name}-fig2-predictions.png")))
+            row["plots"].append(str(plots.visit_predictions(ev.visits(s),
+                                                            out / f"{name}-fig3-visits.png")))
+    return row
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ Every session is a launched, recorded graph (``bento launch``) with the simulate
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -19,7 +18,7 @@ import numpy as np
 from .cliargs import OneLineParser
 from .bag.errors import BagError
 from .graph import METHODS, PlanError
-from .launch import LaunchError, launch, parser as launch_parser
+from .launch import LaunchError, end_sessions_on_termination, session
 from .stats import Progress, mean_interval
 
 COMPARE_KEYS = ("manual_switches_per_sequence", "autonomous_switches", "seconds_per_sequence",
@@ -33,7 +32,7 @@ def _session(bag_dir: str, domain_id: int | None, **kw) -> dict:
         argv += ["--domain-id", str(domain_id)]
     for k, v in kw.items():
         argv += [f"--{k.replace('_', '-')}", str(v)]
-    return launch(launch_parser().parse_args(argv))
+    return session(argv)
 
 
 def trial_orders(trials: int, seed: int) -> list[list[str]]:
@@ -145,11 +144,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.which == "compare" and (args.trials < 1 or args.seeds < 0):
         print("bento experiment compare: --trials must be >= 1 and --seeds >= 0", file=sys.stderr)
         return 2
+    end_sessions_on_termination()
     try:
         out = unlearning(args) if args.which == "unlearning" else compare(args)
     except (PlanError, LaunchError, BagError, OSError) as err:
         print(f"bento experiment {args.which}: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"\nbento experiment {args.which}: interrupted; the bags so far are in "
+              f"{args.bag_dir}", file=sys.stderr)
+        return 130
     if args.json:
         print(json.dumps(out))
     elif args.which == "compare":

@@ -78,8 +78,10 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     sim_time = input in SIMULATED_INPUTS if sim_time is None else sim_time
     if sim_time and input not in SIMULATED_INPUTS:
         raise PlanError(f"input {input} is hardware: it runs in real time (--real-time)")
-    if not duration_s > 0:
-        raise PlanError(f"duration must be > 0 s, got {duration_s}")
+    if not (duration_s > 0 and math.isfinite(duration_s)):
+        raise PlanError(f"duration must be a finite number of s > 0, got {duration_s}")
+    if seed < 0:
+        raise PlanError(f"seed must be >= 0, got {seed}")
     if record and bag_path is None:
         raise PlanError("recording needs a bag path")
     for f in config:

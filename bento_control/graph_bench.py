@@ -9,18 +9,17 @@ node processes of the recorded session at its end.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tempfile
 import time
 
 from .cliargs import OneLineParser
-from .launch import launch, parser as launch_parser
+from .launch import end_sessions_on_termination, session
 
 
 def _run(argv: list[str]) -> dict:
-    return launch(launch_parser().parse_args(argv + ["--json"]))
+    return session(argv + ["--json"])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,6 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--real-time-duration", type=float, default=20.0, help="s of the latency run")
     ap.add_argument("--domain-id", type=int, default=None)
     args = ap.parse_args(argv)
+    end_sessions_on_termination()
     dom = [] if args.domain_id is None else ["--domain-id", str(args.domain_id)]
     with tempfile.TemporaryDirectory(prefix="bento-graph-bench-") as tmp:
         base = ["--bag-dir", tmp, *dom]

@@ -10,9 +10,13 @@
 
 The output is shaped like the ros2 CLI's (ros2cli is not installed here). Every verb polls
 the graph (never a fixed sleep) until what it was asked about appears, for at most
-``--timeout`` seconds; a list waits until some other node is seen and the answer has
-stopped changing for a moment. ``echo --once`` and ``hz --count`` also give up when no
-message comes within ``--timeout``; without them they run, like ros2, until Ctrl-C.
+``--timeout`` seconds. A list waits until a node it would show (for ``topic list``: a node
+``node list`` would show) is seen and the answer has stopped changing for a while: at least
+``SETTLE_S``, and at least as long as the first answer took to come, so that discovery
+slowed down by a loaded CPU is not cut short; ``topic info`` and ``node info`` settle the
+same way. The topic verbs also wait for the nodes of the topic's endpoints, ``node info``
+for the node's endpoints. ``echo --once`` and ``hz --count`` also give up when no message
+comes within ``--timeout``; without them they run, like ros2, until Ctrl-C.
 Errors are one line on stderr (``bento topic echo: ...``) with exit code 1, 2 for usage
 errors; Ctrl-C ends a verb quietly with exit code 0.
 
@@ -42,7 +46,8 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfil
 
 #: How long a verb waits for what it was asked about (s), unless --timeout says otherwise.
 DEFAULT_TIMEOUT_S = 5.0
-#: A graph answer counts as complete once it has not changed for this long (s).
+#: A graph answer counts as complete once it has not changed for this long (s), and for at
+#: least as long as the first answer took to come (see :meth:`Graph.wait_for`).
 SETTLE_S = 0.3
 #: Poll period while waiting for the graph (s).
 POLL_S = 0.02
@@ -253,10 +258,24 @@ def is_hidden_name(name: str) -> bool:
     return any(token.startswith("_") for token in name.split("/"))
 
 
+#: What the graph cache says for an endpoint whose participant's node list has not been
+#: discovered yet (rmw_dds_common): discovery of that participant is still going on.
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
+UNKNOWN_NODE_NAMESPACE = "_NODE_NAMESPACE_UNKNOWN_"
+
+
+def endpoint_node_known(info: Any) -> bool:
+    """False for a TopicEndpointInfo whose node the graph does not know yet."""
+    return (info.node_name != UNKNOWN_NODE_NAME
+            and info.node_namespace != UNKNOWN_NODE_NAMESPACE)
+
+
 class Graph:
     """One rclpy context with the CLI's hidden node; polls the graph until a probe answers."""
 
     def __init__(self, ros_args: Sequence[str] = ()) -> None:
+        #: When discovery started (the context's participant is created by rclpy.init).
+        self.started = time.monotonic()
         self.context = rclpy.Context()
         self.node = None
         self.executor = None
@@ -294,22 +313,30 @@ class Graph:
         self.executor.spin_once(timeout_sec=timeout_s)
 
     def wait_for(self, probe: Callable[[], T | None], timeout_s: float,
-                 settle_s: float = 0.0) -> T | None:
-        """Poll ``probe()`` until its answer is not None and unchanged for ``settle_s``.
+                 settle_s: float = 0.0,
+                 ready: Callable[[T], bool] | None = None) -> T | None:
+        """Poll ``probe()`` until its answer is not None, ``ready(answer)`` (if given) and
+        the answer has not changed for a while; returns the last answer at the deadline
+        (None if there never was one), ready or not.
 
-        Returns the last answer at the deadline (None if there never was one).
+        With ``settle_s`` > 0, "a while" is ``settle_s`` but at least as long as the first
+        ready answer took to come after discovery started: on a loaded CPU all of discovery
+        is slow, and a pause of a fixed length between two of its steps does not mean that
+        it is over. With ``settle_s`` == 0 the first ready answer is returned.
         """
         deadline = time.monotonic() + timeout_s
         value: T | None = None
         since = 0.0
+        quiet_s: float | None = None  # set by the first ready answer
         while True:
             now = time.monotonic()
             current = probe()
-            if current is None:
-                value = None
-            elif value is None or current != value:
+            if current is None or value is None or current != value:
                 value, since = current, now
-            if value is not None and now - since >= settle_s:
+            is_ready = value is not None and (ready is None or ready(value))
+            if is_ready and quiet_s is None:
+                quiet_s = max(settle_s, now - self.started) if settle_s > 0 else 0.0
+            if is_ready and now - since >= quiet_s:
                 return value
             if now >= deadline:
                 return value
@@ -321,6 +348,10 @@ class Graph:
         """(name, namespace) of every node but this one."""
         return [(n, ns) for n, ns in self.node.get_node_names_and_namespaces()
                 if not (n == self.name and ns == self.node.get_namespace())]
+
+    def visible_nodes(self) -> list[str]:
+        """Fully qualified names of the other nodes ``node list`` shows (not hidden)."""
+        return [full_node_name(n, ns) for n, ns in self.other_nodes() if not n.startswith("_")]
 
     def topic_types(self) -> dict[str, list[str]]:
         """topic -> types, leaving out topics that only this node uses (/parameter_events)."""
@@ -354,16 +385,34 @@ class Graph:
             return None
         return tuple(tuple(sorted((t, tuple(ty)) for t, ty in lst)) for lst in lists)
 
-    def wait_for_topic(self, topic: str, timeout_s: float, settle_s: float = 0.0) -> list[str]:
-        """The topic's types once it is in the graph; GraphCliError after ``timeout_s``."""
-        types = self.wait_for(lambda: self.topic_types().get(topic), timeout_s, settle_s)
+    def topic(self, topic: str) -> tuple[tuple[str, ...], tuple, tuple] | None:
+        """The topic's (types, publishers, subscriptions), the endpoints TopicEndpointInfo in
+        the graph's order and the CLI's own left out; None if the topic is not seen."""
+        types = self.topic_types().get(topic)
         if not types:
+            return None
+        mine = (self.name, self.node.get_namespace())
+
+        def others(infos):
+            return tuple(i for i in infos if (i.node_name, i.node_namespace) != mine)
+        return (tuple(types), others(self.node.get_publishers_info_by_topic(topic)),
+                others(self.node.get_subscriptions_info_by_topic(topic)))
+
+    def wait_for_topic(self, topic: str, timeout_s: float, settle_s: float = 0.0
+                       ) -> tuple[tuple[str, ...], tuple, tuple]:
+        """The topic's (types, publishers, subscriptions) (see :meth:`topic`) once it is in
+        the graph, waiting also for the nodes of its endpoints (an endpoint can be
+        discovered before its node is), and with ``settle_s`` until it stops changing;
+        GraphCliError if it is not seen within ``timeout_s``."""
+        found = self.wait_for(lambda: self.topic(topic), timeout_s, settle_s,
+                              ready=lambda t: all(map(endpoint_node_known, t[1] + t[2])))
+        if found is None:
             raise GraphCliError(f"topic '{topic}' not found in the graph "
                                 f"within {timeout_s:g} s")
-        return types
+        return found
 
 
-def single_type(topic: str, types: list[str]) -> str:
+def single_type(topic: str, types: Sequence[str]) -> str:
     if len(types) != 1:
         raise GraphCliError(f"topic '{topic}' has more than one type: {', '.join(types)}")
     return types[0]
@@ -403,9 +452,11 @@ def topic_list(graph: Graph, args: argparse.Namespace) -> int:
     def probe():
         if not graph.other_nodes():
             return None
-        return tuple(sorted((t, tuple(ty)) for t, ty in graph.topic_types().items()))
-    found = graph.wait_for(probe, args.timeout, SETTLE_S) or ()
-    for topic, types in found:
+        # other CLI processes (hidden nodes) alone are not the graph being asked about
+        return (bool(graph.visible_nodes()),
+                tuple(sorted((t, tuple(ty)) for t, ty in graph.topic_types().items())))
+    found = graph.wait_for(probe, args.timeout, SETTLE_S, ready=lambda answer: answer[0])
+    for topic, types in found[1] if found else ():
         if is_hidden_name(topic) and not args.include_hidden_topics:
             continue
         print(f"{topic} [{', '.join(types)}]" if args.show_types else topic)
@@ -413,26 +464,16 @@ def topic_list(graph: Graph, args: argparse.Namespace) -> int:
 
 
 def topic_info(graph: Graph, args: argparse.Namespace) -> int:
-    topic = args.topic
-    n = graph.node
-
-    def probe():
-        types = graph.topic_types().get(topic)
-        return None if not types else (tuple(types), n.count_publishers(topic),
-                                       n.count_subscribers(topic))
-    found = graph.wait_for(probe, args.timeout, SETTLE_S)
-    if found is None:
-        raise GraphCliError(f"topic '{topic}' not found in the graph within {args.timeout:g} s")
-    types, _, _ = found
+    types, publishers, subscriptions = graph.wait_for_topic(args.topic, args.timeout, SETTLE_S)
     end = "\n\n" if args.verbose else "\n"
     print(f"Type: {', '.join(types)}", end=end)
-    print(f"Publisher count: {n.count_publishers(topic)}", end=end)
+    print(f"Publisher count: {len(publishers)}", end=end)
     if args.verbose:
-        for info in n.get_publishers_info_by_topic(topic):
+        for info in publishers:
             print(info, end=end)
-    print(f"Subscription count: {n.count_subscribers(topic)}", end=end)
+    print(f"Subscription count: {len(subscriptions)}", end=end)
     if args.verbose:
-        for info in n.get_subscriptions_info_by_topic(topic):
+        for info in subscriptions:
             print(info, end=end)
     return 0
 
@@ -440,14 +481,14 @@ def topic_info(graph: Graph, args: argparse.Namespace) -> int:
 def topic_echo(graph: Graph, args: argparse.Namespace) -> int:
     topic = args.topic
     field = parse_field_path(args.field) if args.field is not None else None
-    types = graph.wait_for_topic(topic, args.timeout, settle_s=SETTLE_S)
+    # settled: the publishers' QoS decides the subscription's
+    types, publishers, _ = graph.wait_for_topic(topic, args.timeout, SETTLE_S)
     type_name = single_type(topic, types)
     cls = message_class(type_name)
     if field is not None:
         select_field(cls(), field, type_name)  # a bad field fails now, not per message
     truncate = None if args.full_length else args.truncate_length
-    qos = echo_qos([i.qos_profile for i in graph.node.get_publishers_info_by_topic(topic)],
-                   args.qos_reliability)
+    qos = echo_qos([i.qos_profile for i in publishers], args.qos_reliability)
     received = 0
 
     def on_message(msg) -> None:
@@ -482,7 +523,7 @@ def topic_echo(graph: Graph, args: argparse.Namespace) -> int:
 
 def topic_hz(graph: Graph, args: argparse.Namespace) -> int:
     topic = args.topic
-    cls = message_class(single_type(topic, graph.wait_for_topic(topic, args.timeout)))
+    cls = message_class(single_type(topic, graph.wait_for_topic(topic, args.timeout)[0]))
     stats = RateStats(args.window)
     graph.node.create_subscription(cls, topic, lambda _raw: stats.add(time.monotonic_ns()),
                                    HZ_QOS, raw=True)
@@ -504,7 +545,8 @@ def node_list(graph: Graph, args: argparse.Namespace) -> int:
         nodes = graph.other_nodes()
         return tuple(sorted({full_node_name(n, ns) for n, ns in nodes
                              if args.all or not n.startswith("_")})) if nodes else None
-    for name in graph.wait_for(probe, args.timeout, SETTLE_S) or ():
+    # other CLI processes (hidden nodes) alone do not make a list complete
+    for name in graph.wait_for(probe, args.timeout, SETTLE_S, ready=bool) or ():
         print(name)
     return 0
 
@@ -515,8 +557,10 @@ NODE_SECTIONS = ("Subscribers", "Publishers", "Service Servers", "Service Client
 
 def node_info(graph: Graph, args: argparse.Namespace) -> int:
     name, namespace = split_node_name(args.node)
+    # a node seen without any endpoint: its endpoints are still being discovered (every
+    # rclpy and rclcpp node publishes /parameter_events unless told not to)
     found = graph.wait_for(lambda: graph.node_interfaces(name, namespace), args.timeout,
-                           SETTLE_S)
+                           SETTLE_S, ready=any)
     if found is None:
         raise GraphCliError(f"node '{full_node_name(name, namespace)}' not found in the "
                             f"graph within {args.timeout:g} s")

@@ -41,6 +41,11 @@ from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, cdr_stamp_ns, di
 from .procs import node_command, ros_env
 
 MAX_RESTARTS = 5
+#: lockstep nodes whose state cannot be rebuilt mid-session (the clock, the switching list,
+#: the simulated user): their death ends a simulated session
+LOCKSTEP_FATAL = ("arm", "controller", "input")
+#: controller counters that the summary adds up over the controller's lifetimes
+COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
 
 
 class LaunchError(RuntimeError):
@@ -67,8 +72,7 @@ class Session:
                  network: bool = False, discovery_timeout_s: float = 30.0,
                  quiet: bool = False) -> None:
         self.graph, self.dir, self.bag = graph, session_dir, bag
-        self.logs = session_dir / "logs" if bag is None else session_dir.with_name(
-            session_dir.name + ".logs")
+        self.logs = session_dir.with_name(session_dir.name + ".logs")
         self.logs.mkdir(parents=True, exist_ok=True)
         self.env = ros_env(domain_id, self.logs / "ros")
         if network:  # the default range (SUBNET) for the nodes and for our monitor
@@ -83,6 +87,10 @@ class Session:
         self.state_ns = -1
         self.task: dict[str, str] | None = None
         self._raw_predictions: dict[str, bytes] = {}
+        self._counter_offset: dict[str, float] = {}
+        self.end_t: float | None = None  #: session time (s) at the end, frozen
+        self.interrupted = False  #: ended by Ctrl-C (or SIGTERM/SIGHUP)
+        self.stall_timeout_s = 60.0  #: wall s without simulated progress before giving up
         self.events: list[dict[str, str]] = []
         self.started_wall: float | None = None
         self.wall_s: float | None = None  #: wall s from graph up to the end (start-up excluded)
@@ -96,7 +104,8 @@ class Session:
         log = self.logs / f"{spec.name}.log"
         with open(log, "ab") as fh:
             proc = subprocess.Popen(argv, env=self.env, stdout=fh, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, start_new_session=True)
+                                    stdin=subprocess.DEVNULL, start_new_session=True,
+                                    preexec_fn=_die_with_parent)
         if spec.name in self.running:
             self.running[spec.name].proc = proc
         else:
@@ -115,6 +124,14 @@ class Session:
             code = r.proc.poll()
             if code is None:
                 continue
+            if self.graph.sim_time and r.spec.name in LOCKSTEP_FATAL:
+                raise LaunchError(f"{r.spec.name} died (exit {code}) in a lockstep session, which "
+                                  f"cannot go on deterministically without it; see {r.log}")
+            if r.spec.name == "controller":  # its counters start again from 0
+                for k, v in self.state.items():
+                    if k in COUNTERS:
+                        self._counter_offset[k] = self._counter_offset.get(k, 0.0) + float(v)
+                self._raw_state = None
             if r.restarts >= MAX_RESTARTS:
                 raise LaunchError(f"{r.spec.name} died {r.restarts + 1} times (exit {code}); "
                                   f"see {r.log}")
@@ -131,6 +148,18 @@ class Session:
         self.event_pub.publish(diagnostic_array(time.time_ns(), "launch", values, level=1))
 
     def stop_all(self) -> None:
+        """Stop every node in order (SIGINT, then SIGKILL); a second Ctrl-C does not cut it short."""
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            self._stop_in_order()
+        finally:
+            for r in self.running.values():  # whatever is left, e.g. after an exception
+                if r.proc.poll() is None:
+                    r.proc.kill()
+                    r.proc.wait()
+            signal.signal(signal.SIGINT, previous)
+
+    def _stop_in_order(self) -> None:
         for spec in self.graph.stop_order():
             r = self.running.get(spec.name)
             if r is None or r.proc.poll() is not None:
@@ -160,14 +189,19 @@ class Session:
                                          STEP_QOS, raw=True)]
         for topic in (topics.JOINT_PREDICTIONS, topics.SWITCH_PREDICTION):
             subs.append(node.create_subscription(
-                JointState, topic, functools.partial(self._raw_predictions.__setitem__, topic),
-                STEP_QOS, raw=True))
+                JointState, topic, functools.partial(self._on_prediction, topic), STEP_QOS,
+                raw=True))
         self.pump = SubscriptionPump(node, subs)
 
     def _on_state(self, data: bytes) -> None:
         t = cdr_stamp_ns(data)
         if t >= self.state_ns:
             self.state_ns, self._raw_state = t, data
+
+    def _on_prediction(self, topic: str, data: bytes) -> None:
+        old = self._raw_predictions.get(topic)
+        if old is None or cdr_stamp_ns(data) >= cdr_stamp_ns(old):
+            self._raw_predictions[topic] = data
 
     def _on_task(self, data: bytes) -> None:
         self.task = key_values(deserialize_message(data, DiagnosticArray))
@@ -179,6 +213,13 @@ class Session:
             return {}
         return key_values(deserialize_message(self._raw_state, DiagnosticArray))
 
+    def counters(self) -> dict[str, str]:
+        """The controller's counters, added up over its lifetimes (real-time restarts)."""
+        out = dict(self.state)
+        for k, v in self._counter_offset.items():
+            out[k] = str(float(out.get(k, 0)) + v)
+        return out
+
     @property
     def predictions(self) -> dict[str, dict[str, float]]:
         out = {}
@@ -187,12 +228,15 @@ class Session:
             out[topic] = {n: round(float(p), 4) for n, p in zip(msg.name, msg.position)}
         return out
 
-    def _spin_until(self, condition, timeout_s: float, what: str) -> None:
+    def _spin_until(self, condition, timeout_s: float, what) -> None:
+        """Supervise and take messages until ``condition()``; ``what`` (text or a callable
+        giving it) names what was missing when it times out."""
         deadline = time.monotonic() + timeout_s
         while not condition():
             self._supervise()
             if time.monotonic() > deadline:
-                raise LaunchError(f"timed out after {timeout_s:g} s waiting for {what}")
+                raise LaunchError(f"timed out after {timeout_s:g} s waiting for "
+                                  f"{what() if callable(what) else what}")
             self.pump.pump(0.02)
 
     def _publishers_missing(self, specs) -> list[str]:
@@ -213,19 +257,24 @@ class Session:
             others = [s for s in self.graph.nodes if s.name != "arm"]
             self._spin_until(lambda: not self._publishers_missing(others),
                              self.discovery_timeout_s,
-                             f"publishers of {', '.join(self._publishers_missing(others))}")
+                             lambda: f"publishers of {', '.join(self._publishers_missing(others))}")
             if "arm" in specs:
+                if self.node.count_publishers(topics.JOINT_STATES):
+                    raise LaunchError("an arm already publishes /bento/arm/joint_states in this "
+                                      "ROS domain (another session?): use another --domain-id")
                 self._start(specs["arm"])
             self._spin_until(lambda: not self._publishers_missing(self.graph.nodes),
                              self.discovery_timeout_s, "the arm's joint_states")
             if not self.quiet:
                 _status("graph up; session running (Ctrl-C ends it)")
             self.started_wall = time.monotonic()
-            self._cpu0 = {name: _cpu_s(r.proc.pid) for name, r in self.running.items()}
-            self._cpu0["launcher"] = _cpu_s(os.getpid())
+            self._cpu0 = {r.proc.pid: _cpu_s(r.proc.pid) for r in self.running.values()}
+            self._cpu0[os.getpid()] = _cpu_s(os.getpid())
             self._wait_for_end()
         except KeyboardInterrupt:
             _status("Ctrl-C: stopping")
+            self.interrupted = True
+            self._finish()
         finally:
             # stop first, then read what is left (the last steps' counters)
             self.stop_all()
@@ -245,6 +294,7 @@ class Session:
         end = self.graph.duration_s
         last_report = time.monotonic()
         next_supervise = 0.0
+        progress = (self.state_ns, time.monotonic())
         while True:
             if time.monotonic() >= next_supervise:  # process checks ~10 times a second
                 self._supervise()
@@ -253,30 +303,58 @@ class Session:
             t = self._t()
             task_done = self.task is not None and self.task.get("done") == "true"
             if t >= end - 1e-9 or (task_done and self.state_ns >= 0):
-                self.wall_s = time.monotonic() - self.started_wall
-                self.rss_mb = sum(_rss_mb(r.proc.pid) for r in self.running.values()
-                                  if r.proc.poll() is None)
-                self.cpu_s = {name: round(_cpu_s(r.proc.pid) - self._cpu0.get(name, 0.0), 2)
-                              for name, r in self.running.items() if r.proc.poll() is None}
-                self.cpu_s["launcher"] = round(_cpu_s(os.getpid()) - self._cpu0["launcher"], 2)
+                self._finish()
                 return
+            if self.state_ns != progress[0]:
+                progress = (self.state_ns, time.monotonic())
+            elif self.graph.sim_time and time.monotonic() - progress[1] > self.stall_timeout_s:
+                raise LaunchError(f"the simulated session made no progress for "
+                                  f"{self.stall_timeout_s:g} s at t = {t:.2f} s (a lockstep node "
+                                  f"waits for an input that never comes; see {self.logs})")
             if not self.quiet and time.monotonic() - last_report >= 5.0:
                 last_report = time.monotonic()
                 _status(f"t = {t:.1f} / {end:g} s, {self.state.get('manual_switches', 0)} manual / "
                         f"{self.state.get('autonomous_switches', 0)} automatic switches")
 
+    def _finish(self) -> None:
+        """Freeze the session's end: time, wall time, memory and CPU of the graph."""
+        if self.started_wall is None or self.end_t is not None:
+            return
+        self.end_t = self._t()
+        self.wall_s = time.monotonic() - self.started_wall
+        alive = [r for r in self.running.values() if r.proc.poll() is None]
+        self.rss_mb = sum(_rss_mb(r.proc.pid) for r in alive)
+        self.cpu_s = {r.spec.name: round(_cpu_s(r.proc.pid) - self._cpu0.get(r.proc.pid, 0.0), 2)
+                      for r in alive}
+        self.cpu_s["launcher"] = round(_cpu_s(os.getpid()) - self._cpu0[os.getpid()], 2)
+
     def result(self) -> dict:
-        out = summary(self.state, self.task, self._t())
+        t = self.end_t if self.end_t is not None else self._t()
+        out = summary(self.counters(), self.task, t)
         out |= {"method": self.graph.method, "input": self.graph.input, "seed": self.graph.seed,
                 "clock": "sim_time" if self.graph.sim_time else "system_time",
                 "restarts": sum(r.restarts for r in self.running.values()),
                 "final_predictions": self.predictions,
                 "wall_s": None if self.wall_s is None else round(self.wall_s, 3),
-                "x_realtime": round(self._t() / self.wall_s, 2) if self.wall_s else None,
+                "x_realtime": round(t / self.wall_s, 2) if self.wall_s else None,
+                "interrupted": self.interrupted,
                 "graph_rss_mb": None if self.rss_mb is None else round(self.rss_mb, 1),
                 "cpu_s": self.cpu_s,
                 "bag": str(self.bag) if self.bag else None}
         return out
+
+
+def _die_with_parent() -> None:
+    """In a node process, before exec: die with SIGKILL when the launcher dies (Linux)."""
+    import ctypes
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt  # SIGTERM/SIGHUP end a session like Ctrl-C: nodes stopped, bag closed
 
 
 def _rss_mb(pid: int) -> float:
@@ -369,15 +447,31 @@ def launch(args: argparse.Namespace) -> dict:
     return session.run()
 
 
+def end_sessions_on_termination() -> None:
+    """SIGTERM and SIGHUP (a closed terminal, `kill`) end a session like Ctrl-C does."""
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _interrupt)
+
+
+def session(argv: list[str]) -> dict:
+    """Run ``bento launch ARGV --json``-style in this process (for experiments and benches);
+    Ctrl-C stops the session and is re-raised, so no further sessions start."""
+    result = launch(parser().parse_args(argv))
+    if result["interrupted"]:
+        raise KeyboardInterrupt
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    end_sessions_on_termination()
     try:
         result = launch(args)
     except (PlanError, LaunchError, BagError, OSError) as err:
         print(f"bento launch: {err}", file=sys.stderr)
         return 1
     print(json.dumps(result) if args.json else format_summary(result))
-    return 0
+    return 130 if result["interrupted"] else 0
 
 
 if __name__ == "__main__":

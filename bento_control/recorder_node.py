@@ -178,8 +178,9 @@ class _RecorderPump:
         ws.wait(int(timeout_s * NS_PER_S))
         ready_ptrs = ws.get_ready_entities("subscription")
         ready = [s for s in self.entities if s.handle.pointer in ready_ptrs]
-        taken = 0
-        while ready:  # one message per subscription per round, /clock first
+        taken, rounds = 0, 0
+        while ready and rounds < 200:  # one message per subscription per round, /clock first;
+            rounds += 1                # at most 200 rounds, so flushing is never starved
             still = []
             for sub in ready:
                 got = sub.handle.take_message(sub.msg_type, sub.raw)
@@ -199,8 +200,10 @@ class _RecorderPump:
         next_discovery = 0.0
         while node.context.ok():
             if self.stop_requested:
-                # SIGINT/SIGTERM: take what is still queued, then close (nothing lost)
-                while self.pump(0.1):
+                # SIGINT/SIGTERM: take what is still queued, then close (nothing lost); at
+                # most 5 s, in case publishers go on publishing
+                deadline = time.monotonic() + 5.0
+                while self.pump(0.1) and time.monotonic() < deadline:
                     pass
                 return
             self.pump(housekeeping_period_s)

@@ -102,9 +102,11 @@ class ArmSimNode(Node):
             self.waiting_since = time.monotonic()
             self.lockstep_timer = steady_timer(self, 0.05, self.lockstep_check)
             subs = [self.command_sub]
+            self.progress_sub = None
             if self.recorder_lag_ns:
-                subs.append(self.create_subscription(Clock, RECORDER_PROGRESS,
-                                                     self.on_recorder_progress, STEP_QOS))
+                self.progress_sub = self.create_subscription(Clock, RECORDER_PROGRESS,
+                                                             self.on_recorder_progress, STEP_QOS)
+                subs.append(self.progress_sub)
             self.pump = SubscriptionPump(self, subs)
         else:
             # commands are taken as they come (no executor wake-up per message); the step
@@ -146,7 +148,8 @@ class ArmSimNode(Node):
             return
         if self.finished:
             return
-        if self.recorder_lag_ns and self.recorder_ns < expected - self.recorder_lag_ns:
+        if (self.recorder_lag_ns and self.recorder_ns < expected - self.recorder_lag_ns
+                and self.progress_sub.get_publisher_count()):
             self.held = command  # the recorder is behind: wait for it rather than lose data
             return
         self.advance(command)

@@ -24,12 +24,13 @@ JS, EV, TASK, AUTO = (topics.JOINT_STATES, topics.SWITCHING_EVENT, topics.USER_T
                       topics.AUTONOMOUS_SWITCH)
 
 
-def hand_built(path, method="autonomous"):
+def hand_built(path, method="autonomous", switch_offset_ns=0):
     """10 steps (t = 0 .. 0.45 s). The shoulder moves at steps 0-1. Manual switches at 0.15
     (shoulder -> elbow) and 0.20 (elbow -> wrist_rotation); wrist_rotation moves at 0.35:
     sequence 1 = [0.15, 0.35], 2 manual. Automatic switch at 0.40 (wrist_rotation ->
     gripper); the gripper moves at 0.45: sequence 2 = [0.40, 0.45], 1 automatic. One task
-    repetition completed (a second one begun)."""
+    repetition completed (a second one begun). ``switch_offset_ns`` stamps the switches
+    later than the step's joint state, as in real time (the user's command's stamp)."""
     moving = {0: "shoulder", 1: "shoulder", 7: "wrist_rotation", 9: "gripper"}
     switches = {3: ("manual", "shoulder", "elbow"), 4: ("manual", "elbow", "wrist_rotation"),
                 8: ("auto", "wrist_rotation", "gripper")}
@@ -37,7 +38,8 @@ def hand_built(path, method="autonomous"):
         for topic, type_name in ((JS, "sensor_msgs/msg/JointState"),
                                  (EV, "diagnostic_msgs/msg/DiagnosticArray"),
                                  (TASK, "diagnostic_msgs/msg/DiagnosticArray"),
-                                 (AUTO, "sensor_msgs/msg/Joy")):
+                                 (AUTO, "sensor_msgs/msg/Joy"),
+                                 (topics.SWITCHING_STATE, "diagnostic_msgs/msg/DiagnosticArray")):
             w.add_topic(topic, type_name, QOS)
         for k in range(10):
             t = k * DT
@@ -46,10 +48,13 @@ def hand_built(path, method="autonomous"):
             auto = Joy(axes=[0.1 * k], buttons=[int(k == 7)])
             auto.header.stamp.sec, auto.header.stamp.nanosec = divmod(t, 1_000_000_000)
             w.write(AUTO, serialize_message(auto), t, t)
+            w.write(topics.SWITCHING_STATE, serialize_message(diagnostic_array(
+                t, "switching_controller", {"method": method})), t, t)
             if k in switches:
                 kind, a, b = switches[k]
-                w.write(EV, serialize_message(diagnostic_array(t, "switch", {
-                    "kind": kind, "from": a, "to": b, "t": f"{t / 1e9:.3f}"})), t, t)
+                ts = t + switch_offset_ns
+                w.write(EV, serialize_message(diagnostic_array(ts, "switch", {
+                    "kind": kind, "from": a, "to": b, "t": f"{ts / 1e9:.3f}"})), ts, ts)
             if k in (0, 6):
                 w.write(TASK, serialize_message(diagnostic_array(t, "sim_user", {
                     "task": "experiment2", "phase": 1, "repetitions": f"1,{k // 6}",
@@ -70,6 +75,13 @@ def test_metrics_of_a_hand_built_bag_are_the_hand_computed_ones(tmp_path):
     assert m["task_completions"] == 1 and m["duration_s"] == pytest.approx(0.45)
     assert m["method"] == "autonomous" and m["seed"] == "7"
     assert s.phase_at(0.1) == 1 and list(s.decision[:3]) == pytest.approx([0.0, 0.1, 0.2])
+
+
+def test_real_time_switches_between_joint_states_are_still_counted(tmp_path):
+    s = ev.load(hand_built(tmp_path / "rt", switch_offset_ns=20_000_000))  # 20 ms after
+    seqs = ev.sequences(s)
+    assert [(q.start_t, q.end_t, q.manual, q.auto) for q in seqs] == [
+        (0.17, 0.35, 2, 0), (0.42, 0.45, 0, 1)]
 
 
 def test_summary_of_the_controller_counters_uses_the_same_keys():

@@ -151,6 +151,34 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     assert after and max(after[0].position) > 0.01
 
 
+def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(tmp_path):
+    launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--method", "static",
+                                         "--duration", "120", "--bag-dir", str(tmp_path),
+                                         "--json", "--domain-id", DOMAIN],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while _child(launcher.pid, "bento_sim.node") is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        children = [_child(launcher.pid, m) for m in ("bento_sim.node", "bento_control.controller_node",
+                                                       "bento_control.recorder_node")]
+        assert None not in children
+        arm_log = next(tmp_path.glob("*.logs")) / "arm.log"
+        while "arm_sim: real time" not in arm_log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.1)  # the arm logs its start; then let the session run a moment
+        time.sleep(1.5)
+        launcher.send_signal(signal.SIGTERM)
+        out, err = launcher.communicate(timeout=60)
+    finally:
+        if launcher.poll() is None:
+            launcher.kill()
+    assert launcher.returncode == 130, err
+    summary = json.loads(out)
+    assert summary["interrupted"] and open_bag(summary["bag"]).topics[topics.JOINT_STATES].count > 10
+    assert all(not Path(f"/proc/{pid}").exists() or
+               Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z" for pid in children)
+
+
 def test_experiment_compare_runs_end_to_end(tmp_path):
     r = bento("experiment", "compare", "--trials", "1", "--duration", "30", "--json", "--out",
               str(tmp_path / "out"), "--bag-dir", str(tmp_path / "bags"), "--domain-id", DOMAIN,

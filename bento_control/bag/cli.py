@@ -1,7 +1,6 @@
 """``bento bag info|play|recover PATH``: inspect, replay and rescue bags."""
 from __future__ import annotations
 
-import argparse
 import sys
 
 from ..cliargs import OneLineParser
@@ -20,7 +19,9 @@ def main(argv: list[str] | None = None) -> int:
                                          "when the bag was on sim time)")
     play.add_argument("path", help="bag directory or .mcap file")
     play.add_argument("--rate", "-r", type=float, default=1.0, help="speed factor (default 1)")
-    play.add_argument("--topics", nargs="+", metavar="TOPIC", help="play only these topics")
+    play.add_argument("--topics", nargs="+", metavar="TOPIC",
+                      help="play only these topics (default: all but /bento/arm/velocity_command, "
+                           "which would drive a live arm; name it to play it)")
     play.add_argument("--start-offset", type=float, default=0.0, metavar="S",
                       help="skip the first S seconds of the bag")
     play.add_argument("--loop", "-l", action="store_true", help="play again and again (Ctrl-C stops)")

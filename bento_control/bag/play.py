@@ -14,10 +14,15 @@ from .reader import Bag
 NS_PER_S = 1_000_000_000
 
 
+#: played only when named in ``--topics``: replaying them into a live graph would drive an arm
+COMMAND_TOPICS = ("/bento/arm/velocity_command",)
+
+
 def check_topics(bag: Bag, topics: Sequence[str] | None) -> list[str]:
-    """The topics to play (all when none given); an unknown one is a :class:`BagError`."""
+    """The topics to play (all but :data:`COMMAND_TOPICS` when none are given); an unknown
+    one is a :class:`BagError`."""
     if not topics:
-        return sorted(bag.topics)
+        return sorted(t for t in bag.topics if t not in COMMAND_TOPICS)
     unknown = [t for t in topics if t not in bag.topics]
     if unknown:
         raise BagError(f"{bag.path}: no topic {', '.join(unknown)} in the bag "
