@@ -385,9 +385,11 @@ class Graph:
             return None
         return tuple(tuple(sorted((t, tuple(ty)) for t, ty in lst)) for lst in lists)
 
-    def topic(self, topic: str) -> tuple[tuple[str, ...], tuple, tuple] | None:
+    def topic(self, topic: str, subscriptions: bool = True
+              ) -> tuple[tuple[str, ...], tuple, tuple] | None:
         """The topic's (types, publishers, subscriptions), the endpoints TopicEndpointInfo in
-        the graph's order and the CLI's own left out; None if the topic is not seen."""
+        the graph's order and the CLI's own left out (subscriptions empty unless asked for);
+        None if the topic is not seen."""
         types = self.topic_types().get(topic)
         if not types:
             return None
@@ -396,15 +398,16 @@ class Graph:
         def others(infos):
             return tuple(i for i in infos if (i.node_name, i.node_namespace) != mine)
         return (tuple(types), others(self.node.get_publishers_info_by_topic(topic)),
-                others(self.node.get_subscriptions_info_by_topic(topic)))
+                others(self.node.get_subscriptions_info_by_topic(topic)) if subscriptions
+                else ())
 
-    def wait_for_topic(self, topic: str, timeout_s: float, settle_s: float = 0.0
-                       ) -> tuple[tuple[str, ...], tuple, tuple]:
+    def wait_for_topic(self, topic: str, timeout_s: float, settle_s: float = 0.0,
+                       subscriptions: bool = False) -> tuple[tuple[str, ...], tuple, tuple]:
         """The topic's (types, publishers, subscriptions) (see :meth:`topic`) once it is in
-        the graph, waiting also for the nodes of its endpoints (an endpoint can be
-        discovered before its node is), and with ``settle_s`` until it stops changing;
-        GraphCliError if it is not seen within ``timeout_s``."""
-        found = self.wait_for(lambda: self.topic(topic), timeout_s, settle_s,
+        the graph, waiting also for the nodes of these endpoints (an endpoint can be
+        discovered before its node is), and with ``settle_s`` until they stop changing;
+        GraphCliError if the topic is not seen within ``timeout_s``."""
+        found = self.wait_for(lambda: self.topic(topic, subscriptions), timeout_s, settle_s,
                               ready=lambda t: all(map(endpoint_node_known, t[1] + t[2])))
         if found is None:
             raise GraphCliError(f"topic '{topic}' not found in the graph "
@@ -464,7 +467,8 @@ def topic_list(graph: Graph, args: argparse.Namespace) -> int:
 
 
 def topic_info(graph: Graph, args: argparse.Namespace) -> int:
-    types, publishers, subscriptions = graph.wait_for_topic(args.topic, args.timeout, SETTLE_S)
+    types, publishers, subscriptions = graph.wait_for_topic(args.topic, args.timeout, SETTLE_S,
+                                                            subscriptions=True)
     end = "\n\n" if args.verbose else "\n"
     print(f"Type: {', '.join(types)}", end=end)
     print(f"Publisher count: {len(publishers)}", end=end)

@@ -38,7 +38,7 @@ from .bag.record import new_bag_path
 from .graph import INPUTS, METHODS, NodeSpec, Plan, PlanError, plan, summary
 from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, cdr_stamp_ns, diagnostic_array,
                           key_values)
-from .procs import node_command, ros_env
+from .procs import cpu_s, node_command, ros_env, rss_mb
 
 MAX_RESTARTS = 5
 #: lockstep nodes whose state cannot be rebuilt mid-session (the clock, the switching list,
@@ -88,8 +88,10 @@ class Session:
         self.task: dict[str, str] | None = None
         self._raw_predictions: dict[str, bytes] = {}
         self._counter_offset: dict[str, float] = {}
+        self._first_state: tuple[float, int] | None = None  #: (monotonic s, stamp ns)
         self.end_t: float | None = None  #: session time (s) at the end, frozen
         self.interrupted = False  #: ended by Ctrl-C (or SIGTERM/SIGHUP)
+        self.x_realtime: float | None = None  #: session s per wall s (start-up excluded)
         self.stall_timeout_s = 60.0  #: wall s without simulated progress before giving up
         self.events: list[dict[str, str]] = []
         self.started_wall: float | None = None
@@ -195,6 +197,8 @@ class Session:
 
     def _on_state(self, data: bytes) -> None:
         t = cdr_stamp_ns(data)
+        if self._first_state is None:
+            self._first_state = (time.monotonic(), t)
         if t >= self.state_ns:
             self.state_ns, self._raw_state = t, data
 
@@ -268,8 +272,8 @@ class Session:
             if not self.quiet:
                 _status("graph up; session running (Ctrl-C ends it)")
             self.started_wall = time.monotonic()
-            self._cpu0 = {r.proc.pid: _cpu_s(r.proc.pid) for r in self.running.values()}
-            self._cpu0[os.getpid()] = _cpu_s(os.getpid())
+            self._cpu0 = {r.proc.pid: cpu_s(r.proc.pid) for r in self.running.values()}
+            self._cpu0[os.getpid()] = cpu_s(os.getpid())
             self._wait_for_end()
         except KeyboardInterrupt:
             _status("Ctrl-C: stopping")
@@ -322,11 +326,16 @@ class Session:
             return
         self.end_t = self._t()
         self.wall_s = time.monotonic() - self.started_wall
+        if self._first_state is not None:  # speed: from the first step the launcher saw
+            wall, stamp = self._first_state
+            span = time.monotonic() - wall
+            t0 = stamp / NS_PER_S if self.graph.sim_time else 0.0
+            self.x_realtime = round((self.end_t - t0) / span, 2) if span > 0 else None
         alive = [r for r in self.running.values() if r.proc.poll() is None]
-        self.rss_mb = sum(_rss_mb(r.proc.pid) for r in alive)
-        self.cpu_s = {r.spec.name: round(_cpu_s(r.proc.pid) - self._cpu0.get(r.proc.pid, 0.0), 2)
+        self.rss_mb = sum(rss_mb(r.proc.pid) for r in alive)
+        self.cpu_s = {r.spec.name: round(cpu_s(r.proc.pid) - self._cpu0.get(r.proc.pid, 0.0), 2)
                       for r in alive}
-        self.cpu_s["launcher"] = round(_cpu_s(os.getpid()) - self._cpu0[os.getpid()], 2)
+        self.cpu_s["launcher"] = round(cpu_s(os.getpid()) - self._cpu0[os.getpid()], 2)
 
     def result(self) -> dict:
         t = self.end_t if self.end_t is not None else self._t()
@@ -336,7 +345,7 @@ class Session:
                 "restarts": sum(r.restarts for r in self.running.values()),
                 "final_predictions": self.predictions,
                 "wall_s": None if self.wall_s is None else round(self.wall_s, 3),
-                "x_realtime": round(t / self.wall_s, 2) if self.wall_s else None,
+                "x_realtime": self.x_realtime,
                 "interrupted": self.interrupted,
                 "graph_rss_mb": None if self.rss_mb is None else round(self.rss_mb, 1),
                 "cpu_s": self.cpu_s,
@@ -355,25 +364,6 @@ def _die_with_parent() -> None:
 
 def _interrupt(signum, frame) -> None:
     raise KeyboardInterrupt  # SIGTERM/SIGHUP end a session like Ctrl-C: nodes stopped, bag closed
-
-
-def _rss_mb(pid: int) -> float:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    except OSError:
-        pass
-    return 0.0
-
-
-def _cpu_s(pid: int) -> float:
-    """User + system CPU s of a process so far (0 if it is gone)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return 0.0
 
 
 def format_summary(s: dict) -> str:

@@ -9,6 +9,7 @@ import numpy as np
 from .evaluate import THRESHOLD, Session, Visit, sequences
 
 METHOD_ORDER = ("static", "adaptive", "autonomous", "autonomous-feedback")
+SHORT = {"autonomous": "autonomous", "autonomous-feedback": "autonomous\n+ feedback"}
 
 
 def _plt():
@@ -86,7 +87,7 @@ def method_means(rows: Sequence[dict], path: Path,
             errs.append([mean - lo, hi - mean])
         ax.bar(range(len(methods)), means, yerr=np.array(errs).T if errs else None,
                capsize=4, color=["0.6", "tab:blue", "tab:orange", "tab:red"][:len(methods)])
-        ax.set_xticks(range(len(methods)), [m.replace("-", "\n") for m in methods], fontsize=8)
+        ax.set_xticks(range(len(methods)), [SHORT.get(m, m) for m in methods], fontsize=8)
         ax.set_title(key.replace("_", " "), fontsize=9)
     return _save(fig, path)
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -19,16 +18,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from bento_control.procs import node_command, ros_env, stop
+from bento_control.procs import cpu_s, node_command, ros_env, stop
 
 from .reader import open_bag
 
 NORMAL_RATE = 12 * 20.0  # msg/s: the graph's per-step topics at 20 Hz
-
-
-def _cpu_s(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def run_load(rate: float, duration: float, publishers: int, domain_id: int, tmp: Path,
@@ -46,14 +40,14 @@ def run_load(rate: float, duration: float, publishers: int, domain_id: int, tmp:
                 [sys.executable, "-m", "bento_control.bag.bench_node", "--name", f"p{i}",
                  "--rate", str(rate / publishers), "--topics", "3", "--duration", str(duration)],
                 env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
-        cpu0, wall0 = _cpu_s(rec.pid), time.monotonic()
+        cpu0, wall0 = cpu_s(rec.pid), time.monotonic()
         sent: dict[str, int] = {}
         for p in pubs:
             out, err = p.communicate(timeout=duration + 60)
             if p.returncode != 0:
                 raise RuntimeError(f"load process failed: {err.strip()}")
             sent |= json.loads(out)
-        cpu = (_cpu_s(rec.pid) - cpu0) / (time.monotonic() - wall0)
+        cpu = (cpu_s(rec.pid) - cpu0) / (time.monotonic() - wall0)
     finally:
         for p in pubs:
             if p.poll() is None:
