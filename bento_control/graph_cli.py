@@ -273,9 +273,12 @@ def endpoint_node_known(info: Any) -> bool:
 class Graph:
     """One rclpy context with the CLI's hidden node; polls the graph until a probe answers."""
 
+    #: The clock of :meth:`wait_for` (s).
+    clock: Callable[[], float] = staticmethod(time.monotonic)
+
     def __init__(self, ros_args: Sequence[str] = ()) -> None:
         #: When discovery started (the context's participant is created by rclpy.init).
-        self.started = time.monotonic()
+        self.started = self.clock()
         self.context = rclpy.Context()
         self.node = None
         self.executor = None
@@ -324,12 +327,12 @@ class Graph:
         is slow, and a pause of a fixed length between two of its steps does not mean that
         it is over. With ``settle_s`` == 0 the first ready answer is returned.
         """
-        deadline = time.monotonic() + timeout_s
+        deadline = self.clock() + timeout_s
         value: T | None = None
         since = 0.0
         quiet_s: float | None = None  # set by the first ready answer
         while True:
-            now = time.monotonic()
+            now = self.clock()
             current = probe()
             if current is None or value is None or current != value:
                 value, since = current, now

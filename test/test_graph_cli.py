@@ -56,10 +56,13 @@ except (KeyboardInterrupt, ExternalShutdownException):
     pass
 """
 
-#: Generous for verbs that should succeed (discovery here takes 0.05-1.7 s); short for
-#: the ones that should fail.
+#: Generous for verbs that should succeed (discovery here takes 0.05-1.7 s, several seconds
+#: with the batch's 22 processes on a loaded CPU); short for the ones that should fail.
 FOUND_TIMEOUT = "15"
 ABSENT_TIMEOUT = "1"
+#: A hung CLI process fails the batch after this (s): well above FOUND_TIMEOUT plus the
+#: Python and rclpy start-up of a process that shares a loaded CPU with the batch.
+PROCESS_TIMEOUT = 90.0
 
 
 def _env() -> dict[str, str]:
@@ -70,7 +73,7 @@ def cli_command(*args: str) -> list[str]:
     return [sys.executable, "-m", "bento_control.graph_cli", *args]
 
 
-def run_cli(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
+def run_cli(*args: str, timeout: float = PROCESS_TIMEOUT) -> subprocess.CompletedProcess:
     return subprocess.run(cli_command(*args), env=_env(), capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL)
 
@@ -374,3 +377,59 @@ def test_the_cli_node_is_hidden():
     assert g.is_hidden_name("/a/_b") and not g.is_hidden_name("/a/b")
     assert g.split_node_name("ns/node") == ("node", "/ns")
     assert g.split_node_name("/node") == ("node", "/")
+
+
+class _FakeGraph(g.Graph):
+    """Graph.wait_for on a fake clock that each poll (spin_once) moves on by POLL_S; no
+    rclpy. ``answers``: (from time s, answer) in time order, the answer until the next."""
+
+    def __init__(self, answers):
+        self.now = 0.0
+        self.started = 0.0
+        self.answers = answers
+        self.clock = lambda: self.now
+
+    def spin_once(self, timeout_s: float = g.POLL_S) -> None:
+        self.now += timeout_s
+
+    def probe(self):
+        return [a for t, a in self.answers if t <= self.now + 1e-9][-1]
+
+
+def test_wait_for_settles_for_as_long_as_discovery_took():
+    # quiet machine: the answer after 0.1 s, settled SETTLE_S later
+    graph = _FakeGraph([(0.0, None), (0.1, "a")])
+    assert graph.wait_for(graph.probe, 5.0, g.SETTLE_S) == "a"
+    assert graph.now == pytest.approx(0.1 + g.SETTLE_S, abs=0.03)
+    # loaded CPU: the first part after 2 s, the rest 1 s later (a pause far longer than
+    # SETTLE_S): the first answer has to stay for 2 s, so the complete one is returned
+    graph = _FakeGraph([(0.0, None), (2.0, "part"), (3.0, "all")])
+    assert graph.wait_for(graph.probe, 15.0, g.SETTLE_S) == "all"
+    assert graph.now == pytest.approx(5.0, abs=0.03)
+    # no settling asked for: the first answer
+    graph = _FakeGraph([(0.0, None), (2.0, "part"), (3.0, "all")])
+    assert graph.wait_for(graph.probe, 15.0) == "part"
+    # the deadline: the last answer, or None
+    graph = _FakeGraph([(0.0, None), (0.5, "a"), (1.0, "b"), (1.5, "c")])
+    assert graph.wait_for(graph.probe, 1.2, g.SETTLE_S) == "b"
+    graph = _FakeGraph([(0.0, None)])
+    assert graph.wait_for(graph.probe, 1.0, g.SETTLE_S) is None
+    assert graph.now == pytest.approx(1.0, abs=0.03)
+
+
+def test_wait_for_waits_for_a_ready_answer():
+    # e.g. node list: only other CLI processes (hidden) seen at first, the talker later
+    graph = _FakeGraph([(0.0, None), (0.2, ()), (1.5, ("/talker",))])
+    assert graph.wait_for(graph.probe, 15.0, g.SETTLE_S, ready=bool) == ("/talker",)
+    assert graph.now == pytest.approx(3.0, abs=0.03)  # settled as long as it took: 1.5 s
+    # never ready: the last answer at the deadline
+    graph = _FakeGraph([(0.0, None), (0.2, ())])
+    assert graph.wait_for(graph.probe, 2.0, g.SETTLE_S, ready=bool) == ()
+    assert graph.now == pytest.approx(2.0, abs=0.03)
+
+
+def test_endpoints_of_undiscovered_nodes_are_not_known():
+    from rclpy.topic_endpoint_info import TopicEndpointInfo
+    assert g.endpoint_node_known(TopicEndpointInfo(node_name="talker", node_namespace="/"))
+    assert not g.endpoint_node_known(TopicEndpointInfo(node_name=g.UNKNOWN_NODE_NAME,
+                                                       node_namespace=g.UNKNOWN_NODE_NAMESPACE))
