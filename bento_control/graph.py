@@ -149,9 +149,9 @@ def summary(state: Mapping[str, str], task: Mapping[str, str] | None, duration_s
     ``state``: the controller's switching-state key/values of the last step (counters);
     ``task``: the simulated user's last task report (None without one); s of session time.
     """
-    manual = int(state.get("manual_switches", 0))
-    auto = int(state.get("autonomous_switches", 0))
-    sequences = int(state.get("sequences", 0))
+    manual = int(float(state.get("manual_switches", 0)))
+    auto = int(float(state.get("autonomous_switches", 0)))
+    sequences = int(float(state.get("sequences", 0)))
     switching = float(state.get("time_switching_s", 0.0))
     completions = int(task["completions"]) if task and "completions" in task else None
     out = {"manual_switches": manual, "autonomous_switches": auto, "sequences": sequences,

@@ -131,6 +131,8 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     s = ev.load(summary["bag"])
     restarted = [e for e in s.launch_events if e["event"] == "restarted"]
     assert [e["node"] for e in restarted] == ["controller", "learner"]
+    # the summary adds up both controller lifetimes' counters, as the bag does
+    assert abs(summary["manual_switches"] - ev.metrics(s)["manual_switches"]) <= 1
     # from the bag: joint_states (system-time stamps) after the watchdog ran out and
     # before the restarted controller's first command
     bag = open_bag(summary["bag"])
