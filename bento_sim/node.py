@@ -16,8 +16,8 @@ Topics:
 
 Parameters (``config/sim.yaml``): ``lockstep`` (false: real time on a wall-clock timer;
 true: simulated time), ``dt`` (s), ``substeps``, ``seed``, ``watchdog_timeout`` (s, real
-time: no joint moves on a command older than this, by its header stamp or by its arrival; a step that would end past the deadline
-runs with every joint stopped), ``lockstep_timeout`` (s of wall
+time: no joint moves on a command older than this, by its header stamp or by its arrival;
+a step that would end past the deadline runs with every joint stopped), ``lockstep_timeout`` (s of wall
 time to wait for a step's command before failing), ``expected_subscribers`` (lockstep starts
 when joint_states has this many subscribers and the command topic a publisher),
 ``stop_after`` (lockstep: s of simulated time after which the arm no longer steps; 0: no
@@ -204,6 +204,10 @@ class ArmSimNode(Node):
                 self.waiting_since = now
                 self.get_logger().info("lockstep: subscribers matched, starting at t = 0")
                 self.publish_state(0)
+            return
+        if self.held is not None and not self.progress_sub.get_publisher_count():
+            command, self.held = self.held, None  # the recorder is gone: do not wait for it
+            self.advance(command)
             return
         if now - self.waiting_since > self.lockstep_timeout and not self.finished:
             t = self.step_k * self.dt_ns / NS_PER_S
