@@ -266,7 +266,7 @@ def test_echo_ends_quietly_on_ctrl_c(talker):
                 seen += chunk
         assert seen.startswith(b"data: 'hello: world'\n---\n")
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=10) == 0
+        assert proc.wait(timeout=60) == 0  # generous: a loaded machine tears DDS down slowly
         assert proc.stderr.read() == b""
     finally:
         stop(proc)

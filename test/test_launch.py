@@ -165,9 +165,10 @@ def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(tmp_pa
         children = [_child(launcher.pid, m) for m in ("bento_sim.node", "bento_control.controller_node",
                                                        "bento_control.recorder_node")]
         assert None not in children
-        arm_log = next(tmp_path.glob("*.logs")) / "arm.log"
-        while "arm_sim: real time" not in arm_log.read_text() and time.monotonic() < deadline:
-            time.sleep(0.1)  # the arm logs its start; then let the session run a moment
+        rec_log = next(tmp_path.glob("*.logs")) / "recorder.log"
+        while (f"recording {topics.JOINT_STATES}" not in rec_log.read_text()
+               and time.monotonic() < deadline):
+            time.sleep(0.1)  # the arm is up and recorded; then let the session run a moment
         time.sleep(1.5)
         launcher.send_signal(signal.SIGTERM)
         out, err = launcher.communicate(timeout=60)
