@@ -31,7 +31,9 @@ import importlib
 import math
 import os
 import re
+import signal
 import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -282,6 +284,9 @@ class Graph:
         self.context = rclpy.Context()
         self.node = None
         self.executor = None
+        self.interrupted = False
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, self._on_sigint)
         rclpy.init(args=["bento", *ros_args], context=self.context)
         try:
             self.node = rclpy.create_node(cli_node_name(), context=self.context,
@@ -291,6 +296,9 @@ class Graph:
         except BaseException:
             self.close()
             raise
+
+    def _on_sigint(self, signum, frame) -> None:
+        self.interrupted = True  # acted on in spin_once
 
     def close(self) -> None:
         if self.executor is not None:
@@ -310,10 +318,16 @@ class Graph:
         return self.node.get_name()
 
     def spin_once(self, timeout_s: float = POLL_S) -> None:
-        """Run one ready callback, or wait up to ``timeout_s``; raise if ROS was shut down."""
+        """Run one ready callback, or wait up to ``timeout_s``; raise if ROS was shut down.
+
+        Ctrl-C is turned into KeyboardInterrupt here, between two waits, never inside
+        rclpy (an interrupt inside the executor could leave it holding a lock, and the
+        clean-up after it would hang)."""
         if not self.context.ok():
             raise ExternalShutdownException()
         self.executor.spin_once(timeout_sec=timeout_s)
+        if self.interrupted:
+            raise KeyboardInterrupt
 
     def wait_for(self, probe: Callable[[], T | None], timeout_s: float,
                  settle_s: float = 0.0,
