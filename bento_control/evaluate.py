@@ -53,6 +53,18 @@ class Session:
     def method(self) -> str:
         return self.custom.get("method", "?")
 
+    @property
+    def move_threshold(self) -> np.ndarray:
+        """The controller's motion thresholds the session ran with (recorded by the
+        launcher; else config/controller.yaml's)."""
+        text = self.custom.get("move_threshold")
+        return np.array([float(v) for v in text.split(",")]) if text else move_threshold()
+
+    @property
+    def switch_threshold(self) -> float:
+        """The autonomous-switch threshold the session ran with (else 0.3)."""
+        return float(self.custom.get("switch_threshold", THRESHOLD))
+
     def phase_at(self, t: float) -> int | None:
         """The simulated user's task phase at ``t`` (None without task reports)."""
         phase = None
@@ -117,7 +129,7 @@ def move_threshold() -> np.ndarray:
 def sequences(s: Session, threshold: np.ndarray | None = None) -> list[SwitchSequence]:
     """The session's switching sequences, rebuilt as the controller segments them: per step,
     the selected joint's motion first, then that step's switches."""
-    threshold = move_threshold() if threshold is None else threshold
+    threshold = s.move_threshold if threshold is None else threshold
     tracker = SequenceTracker()
     selected = STATIC_ORDER[0]
     pending = list(s.switches)  # (t, kind, from, to), in time order
@@ -176,7 +188,7 @@ def visits(s: Session, lower: float = -1.2, upper: float = 1.2, tolerance: float
            threshold: np.ndarray | None = None) -> list[Visit]:
     """Visits: the arm at rest (every joint's speed under its threshold) with the shoulder
     within ``tolerance`` rad of an end of its range, until the shoulder leaves that end."""
-    threshold = move_threshold() if threshold is None else threshold
+    threshold = s.move_threshold if threshold is None else threshold
     still = (np.abs(s.velocity) <= threshold).all(axis=1)
     q = s.position[:, 0]
     side = np.where(q <= lower + tolerance, 1, np.where(q >= upper - tolerance, 2, 0))
@@ -202,8 +214,9 @@ def visits(s: Session, lower: float = -1.2, upper: float = 1.2, tolerance: float
     return out
 
 
-def unlearning(s: Session, threshold: float = THRESHOLD) -> dict:
+def unlearning(s: Session, threshold: float | None = None) -> dict:
     """Experiment 1's numbers from one session (see ``bento experiment unlearning``)."""
+    threshold = s.switch_threshold if threshold is None else threshold
     vs = visits(s)
     by_side = {}
     for side in ("left", "right"):
@@ -250,7 +263,7 @@ def relearn(s: Session, params: Mapping[str, object]) -> dict:
     tiles = {"n_tiles": p.get("tiles", 6), "n_tilings": p.get("tilings", 4),
              "memory": p.get("memory", 2**20), "seed": p.get("tile_seed", 0)}
     learner = AdaptiveSwitching(p.get("alpha", 0.0025), p.get("lambda", 0.99), p.get("gamma", 0.9),
-                                p.get("move_threshold", tuple(move_threshold())),
+                                p.get("move_threshold", tuple(s.move_threshold)),
                                 p.get("trace_threshold", 1e-6), tiles)
     rankings = []
     for k in range(len(s.t)):

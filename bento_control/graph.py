@@ -96,10 +96,16 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     lockstep_subscribers = 1  # the controller
     nodes: list[NodeSpec] = []
     if record:
+        # the parameters evaluation needs, as the nodes will have them (files in order)
+        move = effective_param([config_file("controller"), *extra], "switching_controller",
+                               "move_threshold", [0.05, 0.05, 0.05, 0.05, 0.01])
+        threshold = effective_param([paper, *extra], "switch_predictor", "threshold", 0.3)
         nodes.append(NodeSpec("recorder", "bento_control.recorder_node", extra, {
             "path": str(bag_path), "use_sim_time": sim_time,
             "metadata": [f"method={method}", f"input={input}", f"seed={seed}", f"task={task}",
-                         f"duration_s={duration_s:g}"]}, ()))
+                         f"duration_s={duration_s:g}",
+                         f"move_threshold={','.join(str(float(v)) for v in move)}",
+                         f"switch_threshold={float(threshold)}"]}, ()))
         lockstep_subscribers += 1
     if method != "static":
         nodes.append(NodeSpec("learner", "bento_learning.learner_node", [paper, *extra],
@@ -137,6 +143,20 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         nodes = [n for n in nodes if n.name in only]
     nodes.sort(key=lambda n: ORDER.index(n.name))
     return Plan(method, input, sim_time, seed, duration_s, nodes)
+
+
+def effective_param(files: Sequence[Path], node: str, name: str, default):
+    """The value a node gets for ``name`` from ROS parameter files applied in order."""
+    import yaml
+    value = default
+    for f in files:
+        try:
+            data = yaml.safe_load(Path(f).read_text()) or {}
+        except (OSError, yaml.YAMLError) as err:
+            raise PlanError(f"{f}: cannot read the parameter file: {err}") from err
+        params = (data.get(node) or {}).get("ros__parameters") or {} if isinstance(data, dict) else {}
+        value = params.get(name, value)
+    return value
 
 
 def _ratio(a: float, b: float) -> float | None:

@@ -19,8 +19,9 @@ def _plt():
     return plt
 
 
-def predictions(s: Session, path: Path, threshold: float = THRESHOLD) -> Path:
+def predictions(s: Session, path: Path, threshold: float | None = None) -> Path:
     """Fig 2: the deciding prediction against the threshold, with the switches."""
+    threshold = s.switch_threshold if threshold is None else threshold
     plt = _plt()
     fig, ax = plt.subplots(figsize=(11, 3.6))
     if len(s.decision):

@@ -24,7 +24,7 @@ JS, EV, TASK, AUTO = (topics.JOINT_STATES, topics.SWITCHING_EVENT, topics.USER_T
                       topics.AUTONOMOUS_SWITCH)
 
 
-def hand_built(path, method="autonomous", switch_offset_ns=0):
+def hand_built(path, method="autonomous", switch_offset_ns=0, custom=None):
     """10 steps (t = 0 .. 0.45 s). The shoulder moves at steps 0-1. Manual switches at 0.15
     (shoulder -> elbow) and 0.20 (elbow -> wrist_rotation); wrist_rotation moves at 0.35:
     sequence 1 = [0.15, 0.35], 2 manual. Automatic switch at 0.40 (wrist_rotation ->
@@ -34,7 +34,8 @@ def hand_built(path, method="autonomous", switch_offset_ns=0):
     moving = {0: "shoulder", 1: "shoulder", 7: "wrist_rotation", 9: "gripper"}
     switches = {3: ("manual", "shoulder", "elbow"), 4: ("manual", "elbow", "wrist_rotation"),
                 8: ("auto", "wrist_rotation", "gripper")}
-    with BagWriter(path, custom_data={"clock": "sim_time", "method": method, "seed": "7"}) as w:
+    with BagWriter(path, custom_data={"clock": "sim_time", "method": method, "seed": "7",
+                                      **(custom or {})}) as w:
         for topic, type_name in ((JS, "sensor_msgs/msg/JointState"),
                                  (EV, "diagnostic_msgs/msg/DiagnosticArray"),
                                  (TASK, "diagnostic_msgs/msg/DiagnosticArray"),
@@ -82,6 +83,15 @@ def test_real_time_switches_between_joint_states_are_still_counted(tmp_path):
     seqs = ev.sequences(s)
     assert [(q.start_t, q.end_t, q.manual, q.auto) for q in seqs] == [
         (0.17, 0.35, 2, 0), (0.42, 0.45, 0, 1)]
+
+
+def test_the_thresholds_the_session_ran_with_are_used(tmp_path):
+    """A session launched with other motion thresholds (recorded in custom_data by the
+    launcher) is segmented with those: at 2 rad/s nothing here counts as motion."""
+    s = ev.load(hand_built(tmp_path / "t", custom={"move_threshold": "2,2,2,2,2",
+                                                   "switch_threshold": "0.5"}))
+    assert list(s.move_threshold) == [2.0] * 5 and s.switch_threshold == 0.5
+    assert ev.sequences(s) == [] and ev.metrics(s)["sequences"] == 0
 
 
 def test_summary_of_the_controller_counters_uses_the_same_keys():

@@ -52,6 +52,8 @@ def test_a_launched_session_is_recorded_and_evaluates_as_it_summarised(two_sessi
     assert GRAPH_TOPICS <= {t for t, info in bag.topics.items() if info.count}
     assert "/clock" not in bag.topics and bag.custom_data["clock"] == "sim_time"
     assert bag.custom_data["messages_lost"] == "0" and bag.custom_data["method"] == "autonomous-feedback"
+    assert bag.custom_data["move_threshold"] == "0.05,0.05,0.05,0.05,0.01"
+    assert bag.custom_data["switch_threshold"] == "0.3"
     steps = 30 * 20 + 1
     for topic in (topics.JOINT_STATES, topics.SWITCHING_STATE, topics.VIBRATION):
         assert bag.topics[topic].count == steps, topic  # every step, nothing lost
