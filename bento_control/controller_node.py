@@ -45,9 +45,14 @@ class ControllerNode(Node):
             ("method", "static"), ("lockstep", True), ("dt", 0.05),
             ("max_velocity", [4.7, 4.7, 6.6, 5.8, 0.29]),
             ("move_threshold", [0.05, 0.05, 0.05, 0.05, 0.01]),
-            ("command_timeout", 0.25), ("lockstep_timeout", 30.0))}
+            ("command_timeout", 0.25), ("lockstep_timeout", 30.0), ("selected", ""))}
         self.core = SwitchingController(p["method"], STATIC_ORDER, p["max_velocity"],
                                         p["move_threshold"])
+        if p["selected"]:  # a restart: go on with the joint the user had selected
+            if p["selected"] not in STATIC_ORDER:
+                raise ValueError(f"switching_controller: unknown joint {p['selected']!r} "
+                                 f"(joints: {', '.join(STATIC_ORDER)})")
+            self.core.list.selected = p["selected"]
         self.lockstep, self.dt_ns = bool(p["lockstep"]), round(p["dt"] * NS_PER_S)
         self.command_timeout, self.lockstep_timeout = p["command_timeout"], p["lockstep_timeout"]
         self.vel_pub = self.create_publisher(JointState, topics.VELOCITY_COMMAND, STEP_QOS)

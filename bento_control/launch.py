@@ -88,6 +88,7 @@ class Session:
         self.task: dict[str, str] | None = None
         self._raw_predictions: dict[str, bytes] = {}
         self._counter_offset: dict[str, float] = {}
+        self._selected = ""  #: the joint selected when the controller died
         self._first_state: tuple[float, int] | None = None  #: (monotonic s, stamp ns)
         self.end_t: float | None = None  #: session time (s) at the end, frozen
         self.interrupted = False  #: ended by Ctrl-C (or SIGTERM/SIGHUP)
@@ -100,9 +101,10 @@ class Session:
         self.cpu_s: dict[str, float] = {}  #: CPU s of each node process during the session
 
     # -- processes ------------------------------------------------------------------------
-    def _start(self, spec: NodeSpec, restarts: int = 0) -> subprocess.Popen:
-        argv = node_command(spec.module, spec.restart_params(restarts) if restarts else spec.params,
-                            spec.params_files)
+    def _start(self, spec: NodeSpec, restarts: int = 0,
+               extra: dict[str, object] | None = None) -> subprocess.Popen:
+        params = spec.restart_params(restarts) if restarts else spec.params
+        argv = node_command(spec.module, params | (extra or {}), spec.params_files)
         log = self.logs / f"{spec.name}.log"
         with open(log, "ab") as fh:
             proc = subprocess.Popen(argv, env=self.env, stdout=fh, stderr=subprocess.STDOUT,
@@ -120,7 +122,9 @@ class Session:
             if r.restart_at is not None:
                 if now >= r.restart_at:
                     r.restart_at = None
-                    self._start(r.spec, restarts=r.restarts)
+                    extra = ({"selected": self._selected} if r.spec.name == "controller"
+                             and self._selected else {})
+                    self._start(r.spec, restarts=r.restarts, extra=extra)
                     self._event("restarted", r.spec.name, restarts=r.restarts)
                 continue
             code = r.proc.poll()
@@ -130,6 +134,7 @@ class Session:
                 raise LaunchError(f"{r.spec.name} died (exit {code}) in a lockstep session, which "
                                   f"cannot go on deterministically without it; see {r.log}")
             if r.spec.name == "controller":  # its counters start again from 0
+                self._selected = self.state.get("selected", "")  # the restart keeps it
                 for k, v in self.state.items():
                     if k in COUNTERS:
                         self._counter_offset[k] = self._counter_offset.get(k, 0.0) + float(v)

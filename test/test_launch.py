@@ -146,6 +146,12 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     # stopped: no joint moves (wrist flexion sags at ~1 mrad/s under gravity, far below
     # the 0.05 rad/s that counts as motion; a driven joint moves at ~1 rad/s here)
     assert all(abs(x) < 0.005 for _, v in window for x in v), "the arm kept moving"
+    # the restarted controller goes on with the joint the user had selected
+    states = [(m.header.stamp.sec * 1e9 + m.header.stamp.nanosec, ev._kv(m)["selected"])
+              for _, m, _ in bag.decoded([topics.SWITCHING_STATE])]
+    before = [sel for t, sel in states if t < killed_ns][-1]
+    after = [sel for t, sel in states if t > killed_ns][0]
+    assert after == before
     assert "resumed from" in (logs / "learner.log").read_text()
     # learning goes on from the checkpoint: the restarted learner's first predictions are
     # those of a learner that has learned (a fresh one starts at 0)
