@@ -71,7 +71,7 @@ class Session:
     def __init__(self, graph: Plan, session_dir: Path, bag: Path | None, domain_id: int | None,
                  network: bool = False, discovery_timeout_s: float = 30.0,
                  quiet: bool = False) -> None:
-        self.graph, self.dir, self.bag = graph, session_dir, bag
+        self.graph, self.bag = graph, bag
         self.logs = session_dir.with_name(session_dir.name + ".logs")
         self.logs.mkdir(parents=True, exist_ok=True)
         self.env = ros_env(domain_id, self.logs / "ros")
@@ -348,6 +348,7 @@ class Session:
         out |= {"method": self.graph.method, "input": self.graph.input, "seed": self.graph.seed,
                 "clock": "sim_time" if self.graph.sim_time else "system_time",
                 "restarts": sum(r.restarts for r in self.running.values()),
+                "events": self.events,
                 "final_predictions": self.predictions,
                 "wall_s": None if self.wall_s is None else round(self.wall_s, 3),
                 "x_realtime": self.x_realtime,
