@@ -75,7 +75,9 @@ class Session:
         return phase
 
 
-def _kv(msg) -> dict[str, str]:
+def key_values(msg) -> dict[str, str]:
+    """The key/values of a decoded DiagnosticArray's first status (as node_common's, for
+    messages decoded without ROS)."""
     return {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}
 
 
@@ -101,7 +103,7 @@ def load(path: str | Path) -> Session:
             vel.append(msg.velocity)
             eff.append(msg.effort)
         elif topic == topics.SWITCHING_EVENT:
-            kv = _kv(msg)
+            kv = key_values(msg)
             if msg.status[0].name == "switch":
                 switches.append((float(kv["t"]), kv["kind"], kv["from"], kv["to"]))
             elif msg.status[0].name == "sequence":
@@ -110,9 +112,9 @@ def load(path: str | Path) -> Session:
             dt_.append(_stamp(msg))
             dec.append(msg.axes[0] if len(msg.axes) else math.nan)
         elif topic == topics.USER_TASK:
-            task.append((_stamp(msg), _kv(msg)))
+            task.append((_stamp(msg), key_values(msg)))
         elif topic == topics.LAUNCH_EVENT:
-            launch.append(_kv(msg))
+            launch.append(key_values(msg))
     order = np.argsort(t, kind="stable")
     arr = lambda rows: np.asarray(rows, float).reshape(-1, len(STATIC_ORDER))[order]
     return Session(bag.path, bag.custom_data, np.asarray(t)[order], arr(pos), arr(vel), arr(eff),

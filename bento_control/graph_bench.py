@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         plain = _run(base + ["--duration", str(args.duration), "--no-record"])
         rt = _run(base + ["--duration", str(args.real_time_duration), "--real-time", "--label", "rt"])
         diag = [kv for topic, msg, _ in ev.open_bag(rt["bag"]).decoded(["/diagnostics"])
-                for kv in [ev._kv(msg)] if "latency_p99_ms" in kv]
+                for kv in [ev.key_values(msg)] if "latency_p99_ms" in kv]
     if not diag:
         print("bento bench graph: the real-time session reported no latency", file=sys.stderr)
         return 1

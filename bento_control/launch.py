@@ -38,7 +38,7 @@ from .bag.record import new_bag_path
 from .graph import INPUTS, METHODS, NodeSpec, Plan, PlanError, plan, summary
 from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, cdr_stamp_ns, diagnostic_array,
                           key_values)
-from .procs import cpu_s, node_command, ros_env, rss_mb
+from .procs import cpu_s, ros_env, rss_mb, start_node
 
 MAX_RESTARTS = 5
 #: lockstep nodes whose state cannot be rebuilt mid-session (the clock, the switching list,
@@ -104,12 +104,9 @@ class Session:
     def _start(self, spec: NodeSpec, restarts: int = 0,
                extra: dict[str, object] | None = None) -> subprocess.Popen:
         params = spec.restart_params(restarts) if restarts else spec.params
-        argv = node_command(spec.module, params | (extra or {}), spec.params_files)
         log = self.logs / f"{spec.name}.log"
-        with open(log, "ab") as fh:
-            proc = subprocess.Popen(argv, env=self.env, stdout=fh, stderr=subprocess.STDOUT,
-                                    stdin=subprocess.DEVNULL, start_new_session=True,
-                                    preexec_fn=_die_with_parent)
+        proc = start_node(spec.module, params | (extra or {}), env=self.env, log_path=log,
+                          params_file=spec.params_files, supervised=True)
         if spec.name in self.running:
             self.running[spec.name].proc = proc
         else:
@@ -357,15 +354,6 @@ class Session:
                 "cpu_s": self.cpu_s,
                 "bag": str(self.bag) if self.bag else None}
         return out
-
-
-def _die_with_parent() -> None:
-    """In a node process, before exec: die with SIGKILL when the launcher dies (Linux)."""
-    import ctypes
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
 
 
 def _interrupt(signum, frame) -> None:

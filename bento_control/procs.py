@@ -51,14 +51,31 @@ def node_command(module: str, params: Mapping[str, object] | None = None,
     return argv
 
 
+def _die_with_parent() -> None:
+    """In a child, before exec: die with SIGKILL when the parent dies (Linux)."""
+    import ctypes
+    import signal
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
 def start_node(module: str, params: Mapping[str, object] | None = None, *,
                env: Mapping[str, str], log_path: str | os.PathLike,
-               params_file: str | os.PathLike | None = None) -> subprocess.Popen:
-    """Start a node process whose stdout and stderr go to ``log_path``."""
+               params_file: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
+               supervised: bool = False) -> subprocess.Popen:
+    """Start a node process whose stdout and stderr go to ``log_path``.
+
+    ``supervised``: for a launcher — the node gets its own session (a terminal's Ctrl-C
+    reaches only the launcher, which stops the nodes in order) and dies with the launcher.
+    """
+    extra = {"start_new_session": True, "preexec_fn": _die_with_parent} if supervised else {}
     log = open(log_path, "ab")
     try:
         return subprocess.Popen(node_command(module, params, params_file), env=dict(env),
-                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                **extra)
     finally:
         log.close()
 

@@ -147,7 +147,7 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     # the 0.05 rad/s that counts as motion; a driven joint moves at ~1 rad/s here)
     assert all(abs(x) < 0.005 for _, v in window for x in v), "the arm kept moving"
     # the restarted controller goes on with the joint the user had selected
-    states = [(m.header.stamp.sec * 1e9 + m.header.stamp.nanosec, ev._kv(m)["selected"])
+    states = [(m.header.stamp.sec * 1e9 + m.header.stamp.nanosec, ev.key_values(m)["selected"])
               for _, m, _ in bag.decoded([topics.SWITCHING_STATE])]
     before = [sel for t, sel in states if t < killed_ns][-1]
     after = [sel for t, sel in states if t > killed_ns][0]
@@ -156,7 +156,7 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     # learning goes on from the checkpoint: the restarted learner's first predictions are
     # those of a learner that has learned (a fresh one starts at 0)
     learner_back = max(log for _, m, log in bag.decoded([topics.LAUNCH_EVENT])
-                       if ev._kv(m).get("event") == "restarted")
+                       if ev.key_values(m).get("event") == "restarted")
     after = [m for _, m, log in bag.decoded([topics.JOINT_PREDICTIONS]) if log > learner_back]
     assert after and max(after[0].position) > 0.01
 
