@@ -135,17 +135,22 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     assert [e["node"] for e in restarted] == ["controller", "learner"]
     # the summary adds up both controller lifetimes' counters, as the bag does
     assert abs(summary["manual_switches"] - ev.metrics(s)["manual_switches"]) <= 1
-    # from the bag: joint_states (system-time stamps) after the watchdog ran out and
-    # before the restarted controller's first command
+    # from the bag: joint_states (stamped when the arm published them) after the watchdog
+    # ran out and before the restarted controller's first command was stamped (its stamp is
+    # the user command's, earlier than the arm's receipt; the recorder's log time can be
+    # later than the arm's receipt under load, so it is no bound)
     bag = open_bag(summary["bag"])
-    back_ns = min(log for _, m, log in bag.decoded([topics.VELOCITY_COMMAND])
-                  if m.header.stamp.sec * 1e9 + m.header.stamp.nanosec > killed_ns)
+    back_ns = min(stamp for stamp in (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                                      for _, m, _ in bag.decoded([topics.VELOCITY_COMMAND]))
+                  if stamp > killed_ns)
     window = [(t, v) for t, v in zip(s.t, s.velocity)
-              if killed_ns / 1e9 + 0.25 + 0.05 <= t <= back_ns / 1e9]
+              if killed_ns / 1e9 + 0.25 + 0.05 <= t < back_ns / 1e9]
     assert len(window) >= 5
     # stopped: no joint moves (wrist flexion sags at ~1 mrad/s under gravity, far below
     # the 0.05 rad/s that counts as motion; a driven joint moves at ~1 rad/s here)
-    assert all(abs(x) < 0.005 for _, v in window for x in v), "the arm kept moving"
+    moved = [(round(t - killed_ns / 1e9, 3), [round(x, 4) for x in v]) for t, v in window
+             if any(abs(x) >= 0.005 for x in v)]
+    assert not moved, f"the arm kept moving (s after the kill, velocities): {moved[:5]}"
     # the restarted controller goes on with the joint the user had selected
     states = [(m.header.stamp.sec * 1e9 + m.header.stamp.nanosec, ev.key_values(m)["selected"])
               for _, m, _ in bag.decoded([topics.SWITCHING_STATE])]
