@@ -21,6 +21,10 @@ INPUTS = ("sim_user", "gamepad", "emg_lsl", "emg_synthetic")
 SIMULATED_INPUTS = ("sim_user", "emg_synthetic")
 #: start order; stop order is the reverse but with the recorder last
 ORDER = ("recorder", "learner", "predictor", "haptic", "controller", "input", "arm")
+#: nodes off the control path (input -> controller -> arm), started with this niceness
+OFF_CONTROL_PATH, OFF_PATH_NICE = ("recorder", "learner", "predictor", "haptic"), 10
+#: in real time the control path runs under SCHED_FIFO at this priority where permitted
+RT_PRIORITY = 10
 SUMMARY_KEYS = ("manual_switches", "autonomous_switches", "sequences",
                 "manual_switches_per_sequence", "seconds_per_sequence", "time_switching_s",
                 "task_completions", "duration_s")
@@ -40,6 +44,11 @@ class NodeSpec:
     params: dict[str, object]
     publishes: tuple[str, ...]  #: topics the launcher waits for before the session starts
     resume_on_restart: bool = False  #: a restart resumes from the node's checkpoint
+    #: niceness added to the process: nodes off the control path (input -> controller ->
+    #: arm) yield the CPU to it, which keeps the command latency low on a busy machine
+    nice: int = 0
+    #: SCHED_FIFO priority of a control-path node in a real-time session (0: normal)
+    rt_priority: int = 0
 
     def restart_params(self, restarts: int) -> dict[str, object]:
         """Parameters of the ``restarts``-th restart: learners resume from their checkpoint;
@@ -134,6 +143,9 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
                 "recorder_lag_steps": recorder_lag_steps if record else 0}
     nodes.append(NodeSpec("arm", "bento_sim.node", [config_file("sim"), *extra], arm,
                           (topics.JOINT_STATES,)))
+    for n in nodes:
+        n.nice = OFF_PATH_NICE if n.name in OFF_CONTROL_PATH else 0
+        n.rt_priority = 0 if sim_time or n.name in OFF_CONTROL_PATH else RT_PRIORITY
     if only is not None:
         names = {n.name for n in nodes}
         unknown = sorted(set(only) - names)

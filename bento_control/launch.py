@@ -38,7 +38,7 @@ from .bag.record import new_bag_path
 from .graph import INPUTS, METHODS, NodeSpec, Plan, PlanError, plan, summary
 from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, cdr_stamp_ns, diagnostic_array,
                           key_values)
-from .procs import cpu_s, ros_env, rss_mb, start_node
+from .procs import cpu_s, realtime_scheduled, ros_env, rss_mb, start_node
 
 MAX_RESTARTS = 5
 #: lockstep nodes whose state cannot be rebuilt mid-session (the clock, the switching list,
@@ -93,6 +93,8 @@ class Session:
         self.end_t: float | None = None  #: session time (s) at the end, frozen
         self.interrupted = False  #: ended by Ctrl-C (or SIGTERM/SIGHUP)
         self.x_realtime: float | None = None  #: session s per wall s (start-up excluded)
+        #: real time: whether every control-path node got SCHED_FIFO (None in lockstep)
+        self.realtime_scheduling: bool | None = None
         self.stall_timeout_s = 60.0  #: wall s without simulated progress before giving up
         self.events: list[dict[str, str]] = []
         self.started_wall: float | None = None
@@ -106,7 +108,8 @@ class Session:
         params = spec.restart_params(restarts) if restarts else spec.params
         log = self.logs / f"{spec.name}.log"
         proc = start_node(spec.module, params | (extra or {}), env=self.env, log_path=log,
-                          params_file=spec.params_files, supervised=True)
+                          params_file=spec.params_files, supervised=True, nice=spec.nice,
+                          rt_priority=spec.rt_priority)
         if spec.name in self.running:
             self.running[spec.name].proc = proc
         else:
@@ -271,6 +274,7 @@ class Session:
                 self._start(specs["arm"])
             self._spin_until(lambda: not self._publishers_missing(self.graph.nodes),
                              self.discovery_timeout_s, "the arm's joint_states")
+            self._check_scheduling()
             if not self.quiet:
                 _status("graph up; session running (Ctrl-C ends it)")
             self.started_wall = time.monotonic()
@@ -289,6 +293,15 @@ class Session:
             self.node.destroy_node()
             rclpy.try_shutdown(context=self.context)
         return self.result()
+
+    def _check_scheduling(self) -> None:
+        fifo = [realtime_scheduled(r.proc.pid) for r in self.running.values() if r.spec.rt_priority]
+        if not fifo:
+            return
+        self.realtime_scheduling = all(fifo)
+        if not self.realtime_scheduling:
+            _status("note: the control path (input, controller, arm) runs at normal priority: "
+                    "SCHED_FIFO is not permitted here (`ulimit -r` is 0; README, Real time)")
 
     def _t(self) -> float:
         """Session time so far (s): sim time of the last state, or wall time."""
@@ -349,6 +362,7 @@ class Session:
                 "final_predictions": self.predictions,
                 "wall_s": None if self.wall_s is None else round(self.wall_s, 3),
                 "x_realtime": self.x_realtime,
+                "realtime_scheduling": self.realtime_scheduling,
                 "interrupted": self.interrupted,
                 "graph_rss_mb": None if self.rss_mb is None else round(self.rss_mb, 1),
                 "cpu_s": self.cpu_s,

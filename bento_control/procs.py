@@ -61,16 +61,48 @@ def _die_with_parent() -> None:
         pass
 
 
+class _Preexec:
+    """What a child does before exec: die with a supervising parent; lower its priority."""
+
+    def __init__(self, supervised: bool, nice: int, rt_priority: int) -> None:
+        self.supervised, self.nice, self.rt_priority = supervised, nice, rt_priority
+
+    def __call__(self) -> None:
+        if self.supervised:
+            _die_with_parent()
+        if self.nice:
+            os.nice(self.nice)
+        if self.rt_priority:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.rt_priority))
+            except OSError:
+                pass  # not permitted (ulimit -r): normal scheduling; see realtime_scheduled()
+
+
+def realtime_scheduled(pid: int) -> bool:
+    """Whether a process runs under SCHED_FIFO (False if it is gone)."""
+    try:
+        return os.sched_getscheduler(pid) == os.SCHED_FIFO
+    except OSError:
+        return False
+
+
 def start_node(module: str, params: Mapping[str, object] | None = None, *,
                env: Mapping[str, str], log_path: str | os.PathLike,
                params_file: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
-               supervised: bool = False) -> subprocess.Popen:
+               supervised: bool = False, nice: int = 0, rt_priority: int = 0
+               ) -> subprocess.Popen:
     """Start a node process whose stdout and stderr go to ``log_path``.
 
     ``supervised``: for a launcher — the node gets its own session (a terminal's Ctrl-C
     reaches only the launcher, which stops the nodes in order) and dies with the launcher.
+    ``nice``: added to the node's niceness (lower CPU priority than the control path).
+    ``rt_priority``: SCHED_FIFO priority (1-99) for a real-time control-path node, where the
+    system permits it (root, or an ``rtprio`` limit); otherwise it runs normally.
     """
-    extra = {"start_new_session": True, "preexec_fn": _die_with_parent} if supervised else {}
+    extra = {"start_new_session": True} if supervised else {}
+    if supervised or nice or rt_priority:
+        extra["preexec_fn"] = _Preexec(supervised, nice, rt_priority)
     log = open(log_path, "ab")
     try:
         return subprocess.Popen(node_command(module, params, params_file), env=dict(env),

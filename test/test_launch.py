@@ -18,6 +18,8 @@ from bento_control import topics
 from bento_control.bag.reader import open_bag
 from bento_control.node_common import STEP_QOS
 
+from .test_graph import fifo_permitted
+
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BENTO = [sys.executable, "-m", "bento_control.cli"]
 DOMAIN = os.environ["ROS_DOMAIN_ID"]
@@ -130,6 +132,8 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     assert launcher.returncode == 0, err
     summary = json.loads(out)
     assert summary["restarts"] == 2
+    # the control path ran under SCHED_FIFO where this machine permits it, and says so
+    assert summary["realtime_scheduling"] is fifo_permitted()
     s = ev.load(summary["bag"])
     restarted = [e for e in s.launch_events if e["event"] == "restarted"]
     assert [e["node"] for e in restarted] == ["controller", "learner"]
