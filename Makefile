@@ -33,6 +33,7 @@ bench: $(STAMP)
 	$(PY) -m bento_sim.bench
 	$(PY) -m bento_control.bag.bench
 	$(VENV)/bin/bento bench graph
+	$(VENV)/bin/bento bench floor
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache .hypothesis

@@ -8,7 +8,7 @@
     bento evaluate BAG...       metrics and figures from bags (bento_control.evaluate_cli)
     bento experiment ...        the paper's Experiments 1 and 2 (bento_control.experiment_cli)
     bento topic|node ...        ros2-style introspection of the live graph (bento_control.graph_cli)
-    bento bench graph|bag       the graph and recorder benchmarks
+    bento bench graph|floor|bag the graph, its messaging floor, the recorder
 
 Verbs are imported only when used, so ``bento --help`` is fast and ROS-free.
 """
@@ -32,7 +32,8 @@ VERBS = {
     "session": ("bento_control.session_cli", "a whole simulated session without ROS (quick studies, figures)"),
 }
 #: ``bento bench WHAT``: the other benchmarks
-BENCHES = {"graph": "bento_control.graph_bench", "bag": "bento_control.bag.bench"}
+BENCHES = {"graph": "bento_control.graph_bench", "bag": "bento_control.bag.bench",
+           "floor": "bento_control.graph_floor"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("args", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     ns = parser.parse_args(argv[:1])
     rest = argv[1:]
-    if ns.verb == "bench" and rest[:1] and rest[0] in BENCHES:  # bento bench graph|bag
+    if ns.verb == "bench" and rest[:1] and rest[0] in BENCHES:  # bento bench graph|floor|bag
         return int(importlib.import_module(BENCHES[rest[0]]).main(rest[1:]) or 0)
     module = importlib.import_module(VERBS[ns.verb][0])
     run = getattr(module, f"{ns.verb}_main", module.main)  # graph_cli: topic_main, node_main

@@ -5,7 +5,8 @@
 same without the recorder; ``evaluate_s``: ``bento evaluate`` of that bag; ``latency_p50_ms``
 / ``latency_p99_ms``: in a real-time session, the arm node's receipt of a velocity command
 minus the header stamp of the user command it answers; ``rss_mb``: resident memory of all
-node processes of the recorded session at its end.
+node processes of the recorded session at its end, every page counted once (summed PSS);
+``rss_sum_mb``: their RSS summed (shared libraries counted in every process).
 """
 from __future__ import annotations
 
@@ -48,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     out = {"lockstep_x_realtime": rec["x_realtime"], "lockstep_x_realtime_no_record": plain["x_realtime"],
            "evaluate_s": round(evaluate_s, 3), "latency_p50_ms": float(diag[-1]["latency_p50_ms"]),
            "latency_p99_ms": float(diag[-1]["latency_p99_ms"]), "latency_n": int(diag[-1]["latency_n"]),
-           "rss_mb": rec["graph_rss_mb"], "duration_s": args.duration}
+           "rss_mb": rec["graph_rss_mb"], "rss_sum_mb": rec["graph_rss_sum_mb"],
+           "duration_s": args.duration}
     if args.json:
         print(json.dumps(out))
     else:

@@ -38,7 +38,7 @@ from .bag.record import new_bag_path
 from .graph import INPUTS, METHODS, NodeSpec, Plan, PlanError, plan, summary
 from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, cdr_stamp_ns, diagnostic_array,
                           key_values)
-from .procs import cpu_s, realtime_scheduled, ros_env, rss_mb, start_node
+from .procs import cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb, start_node
 
 MAX_RESTARTS = 5
 #: lockstep nodes whose state cannot be rebuilt mid-session (the clock, the switching list,
@@ -99,7 +99,10 @@ class Session:
         self.events: list[dict[str, str]] = []
         self.started_wall: float | None = None
         self.wall_s: float | None = None  #: wall s from graph up to the end (start-up excluded)
-        self.rss_mb: float | None = None  #: resident memory of the node processes at the end
+        #: resident memory of the node processes at the end (MB): every page once (summed
+        #: PSS), and summed per-process RSS (shared libraries counted in every process)
+        self.rss_mb: float | None = None
+        self.rss_sum_mb: float | None = None
         self.cpu_s: dict[str, float] = {}  #: CPU s of each node process during the session
 
     # -- processes ------------------------------------------------------------------------
@@ -347,7 +350,8 @@ class Session:
             t0 = stamp / NS_PER_S if self.graph.sim_time else 0.0
             self.x_realtime = round((self.end_t - t0) / span, 2) if span > 0 else None
         alive = [r for r in self.running.values() if r.proc.poll() is None]
-        self.rss_mb = sum(rss_mb(r.proc.pid) for r in alive)
+        self.rss_mb = sum(pss_mb(r.proc.pid) for r in alive)
+        self.rss_sum_mb = sum(rss_mb(r.proc.pid) for r in alive)
         self.cpu_s = {r.spec.name: round(cpu_s(r.proc.pid) - self._cpu0.get(r.proc.pid, 0.0), 2)
                       for r in alive}
         self.cpu_s["launcher"] = round(cpu_s(os.getpid()) - self._cpu0[os.getpid()], 2)
@@ -365,6 +369,7 @@ class Session:
                 "realtime_scheduling": self.realtime_scheduling,
                 "interrupted": self.interrupted,
                 "graph_rss_mb": None if self.rss_mb is None else round(self.rss_mb, 1),
+                "graph_rss_sum_mb": None if self.rss_sum_mb is None else round(self.rss_sum_mb, 1),
                 "cpu_s": self.cpu_s,
                 "bag": str(self.bag) if self.bag else None}
         return out

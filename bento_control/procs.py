@@ -38,10 +38,11 @@ def _param_text(value: object) -> str:
 
 
 def node_command(module: str, params: Mapping[str, object] | None = None,
-                 params_file: str | os.PathLike | Sequence[str | os.PathLike] | None = None
-                 ) -> list[str]:
-    """argv running ``python -m module`` with ROS parameters (files in order, then overrides)."""
-    argv = [sys.executable, "-m", module, "--ros-args"]
+                 params_file: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
+                 args: Sequence[str] = ()) -> list[str]:
+    """argv running ``python -m module [args]`` with ROS parameters (files in order, then
+    overrides)."""
+    argv = [sys.executable, "-m", module, *args, "--ros-args"]
     files = [] if params_file is None else (
         [params_file] if isinstance(params_file, (str, os.PathLike)) else list(params_file))
     for f in files:
@@ -90,8 +91,8 @@ def realtime_scheduled(pid: int) -> bool:
 def start_node(module: str, params: Mapping[str, object] | None = None, *,
                env: Mapping[str, str], log_path: str | os.PathLike,
                params_file: str | os.PathLike | Sequence[str | os.PathLike] | None = None,
-               supervised: bool = False, nice: int = 0, rt_priority: int = 0
-               ) -> subprocess.Popen:
+               supervised: bool = False, nice: int = 0, rt_priority: int = 0,
+               args: Sequence[str] = ()) -> subprocess.Popen:
     """Start a node process whose stdout and stderr go to ``log_path``.
 
     ``supervised``: for a launcher — the node gets its own session (a terminal's Ctrl-C
@@ -105,7 +106,7 @@ def start_node(module: str, params: Mapping[str, object] | None = None, *,
         extra["preexec_fn"] = _Preexec(supervised, nice, rt_priority)
     log = open(log_path, "ab")
     try:
-        return subprocess.Popen(node_command(module, params, params_file), env=dict(env),
+        return subprocess.Popen(node_command(module, params, params_file, args), env=dict(env),
                                 stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 **extra)
     finally:
@@ -133,12 +134,24 @@ def cpu_s(pid: int) -> float:
         return 0.0
 
 
-def rss_mb(pid: int) -> float:
-    """Resident memory of a process in MB, from /proc (0 if it is gone)."""
+def _proc_kb(path: str, key: str) -> float:
     try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
+        for line in Path(path).read_text().splitlines():
+            if line.startswith(key):
                 return int(line.split()[1]) / 1024
-    except OSError:
+    except (OSError, IndexError, ValueError):
         pass
     return 0.0
+
+
+def rss_mb(pid: int) -> float:
+    """Resident memory of a process in MB, from /proc (0 if it is gone); pages it shares
+    with other processes (libraries) are counted in full."""
+    return _proc_kb(f"/proc/{pid}/status", "VmRSS:")
+
+
+def pss_mb(pid: int) -> float:
+    """Proportional resident memory of a process in MB (0 if it is gone): a page shared by
+    n processes counts 1/n, so summed over a set of processes it is their resident memory
+    with every page counted once."""
+    return _proc_kb(f"/proc/{pid}/smaps_rollup", "Pss:")

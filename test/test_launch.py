@@ -28,7 +28,7 @@ GRAPH_TOPICS = {topics.JOINT_STATES, topics.VELOCITY_COMMAND, topics.USER_COMMAN
                 topics.SWITCHING_EVENT, topics.JOINT_PREDICTIONS, topics.RANKING,
                 topics.SWITCH_PREDICTION, topics.AUTONOMOUS_SWITCH, topics.HAPTIC,
                 topics.VIBRATION, topics.RECORDER_PROGRESS, "/diagnostics"}
-MACHINE = ("wall_s", "x_realtime", "graph_rss_mb", "cpu_s", "bag")
+MACHINE = ("wall_s", "x_realtime", "graph_rss_mb", "graph_rss_sum_mb", "cpu_s", "bag")
 
 
 def bento(*args, timeout=300):
@@ -240,3 +240,16 @@ def test_bad_arguments_are_one_line_errors(args, message):
     r = bento(*args, timeout=60)
     assert r.returncode in (1, 2) and message in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_the_messaging_floor_bench_runs_the_design_graph_and_the_recorded_one():
+    """``bento bench floor``: every role a process, the arm steps the given number of times
+    (a step needs every role's outputs), with and without the recorder, and in one process."""
+    r = bento("bench", "floor", "--steps", "40", "--json", "--domain-id", DOMAIN)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["steps"] == 40
+    for key in ("floor_x_realtime", "floor_x_realtime_record", "floor_one_process_x_realtime"):
+        assert out[key] > 0
+    bad = bento("bench", "floor", "--steps", "0")
+    assert bad.returncode == 2 and "--steps must be >= 1" in bad.stderr

@@ -1,0 +1,223 @@
+"""``bento bench floor [--steps N] [--record] [--json]``: the graph's messaging alone, timed.
+
+The lockstep graph of the design card (one process per node) with every node's work taken
+out: each role subscribes to the topics its real node waits for, with the same message
+types, QoS, ``use_sim_time`` and wait-set pump, and when its step-k inputs are complete it
+publishes messages of the real shapes stamped t_k; the arm answers a velocity command with
+``/clock`` and joint states of the next step. No physics, no learning, no user. What this
+graph reaches in simulated s per wall s is the ceiling of ``bento launch`` on the machine
+(``--record`` adds the real recorder node). Prints numbers; not a test.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from . import topics
+from .cliargs import OneLineParser
+
+DT_NS = 50_000_000
+JOINTS = ["shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper"]
+# role: (current inputs, previous inputs, outputs); inputs and outputs are (topic, type)
+ROLES = {
+    "arm": ([(topics.VELOCITY_COMMAND, "JointState")], [],
+            [("/clock", "Clock"), (topics.JOINT_STATES, "JointState")]),
+    "input": ([(topics.JOINT_STATES, "JointState")],
+              [(topics.SWITCHING_STATE, "DiagnosticArray"), (topics.VIBRATION, "Joy")],
+              [(topics.USER_COMMAND, "Joy"), (topics.EMG_ENVELOPE, "Joy")]),
+    "controller": ([(topics.USER_COMMAND, "Joy"), (topics.JOINT_STATES, "JointState")],
+                   [(topics.JOINT_PREDICTIONS, "JointState"), (topics.AUTONOMOUS_SWITCH, "Joy")],
+                   [(topics.VELOCITY_COMMAND, "JointState"),
+                    (topics.SWITCHING_STATE, "DiagnosticArray")]),
+    "learner": ([(topics.JOINT_STATES, "JointState")], [],
+                [(topics.JOINT_PREDICTIONS, "JointState"), (topics.RANKING, "JointState")]),
+    "predictor": ([(topics.JOINT_STATES, "JointState"), (topics.EMG_ENVELOPE, "Joy")],
+                  [(topics.SWITCHING_STATE, "DiagnosticArray")],
+                  [(topics.SWITCH_PREDICTION, "JointState"), (topics.AUTONOMOUS_SWITCH, "Joy")]),
+    "haptic": ([(topics.AUTONOMOUS_SWITCH, "Joy")], [(topics.SWITCHING_STATE, "DiagnosticArray")],
+               [(topics.HAPTIC, "JoyFeedbackArray"), (topics.VIBRATION, "Joy"),
+                ("/joy/set_feedback", "JoyFeedback")]),
+}
+#: subscribers of joint_states the arm waits for before step 0
+JOINT_STATE_READERS = sum(any(t == topics.JOINT_STATES for t, _ in cur + prev)
+                          for cur, prev, _ in ROLES.values())
+
+
+def _types() -> dict[str, type]:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState, Joy, JoyFeedback, JoyFeedbackArray
+    return {"JointState": JointState, "Joy": Joy, "DiagnosticArray": DiagnosticArray,
+            "JoyFeedbackArray": JoyFeedbackArray, "JoyFeedback": JoyFeedback, "Clock": Clock}
+
+
+def message(kind: str, t_ns: int):
+    """A message of the shape the real node publishes (5 joints; 16 key/values), at t_ns."""
+    from sensor_msgs.msg import JoyFeedback
+    from .node_common import diagnostic_array, joint_array, set_stamp
+    m = _types()[kind]
+    if kind == "JointState":
+        return joint_array(t_ns, JOINTS, [0.1] * 5, [0.2] * 5, [0.3] * 5)
+    if kind == "DiagnosticArray":
+        return diagnostic_array(t_ns, "switching_controller", {f"key{i}": i for i in range(16)})
+    if kind == "JoyFeedbackArray":
+        return m(array=[JoyFeedback(intensity=0.5), JoyFeedback(intensity=1.0)])
+    if kind == "JoyFeedback":
+        return m(intensity=0.5)
+    msg = m()
+    if kind == "Clock":
+        set_stamp(msg.clock, t_ns)
+        return msg
+    msg.axes, msg.buttons = [0.5, 0.25], [0]
+    set_stamp(msg.header.stamp, t_ns)
+    return msg
+
+
+class _Role:
+    """One role's node: its subscriptions feed a StepInputs; complete steps publish."""
+
+    def __init__(self, role: str, steps: int, result: Path | None) -> None:
+        import rclpy
+        from rclpy.parameter import Parameter
+
+        from .lockstep import StepInputs
+        from .node_common import STEP_QOS
+        current, previous, outputs = ROLES[role]
+        types = _types()
+        self.node = rclpy.create_node(f"floor_{role}", parameter_overrides=[
+            Parameter("use_sim_time", value=True)])
+        self.pubs = [(self.node.create_publisher(types[k], t, STEP_QOS), k) for t, k in outputs]
+        self.arm, self.steps, self.result, self.k, self.t0 = role == "arm", steps, result, 0, 0.0
+        self.inputs = StepInputs([t for t, _ in current], [t for t, _ in previous], DT_NS)
+        self.subs = [self.node.create_subscription(types[k], t, self._callback(t), STEP_QOS)
+                     for t, k in current + previous]
+
+    def _callback(self, topic: str):
+        from .node_common import stamp_ns
+
+        def on(msg) -> None:
+            for t_ns, _ in self.inputs.feed(topic, stamp_ns(msg.header.stamp), None):
+                self.step(t_ns)
+        return on
+
+    def publish(self, t_ns: int) -> None:
+        for pub, kind in self.pubs:
+            pub.publish(message(kind, t_ns))
+
+    def step(self, t_ns: int) -> None:
+        if not self.arm:
+            self.publish(t_ns)
+            return
+        self.k += 1
+        self.publish(self.k * DT_NS)
+        if self.k >= self.steps:
+            wall = time.monotonic() - self.t0
+            self.result.write_text(json.dumps({"steps": self.steps, "wall_s": wall,
+                                               "x_realtime": self.steps * DT_NS / 1e9 / wall}))
+            raise SystemExit(0)
+
+    def start(self, pump) -> None:
+        """The arm: step 0 once every reader of joint states has matched."""
+        js = self.pubs[1][0]
+        while js.get_subscription_count() < JOINT_STATE_READERS or not self.subs[0].get_publisher_count():
+            pump.pump(0.05)
+        time.sleep(1.0)  # let every other match settle (not part of the timing)
+        self.t0 = time.monotonic()
+        self.publish(0)
+
+
+def run_roles(argv: list[str] | None = None) -> int:
+    """Role processes: ``python -m bento_control.graph_floor --role R [--role R2 ...]``
+    (several roles in one process share one wait set and one executor)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from .node_common import SubscriptionPump
+    ap = OneLineParser(prog="graph_floor role")
+    ap.add_argument("--role", choices=sorted(ROLES), action="append", required=True)
+    ap.add_argument("--steps", type=int, default=3600)
+    ap.add_argument("--result", type=Path)
+    args, ros_args = ap.parse_known_args(argv)
+    rclpy.init(args=ros_args)
+    roles = [_Role(r, args.steps, args.result) for r in args.role]
+    pump = SubscriptionPump(roles[0].node, [s for r in roles for s in r.subs])
+    executor = SingleThreadedExecutor()
+    for r in roles:
+        executor.add_node(r.node)
+    try:
+        for r in roles:
+            if r.arm:
+                r.start(pump)
+        pump.spin(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for r in roles:
+            r.node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def measure(steps: int, record: bool, domain_id: int | None, one_process: bool = False) -> dict:
+    """Start the roles (and the recorder), time ``steps`` lockstep steps, stop everything.
+    ``one_process``: every role in one process (not the design card's graph: for scale)."""
+    from .procs import ros_env, start_node, stop
+    with tempfile.TemporaryDirectory(prefix="bento-floor-") as tmp:
+        env = ros_env(domain_id, log_dir=tmp)
+        result = Path(tmp) / "result.json"
+        procs = []
+        try:
+            if record:
+                procs.append(start_node("bento_control.recorder_node", {
+                    "path": f"{tmp}/bag", "use_sim_time": True}, env=env,
+                    log_path=f"{tmp}/recorder.log", supervised=True))
+            groups = [list(ROLES)] if one_process else [[r] for r in ROLES]
+            for group in groups:
+                argv_role = [a for r in group for a in ("--role", r)]
+                procs.append(start_node("bento_control.graph_floor", env=env, supervised=True,
+                                        log_path=f"{tmp}/{group[0]}.log", args=argv_role + [
+                                            "--steps", str(steps), "--result", str(result)]))
+            arm = procs[-len(groups)]
+            deadline = time.monotonic() + 120 + steps * 0.05
+            while arm.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.1)
+            if not result.exists():
+                logs = (Path(tmp) / "arm.log").read_text()[-2000:]
+                raise RuntimeError(f"the floor graph did not finish {steps} steps; the arm's "
+                                   f"log ends: {logs.strip().splitlines()[-1:]}")
+            out = json.loads(result.read_text())
+        finally:
+            for p in procs:
+                stop(p)
+    return out | {"record": record}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--role" in argv:
+        return run_roles(argv)
+    ap = OneLineParser(prog="bento bench floor", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=3600, help="lockstep steps (default 3600 = 180 s)")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--domain-id", type=int, default=None)
+    args = ap.parse_args(argv)
+    if args.steps < 1:
+        ap.error("--steps must be >= 1")
+    out = {"steps": args.steps}
+    for key, record, one in (("floor_x_realtime", False, False),
+                             ("floor_x_realtime_record", True, False),
+                             ("floor_one_process_x_realtime", False, True)):
+        try:
+            out[key] = round(measure(args.steps, record, args.domain_id, one)["x_realtime"], 2)
+        except RuntimeError as err:
+            print(f"bento bench floor: {err}", file=sys.stderr)
+            return 1
+    print(json.dumps(out) if args.json else "\n".join(f"{k}: {v}" for k, v in out.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
