@@ -13,6 +13,8 @@ $(STAMP): setup.py setup.cfg package.xml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e '.[test]'
+	@echo "compiling the learning kernels (numba, cached in bento_learning/__pycache__)"
+	$(PY) -c "from bento_learning import _kernels; _kernels.warm_up()"
 	@touch $@
 
 install: $(STAMP)
