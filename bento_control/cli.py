@@ -33,7 +33,7 @@ VERBS = {
 }
 #: ``bento bench WHAT``: the other benchmarks
 BENCHES = {"graph": "bento_control.graph_bench", "bag": "bento_control.bag.bench",
-           "floor": "bento_control.graph_floor"}
+           "floor": "bento_control.floor_node"}
 
 
 def main(argv: list[str] | None = None) -> int:

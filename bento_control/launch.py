@@ -304,7 +304,7 @@ class Session:
         self.realtime_scheduling = all(fifo)
         if not self.realtime_scheduling:
             _status("note: the control path (input, controller, arm) runs at normal priority: "
-                    "SCHED_FIFO is not permitted here (`ulimit -r` is 0; README, Real time)")
+                    "SCHED_FIFO is not permitted here (`ulimit -r` is 0; README: Priorities)")
 
     def _t(self) -> float:
         """Session time so far (s): sim time of the last state, or wall time."""

@@ -130,13 +130,13 @@ class _Role:
 
 
 def run_roles(argv: list[str] | None = None) -> int:
-    """Role processes: ``python -m bento_control.graph_floor --role R [--role R2 ...]``
+    """Role processes: ``python -m bento_control.floor_node --role R [--role R2 ...]``
     (several roles in one process share one wait set and one executor)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from .node_common import SubscriptionPump
-    ap = OneLineParser(prog="graph_floor role")
+    ap = OneLineParser(prog="floor_node role")
     ap.add_argument("--role", choices=sorted(ROLES), action="append", required=True)
     ap.add_argument("--steps", type=int, default=3600)
     ap.add_argument("--result", type=Path)
@@ -177,7 +177,7 @@ def measure(steps: int, record: bool, domain_id: int | None, one_process: bool =
             groups = [list(ROLES)] if one_process else [[r] for r in ROLES]
             for group in groups:
                 argv_role = [a for r in group for a in ("--role", r)]
-                procs.append(start_node("bento_control.graph_floor", env=env, supervised=True,
+                procs.append(start_node("bento_control.floor_node", env=env, supervised=True,
                                         log_path=f"{tmp}/{group[0]}.log", args=argv_role + [
                                             "--steps", str(steps), "--result", str(result)]))
             arm = procs[-len(groups)]
