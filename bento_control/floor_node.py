@@ -1,12 +1,16 @@
-"""``bento bench floor [--steps N] [--record] [--json]``: the graph's messaging alone, timed.
+"""``bento bench floor [--steps N] [--no-clock] [--lean] [--json]``: the graph's messaging
+alone, timed.
 
 The lockstep graph of the design card (one process per node) with every node's work taken
 out: each role subscribes to the topics its real node waits for, with the same message
 types, QoS, ``use_sim_time`` and wait-set pump, and when its step-k inputs are complete it
 publishes messages of the real shapes stamped t_k; the arm answers a velocity command with
 ``/clock`` and joint states of the next step. No physics, no learning, no user. What this
-graph reaches in simulated s per wall s is the ceiling of ``bento launch`` on the machine
-(``--record`` adds the real recorder node). Prints numbers; not a test.
+graph reaches in simulated s per wall s is the ceiling of ``bento launch`` on the machine;
+it is measured as designed, with the real recorder node beside it, and with every role in one
+process. Variants of the design, for deciding on it: ``--no-clock`` (no ``/clock``, no
+``use_sim_time``), ``--lean`` (no outputs that no lockstep node reads: ranking, switch
+prediction, the haptic array and the gamepad feedback). Prints numbers; not a test.
 """
 from __future__ import annotations
 
@@ -41,6 +45,8 @@ ROLES = {
                [(topics.HAPTIC, "JoyFeedbackArray"), (topics.VIBRATION, "Joy"),
                 ("/joy/set_feedback", "JoyFeedback")]),
 }
+#: outputs no lockstep node reads (for recording, people and hardware): left out by --lean
+UNREAD = {topics.RANKING, topics.SWITCH_PREDICTION, topics.HAPTIC, "/joy/set_feedback"}
 #: subscribers of joint_states the arm waits for before step 0
 JOINT_STATE_READERS = sum(any(t == topics.JOINT_STATES for t, _ in cur + prev)
                           for cur, prev, _ in ROLES.values())
@@ -79,7 +85,8 @@ def message(kind: str, t_ns: int):
 class _Role:
     """One role's node: its subscriptions feed a StepInputs; complete steps publish."""
 
-    def __init__(self, role: str, steps: int, result: Path | None) -> None:
+    def __init__(self, role: str, steps: int, result: Path | None, clock: bool = True,
+                 lean: bool = False) -> None:
         import rclpy
         from rclpy.parameter import Parameter
 
@@ -88,7 +95,9 @@ class _Role:
         current, previous, outputs = ROLES[role]
         types = _types()
         self.node = rclpy.create_node(f"floor_{role}", parameter_overrides=[
-            Parameter("use_sim_time", value=True)])
+            Parameter("use_sim_time", value=clock)])
+        outputs = [(t, k) for t, k in outputs
+                   if not (lean and t in UNREAD) and (clock or t != "/clock")]
         self.pubs = [(self.node.create_publisher(types[k], t, STEP_QOS), k) for t, k in outputs]
         self.arm, self.steps, self.result, self.k, self.t0 = role == "arm", steps, result, 0, 0.0
         self.inputs = StepInputs([t for t, _ in current], [t for t, _ in previous], DT_NS)
@@ -121,7 +130,7 @@ class _Role:
 
     def start(self, pump) -> None:
         """The arm: step 0 once every reader of joint states has matched."""
-        js = self.pubs[1][0]
+        js = next(pub for pub, kind in self.pubs if pub.topic_name == topics.JOINT_STATES)
         while js.get_subscription_count() < JOINT_STATE_READERS or not self.subs[0].get_publisher_count():
             pump.pump(0.05)
         time.sleep(1.0)  # let every other match settle (not part of the timing)
@@ -140,9 +149,11 @@ def run_roles(argv: list[str] | None = None) -> int:
     ap.add_argument("--role", choices=sorted(ROLES), action="append", required=True)
     ap.add_argument("--steps", type=int, default=3600)
     ap.add_argument("--result", type=Path)
+    ap.add_argument("--no-clock", action="store_true")
+    ap.add_argument("--lean", action="store_true")
     args, ros_args = ap.parse_known_args(argv)
     rclpy.init(args=ros_args)
-    roles = [_Role(r, args.steps, args.result) for r in args.role]
+    roles = [_Role(r, args.steps, args.result, not args.no_clock, args.lean) for r in args.role]
     pump = SubscriptionPump(roles[0].node, [s for r in roles for s in r.subs])
     executor = SingleThreadedExecutor()
     for r in roles:
@@ -161,9 +172,11 @@ def run_roles(argv: list[str] | None = None) -> int:
     return 0
 
 
-def measure(steps: int, record: bool, domain_id: int | None, one_process: bool = False) -> dict:
+def measure(steps: int, record: bool, domain_id: int | None, one_process: bool = False,
+            variant: tuple[str, ...] = ()) -> dict:
     """Start the roles (and the recorder), time ``steps`` lockstep steps, stop everything.
-    ``one_process``: every role in one process (not the design card's graph: for scale)."""
+    ``one_process``: every role in one process (not the design card's graph: for scale);
+    ``variant``: role options (``--no-clock``, ``--lean``)."""
     from .procs import ros_env, start_node, stop
     with tempfile.TemporaryDirectory(prefix="bento-floor-") as tmp:
         env = ros_env(domain_id, log_dir=tmp)
@@ -172,14 +185,15 @@ def measure(steps: int, record: bool, domain_id: int | None, one_process: bool =
         try:
             if record:
                 procs.append(start_node("bento_control.recorder_node", {
-                    "path": f"{tmp}/bag", "use_sim_time": True}, env=env,
+                    "path": f"{tmp}/bag", "use_sim_time": "--no-clock" not in variant}, env=env,
                     log_path=f"{tmp}/recorder.log", supervised=True))
             groups = [list(ROLES)] if one_process else [[r] for r in ROLES]
             for group in groups:
                 argv_role = [a for r in group for a in ("--role", r)]
                 procs.append(start_node("bento_control.floor_node", env=env, supervised=True,
                                         log_path=f"{tmp}/{group[0]}.log", args=argv_role + [
-                                            "--steps", str(steps), "--result", str(result)]))
+                                            "--steps", str(steps), "--result", str(result),
+                                            *variant]))
             arm = procs[-len(groups)]
             deadline = time.monotonic() + 120 + steps * 0.05
             while arm.poll() is None and time.monotonic() < deadline:
@@ -203,15 +217,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=3600, help="lockstep steps (default 3600 = 180 s)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--no-clock", action="store_true", help="variant: no /clock, no use_sim_time")
+    ap.add_argument("--lean", action="store_true",
+                    help="variant: leave out the outputs no lockstep node reads")
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error("--steps must be >= 1")
-    out = {"steps": args.steps}
+    variant = tuple(f for f, on in (("--no-clock", args.no_clock), ("--lean", args.lean)) if on)
+    out = {"steps": args.steps, "variant": [v[2:] for v in variant]}
     for key, record, one in (("floor_x_realtime", False, False),
                              ("floor_x_realtime_record", True, False),
                              ("floor_one_process_x_realtime", False, True)):
         try:
-            out[key] = round(measure(args.steps, record, args.domain_id, one)["x_realtime"], 2)
+            out[key] = round(measure(args.steps, record, args.domain_id, one, variant)["x_realtime"], 2)
         except RuntimeError as err:
             print(f"bento bench floor: {err}", file=sys.stderr)
             return 1

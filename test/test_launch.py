@@ -245,11 +245,12 @@ def test_bad_arguments_are_one_line_errors(args, message):
 def test_the_messaging_floor_bench_runs_the_design_graph_and_the_recorded_one():
     """``bento bench floor``: every role a process, the arm steps the given number of times
     (a step needs every role's outputs), with and without the recorder, and in one process."""
-    r = bento("bench", "floor", "--steps", "40", "--json", "--domain-id", DOMAIN)
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
-    assert out["steps"] == 40
-    for key in ("floor_x_realtime", "floor_x_realtime_record", "floor_one_process_x_realtime"):
-        assert out[key] > 0
+    for variant in ([], ["--no-clock", "--lean"]):  # as designed; both variants
+        r = bento("bench", "floor", "--steps", "40", "--json", "--domain-id", DOMAIN, *variant)
+        assert r.returncode == 0, r.stderr
+        out = json.loads(r.stdout)
+        assert out["steps"] == 40 and out["variant"] == [v[2:] for v in variant]
+        for key in ("floor_x_realtime", "floor_x_realtime_record", "floor_one_process_x_realtime"):
+            assert out[key] > 0
     bad = bento("bench", "floor", "--steps", "0")
     assert bad.returncode == 2 and "--steps must be >= 1" in bad.stderr
