@@ -2,10 +2,30 @@
 from __future__ import annotations
 
 import math
+import mmap
 
 import numpy as np
 
 from . import _kernels
+
+
+def lazy_zeros(shape: int | tuple[int, ...], dtype=np.float64) -> np.ndarray:
+    """A zero array whose memory becomes resident page by page as entries are written.
+
+    ``np.zeros`` asks for transparent huge pages on large arrays, so one write commits
+    2 MB: a learner over 2^20 hashed features that touches a few hundred of them had its
+    whole 40 MB weight array resident. Here the array lives in an anonymous mapping with
+    huge pages turned off, so it costs 4 KB per touched page (zero pages are shared).
+    """
+    count = int(np.prod(shape))
+    nbytes = max(count * np.dtype(dtype).itemsize, 1)
+    buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    if hasattr(mmap, "MADV_NOHUGEPAGE"):
+        try:
+            buf.madvise(mmap.MADV_NOHUGEPAGE)
+        except OSError:
+            pass  # a kernel without THP: pages are 4 KB anyway
+    return np.frombuffer(buf, dtype=dtype, count=count).reshape(shape)
 
 
 class SparseLearner:
@@ -13,8 +33,9 @@ class SparseLearner:
 
     Weights are float64: the dense reference (and the tests) agree to 1e-12, and step sizes
     such as beta = 2.5e-5 give increments (beta * delta * e, often ~1e-7) that float32
-    would round away against weights of order 1. The memory cost, 8 B * heads * features
-    (40 MB for 5 heads over 2^20), is small on the machines this runs on.
+    would round away against weights of order 1. The arrays reserve 8 B * heads * features
+    (40 MB for 5 heads over 2^20) but are resident only where features were touched
+    (:func:`lazy_zeros`).
     """
 
     def __init__(self, n_features: int, alpha: float, lam: float, n_heads: int,
@@ -33,7 +54,7 @@ class SparseLearner:
         self.alpha, self.lam = float(alpha), float(lam)
         self.trace_threshold = float(trace_threshold)
         self.gamma = 0.0  # gamma_t: the gamma_next of the previous update (0 before the first)
-        self._w = np.zeros((self.n_features, self.n_heads))
+        self._w = lazy_zeros((self.n_features, self.n_heads))
 
     @property
     def weights(self) -> np.ndarray:

@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from . import _kernels
-from ._base import SparseLearner
+from ._base import SparseLearner, lazy_zeros
 
 
 class GTDLambda(SparseLearner):
@@ -47,9 +47,9 @@ class GTDLambda(SparseLearner):
         if not (math.isfinite(beta) and beta >= 0):
             raise ValueError(f"GTDLambda: beta must be finite and >= 0, got {beta!r}")
         self.beta = float(beta)
-        self._h = np.zeros((self.n_features, self.n_heads))
-        self._e = np.zeros((self.n_heads, self.n_features))
-        self._active = np.zeros((self.n_heads, self.n_features), dtype=np.int32)
+        self._h = lazy_zeros((self.n_features, self.n_heads))
+        self._e = lazy_zeros((self.n_heads, self.n_features))
+        self._active = lazy_zeros((self.n_heads, self.n_features), dtype=np.int32)
         self._n_active = np.zeros(self.n_heads, dtype=np.int64)
 
     @property

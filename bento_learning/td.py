@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels
-from ._base import SparseLearner
+from ._base import SparseLearner, lazy_zeros
 
 
 class TDLambda(SparseLearner):
@@ -33,8 +33,8 @@ class TDLambda(SparseLearner):
     def __init__(self, n_features: int, alpha: float, lam: float, n_heads: int = 1,
                  trace_threshold: float = 1e-6) -> None:
         super().__init__(n_features, alpha, lam, n_heads, trace_threshold)
-        self._e = np.zeros(self.n_features)
-        self._active = np.zeros(self.n_features, dtype=np.int32)
+        self._e = lazy_zeros(self.n_features)
+        self._active = lazy_zeros(self.n_features, dtype=np.int32)
         self._n_active = np.zeros(1, dtype=np.int64)
 
     @property
