@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cliargs import OneLineParser
+from .cliargs import OneLineParser, print_result
 from .bag.errors import BagError
 from .graph import METHODS, PlanError
 from .launch import LaunchError, end_sessions_on_termination, session
@@ -154,15 +154,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nbento experiment {args.which}: interrupted; the bags so far are in "
               f"{args.bag_dir}", file=sys.stderr)
         return 130
-    if args.json:
-        print(json.dumps(out))
-    elif args.which == "compare":
+    if args.which == "compare" and not args.json:
         print(markdown(out["methods"]), end="")
         print(f"{len(out['bags'])} sessions; bags under {args.bag_dir}"
               + (f"; table and figures in {args.out}" if args.out else ""))
     else:
-        for k, v in out.items():
-            print(f"{k}: {v}")
+        print_result(out, args.json)
     return 0
 
 

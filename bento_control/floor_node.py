@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from . import topics
-from .cliargs import OneLineParser
+from .cliargs import OneLineParser, print_result
 
 DT_NS = 50_000_000
 JOINTS = ["shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper"]
@@ -233,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
         except RuntimeError as err:
             print(f"bento bench floor: {err}", file=sys.stderr)
             return 1
-    print(json.dumps(out) if args.json else "\n".join(f"{k}: {v}" for k, v in out.items()))
+    print_result(out, args.json)
     return 0
 
 

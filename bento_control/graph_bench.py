@@ -10,12 +10,11 @@ node processes of the recorded session at its end, every page counted once (summ
 """
 from __future__ import annotations
 
-import json
 import sys
 import tempfile
 import time
 
-from .cliargs import OneLineParser
+from .cliargs import OneLineParser, print_result
 from .launch import end_sessions_on_termination, session
 
 
@@ -51,11 +50,7 @@ def main(argv: list[str] | None = None) -> int:
            "latency_p99_ms": float(diag[-1]["latency_p99_ms"]), "latency_n": int(diag[-1]["latency_n"]),
            "rss_mb": rec["graph_rss_mb"], "rss_sum_mb": rec["graph_rss_sum_mb"],
            "duration_s": args.duration}
-    if args.json:
-        print(json.dumps(out))
-    else:
-        for k, v in out.items():
-            print(f"{k}: {v}")
+    print_result(out, args.json)
     return 0
 
 
