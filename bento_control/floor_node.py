@@ -14,17 +14,19 @@ prediction, the haptic array and the gamepad feedback). Prints numbers; not a te
 """
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from bento_learning.state import JOINTS
+
 from . import topics
 from .cliargs import OneLineParser, print_result
 
 DT_NS = 50_000_000
-JOINTS = ["shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper"]
 # role: (current inputs, previous inputs, outputs); inputs and outputs are (topic, type)
 ROLES = {
     "arm": ([(topics.VELOCITY_COMMAND, "JointState")], [],
@@ -52,6 +54,7 @@ JOINT_STATE_READERS = sum(any(t == topics.JOINT_STATES for t, _ in cur + prev)
                           for cur, prev, _ in ROLES.values())
 
 
+@functools.cache
 def _types() -> dict[str, type]:
     from diagnostic_msgs.msg import DiagnosticArray
     from rosgraph_msgs.msg import Clock
@@ -66,7 +69,7 @@ def message(kind: str, t_ns: int):
     from .node_common import diagnostic_array, joint_array, set_stamp
     m = _types()[kind]
     if kind == "JointState":
-        return joint_array(t_ns, JOINTS, [0.1] * 5, [0.2] * 5, [0.3] * 5)
+        return joint_array(t_ns, list(JOINTS), [0.1] * 5, [0.2] * 5, [0.3] * 5)
     if kind == "DiagnosticArray":
         return diagnostic_array(t_ns, "switching_controller", {f"key{i}": i for i in range(16)})
     if kind == "JoyFeedbackArray":
