@@ -11,13 +11,10 @@ import os, numpy as np
 from bento_learning.gtd import GTDLambda
 from bento_learning.td import TDLambda
 from bento_learning import _kernels
+from bento_control.procs import rss_mb
 _kernels.warm_up()  # numba's own ~16 MB are not the learners'
-def rss_mb():
-    for line in open(f"/proc/{os.getpid()}/smaps_rollup"):
-        if line.startswith("Rss:"):
-            return int(line.split()[1]) / 1024
 rng = np.random.default_rng(0)
-before = rss_mb()
+before = rss_mb(os.getpid())
 td = TDLambda(2**20, 0.01, 0.9, n_heads=5)
 gtd = GTDLambda(2**20, 0.01, 0.001, 0.9, n_heads=5)
 for _ in range(30):  # 30 steps over 6 active features each: <= 360 features touched
@@ -25,7 +22,7 @@ for _ in range(30):  # 30 steps over 6 active features each: <= 360 features tou
     td.update(x, 1.0, 0.9, xn)
     gtd.update(x, 1.0, 0.9, xn, np.ones(5))
 assert np.count_nonzero(td.weights) and np.count_nonzero(gtd.weights)
-print(rss_mb() - before)
+print(rss_mb(os.getpid()) - before)
 """
 
 
