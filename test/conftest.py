@@ -1,9 +1,15 @@
-"""Test isolation: each pytest process gets its own ROS domain and log directory."""
+"""Test isolation: each pytest process gets its own ROS domain and log directory.
+
+The domain id is claimed with an exclusive lock file (bento_control.domains) and held until
+this process ends, so two pytest processes on one machine never share a domain."""
 import os
 import tempfile
 
+from bento_control import domains
+
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ["ROS_DOMAIN_ID"] = str(os.getpid() % 233)  # 0..232, valid for Fast DDS on loopback
+DOMAIN_CLAIM = domains.claim()  # held for the life of this process
+os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_CLAIM.domain_id)
 os.environ["ROS_LOG_DIR"] = tempfile.mkdtemp(prefix="bento-test-roslog-")
 
 from hypothesis import settings  # noqa: E402

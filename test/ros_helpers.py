@@ -12,6 +12,10 @@ from rclpy.executors import SingleThreadedExecutor
 from bento_control.node_common import STEP_QOS
 from bento_control.procs import ros_env, start_node, stop
 
+#: How long a test waits for discovery or a node's start-up (s): both take up to ~3 s here and
+#: several times that with a second test batch on the same 2 cores; a pass is never slower.
+DISCOVERY_S = 30.0
+
 
 class RosHarness:
     """One rclpy context and node for a test module; spins until a condition holds."""

@@ -12,9 +12,8 @@ from bento_sim.arm import JOINTS
 from bento_sim.bench_node import command_msg
 from bento_sim.node import JOINT_STATES, VELOCITY_COMMAND
 
-from .ros_helpers import RosHarness, node_process
+from .ros_helpers import DISCOVERY_S, RosHarness, node_process
 
-DISCOVERY_S = 10.0
 DT_NS = 50_000_000
 
 
@@ -63,41 +62,59 @@ def probe(ros):
 
 
 def test_real_time_rate_fields_and_driving(ros, probe, tmp_path):
+    """Timing is this test's subject: the rate is measured from the arm's own stamps (when it
+    published, on the system clock) over 60 steps, so this process's receive latency does not
+    enter; 19-21 Hz holds while the arm's timer is not starved for more than ~0.15 s."""
     with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
-        ros.spin_until(lambda: probe.states, DISCOVERY_S, "first joint_states")
-        ros.spin_for(0.2)
+        ros.spin_until(lambda: len(probe.states) >= 5, DISCOVERY_S, "first joint_states")
         start = len(probe.states)
-        ros.spin_for(3.0)
-        window = [t for t, _ in probe.states[start:]]
-        rate = (len(window) - 1) / (window[-1] - window[0])
+        ros.spin_until(lambda: len(probe.states) >= start + 61, 30.0, "60 more joint_states")
+        stamps = [stamp_ns(m.header.stamp) for _, m in probe.states[start:start + 61]]
+        rate = 60 / ((stamps[-1] - stamps[0]) / 1e9)
         assert 19.0 <= rate <= 21.0, f"{rate:.2f} Hz"
         msg = probe.states[-1][1]
         assert list(msg.name) == list(JOINTS)
         assert len(msg.position) == len(msg.velocity) == len(msg.effort) == 5
-        # drive the elbow from this process
-        q0 = msg.position[1]
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
+        # drive the elbow from this process until it moves at the commanded 0.5 rad/s
+        n = len(probe.states)
+
+        def steps_at_speed() -> list[float]:  # elbow position change of consecutive states
+            run = [m for _, m in probe.states[n:]]
+            return [b.position[1] - a.position[1] for a, b in zip(run, run[1:])
+                    if abs(a.velocity[1] - 0.5) < 0.02 and abs(b.velocity[1] - 0.5) < 0.02]
+
+        def driven() -> bool:
             probe.send({"elbow": 0.5})
-            ros.spin_for(0.05)
-        assert probe.states[-1][1].position[1] - q0 == pytest.approx(0.5, abs=0.15)
+            ros.spin_for(0.05)  # pacing: one command per arm step, as a controller sends
+            return len(steps_at_speed()) >= 5
+        ros.spin_until(driven, 30.0, "the elbow moving at 0.5 rad/s for 5 steps")
+        # it moved as fast as it says: each simulated step of 50 ms moves it 0.5 x 0.05 rad
+        steps = steps_at_speed()
+        assert steps == pytest.approx([0.025] * len(steps), abs=2e-3)
         assert proc.poll() is None
 
 
 def test_watchdog_stops_the_arm_within_300_ms(ros, probe, tmp_path):
+    """Timing is this test's subject: the stop is timed from our last command's stamp to the
+    stamp of the first still joint state (both the system clock, when sent and when the arm
+    published), so only the arm's own timer enters: watchdog 0.25 s plus at most one 50 ms
+    step, at least 0.25 s minus one step."""
     with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
         ros.spin_until(lambda: probe.states, DISCOVERY_S, "first joint_states")
-        end = time.monotonic() + 1.0
-        while time.monotonic() < end:
+
+        def moving() -> bool:
             probe.send({"shoulder": 0.5})
-            ros.spin_for(0.05)
-        assert abs(probe.states[-1][1].velocity[0]) > 0.4  # moving
-        last_sent = max(probe.sent.values())
-        ros.spin_until(lambda: abs(probe.states[-1][1].velocity[0]) < 0.02, 2.0, "the arm to stop")
-        stopped_at = next(t for t, m in probe.states if t > last_sent and abs(m.velocity[0]) < 0.02)
-        assert 0.15 <= stopped_at - last_sent <= 0.30, f"stopped {stopped_at - last_sent:.3f} s after"
+            ros.spin_for(0.05)  # pacing: one command per arm step
+            return abs(probe.states[-1][1].velocity[0]) > 0.4
+        ros.spin_until(moving, 30.0, "the shoulder moving")
+        last_sent = max(probe.sent)  # stamp (ns) of the last command
+        ros.spin_until(lambda: abs(probe.states[-1][1].velocity[0]) < 0.02, 10.0, "the arm to stop")
+        stopped_at = next(stamp_ns(m.header.stamp) for _, m in probe.states
+                          if stamp_ns(m.header.stamp) > last_sent and abs(m.velocity[0]) < 0.02)
+        after_s = (stopped_at - last_sent) / 1e9
+        assert 0.15 <= after_s <= 0.30, f"stopped {after_s:.3f} s after"
         ros.spin_until(lambda: probe.diagnostics and int(probe.diagnostics[-1]["watchdog_stops"]) >= 1,
-                       3.0, "diagnostics counting the watchdog stop")
+                       10.0, "diagnostics counting the watchdog stop")
 
 
 def test_malformed_commands_are_logged_once_and_ignored(ros, probe, tmp_path):
@@ -109,7 +126,7 @@ def test_malformed_commands_are_logged_once_and_ignored(ros, probe, tmp_path):
         bad.velocity = [1.0, 2.0]
         probe.pub.publish(bad)
         ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1]["rejected_commands"] == "2",
-                       5.0, "rejected_commands = 2 in diagnostics")
+                       20.0, "rejected_commands = 2 in diagnostics")
         assert proc.poll() is None
         assert abs(probe.states[-1][1].velocity[1]) < 1e-3  # nothing moved
         d = probe.diagnostics[-1]

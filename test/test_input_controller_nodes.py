@@ -1,7 +1,6 @@
 """Input and controller nodes as processes on real rclpy (private domain), and the whole loop."""
 import math
 import os
-import time
 import uuid
 
 import numpy as np
@@ -16,9 +15,8 @@ from bento_control.lsl_input import pylsl  # sets LSLAPICFG to the host-local co
 from bento_control.node_common import STEP_QOS, key_values, stamp_ns
 from bento_control.paths import config_file
 
-from .ros_helpers import node_process
+from .ros_helpers import DISCOVERY_S, node_process
 
-DISCOVERY_S = 10.0
 
 
 
@@ -35,30 +33,37 @@ def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect
               "reconnect_period": 0.2}
     rng = np.random.default_rng(0)
 
-    def push(flexor, extensor, switch, seconds):
-        for _ in range(int(seconds / 0.02)):
-            chunk = rng.normal(0, 1, (20, 4)) * np.array([extensor, 0.01, flexor, switch])
-            outlet.push_chunk(chunk.astype(np.float32).tolist())
+    def push(flexor, extensor, switch, seconds, until=lambda: True, what="the command"):
+        """Stream 1 kHz EMG in 20 ms chunks (real-time pacing) for ``seconds``, and on until
+        ``until()`` holds (the node may be behind on a loaded machine)."""
+        def chunk():
+            c = rng.normal(0, 1, (20, 4)) * np.array([extensor, 0.01, flexor, switch])
+            outlet.push_chunk(c.astype(np.float32).tolist())
             ros.spin_for(0.02)
+        for _ in range(int(seconds / 0.02)):
+            chunk()
+        ros.spin_until(lambda: until() or chunk(), 20.0, what)
+
+    def at_rest() -> bool:
+        return commands.last().axes[0] == 0.0 and commands.last().buttons[0] == 0
 
     with node_process("bento_control.input_node", params, tmp_path, "input",
                       params_file=config_file("input")) as (proc, log):
         ros.spin_until(lambda: commands.items, DISCOVERY_S, "user commands")
-        push(0.6, 0.02, 0.02, 1.5)  # flexor contraction
-        assert commands.last().axes[0] > 0.5
+        push(0.6, 0.02, 0.02, 1.5, lambda: commands.last().axes[0] > 0.5, "flexion > 0.5")
         assert envelopes.last().axes[0] > envelopes.last().axes[1]
+        push(0.02, 0.02, 0.02, 0.5, at_rest, "rest")
         n = len(commands.items)
         push(0.02, 0.02, 1.2, 0.3)  # one switch contraction
-        push(0.02, 0.02, 0.02, 0.5)
+        pressed = lambda: any(m.buttons[0] for _, m in commands.items[n:])
+        push(0.02, 0.02, 0.02, 0.5, lambda: pressed() and at_rest(), "a press, then rest")
         presses = [m.buttons[0] for _, m in commands.items[n:]]
         assert presses.count(1) == 1, presses
-        assert commands.last().axes[0] == 0.0  # at rest
-        push(0.02, 0.6, 0.02, 1.0)
-        assert commands.last().axes[0] < -0.5
+        push(0.02, 0.6, 0.02, 1.0, lambda: commands.last().axes[0] < -0.5, "extension < -0.5")
         outlet = None  # the amplifier goes away (the outlet is destroyed)
-        ros.spin_until(lambda: "lost" in log.read_text(), 10.0, "the loss to be logged")
-        ros.spin_for(0.3)
-        assert commands.last().axes[0] == 0.0 and proc.poll() is None
+        ros.spin_until(lambda: "lost" in log.read_text(), 20.0, "the loss to be logged")
+        ros.spin_until(lambda: commands.last().axes[0] == 0.0, 10.0, "a zero command")
+        assert proc.poll() is None
 
 
 def test_an_lsl_stream_at_the_wrong_rate_or_too_narrow_is_refused_not_crashed():
@@ -87,15 +92,15 @@ def test_gamepad_fifo_drives_the_command_and_unplugging_gives_zero(ros, collect,
         fd = os.open(fifo, os.O_WRONLY)
         try:
             os.write(fd, event_bytes(EV_ABS, ABS_Y, -32768))
-            ros.spin_until(lambda: commands.last().axes[0] > 0.99, 3.0, "stick up")
+            ros.spin_until(lambda: commands.last().axes[0] > 0.99, 20.0, "stick up")
             n = len(commands.items)
             os.write(fd, event_bytes(EV_KEY, BTN_B, 1) + event_bytes(EV_KEY, BTN_B, 0))
-            ros.spin_until(lambda: any(m.buttons[0] for _, m in commands.items[n:]), 3.0, "a press")
+            ros.spin_until(lambda: any(m.buttons[0] for _, m in commands.items[n:]), 20.0, "a press")
         finally:
             os.close(fd)  # unplugged
-        ros.spin_until(lambda: "lost" in log.read_text(), 5.0, "the loss to be logged")
-        ros.spin_for(0.2)
-        assert commands.last().axes[0] == 0.0 and commands.last().buttons[0] == 0
+        ros.spin_until(lambda: "lost" in log.read_text(), 20.0, "the loss to be logged")
+        ros.spin_until(lambda: commands.last().axes[0] == 0.0 and commands.last().buttons[0] == 0,
+                       10.0, "a zero command")
         fd = None
 
         def plug_in():  # succeeds once the node has reopened the device
@@ -105,43 +110,54 @@ def test_gamepad_fifo_drives_the_command_and_unplugging_gives_zero(ros, collect,
             except OSError:
                 return False
             return True
-        ros.spin_until(plug_in, 5.0, "the node to reopen the device")
+        ros.spin_until(plug_in, 20.0, "the node to reopen the device")
         try:
             os.write(fd, event_bytes(EV_ABS, ABS_Y, 32767))
-            ros.spin_until(lambda: commands.last().axes[0] < -0.99, 5.0, "reconnect")
+            ros.spin_until(lambda: commands.last().axes[0] < -0.99, 20.0, "reconnect")
         finally:
             os.close(fd)
         assert "connected again" in log.read_text()
 
 
 def test_stale_user_command_stops_the_arm_and_nan_never_moves_it(ros, collect, tmp_path):
+    """The stale stop is timed (its subject): from our last command's stamp to the stamp of
+    the controller's first zero command after it, both the system clock, so only the
+    controller's timer enters: command_timeout 0.25 s plus one 50 ms watchdog tick."""
     velocity = collect(JointState, topics.VELOCITY_COMMAND)
     joints = collect(JointState, topics.JOINT_STATES)
     pub = ros.node.create_publisher(Joy, topics.USER_COMMAND, STEP_QOS)
+    sent = []
+
+    def send(p: float) -> None:  # one user command per arm step, as the input node sends
+        sent.append(ros.node.get_clock().now().nanoseconds)
+        pub.publish(joy(sent[-1], [p], [0]))
+        ros.spin_for(0.05)
     try:
         with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm"), \
                 node_process("bento_control.controller_node", {"lockstep": False}, tmp_path,
                              "controller", params_file=config_file("controller")) as (proc, log):
             ros.spin_until(lambda: joints.items and pub.get_subscription_count() >= 1,
                            DISCOVERY_S, "arm and controller")
-            end = time.monotonic() + 1.0
-            while time.monotonic() < end:  # NaN stick: nothing may move
-                pub.publish(joy(ros.node.get_clock().now().nanoseconds, [math.nan], [0]))
-                ros.spin_for(0.05)
-            assert velocity.items and all(v == 0.0 for _, m in velocity.items for v in m.velocity)
+            # NaN stick: nothing may move
+            ros.spin_until(lambda: send(math.nan) or (
+                "non-finite proportional input" in log.read_text()
+                and sum(stamp_ns(m.header.stamp) >= sent[0] for _, m in velocity.items) >= 10),
+                30.0, "10 velocity commands answering NaN input")
+            for _ in range(10):
+                send(math.nan)
+            assert all(v == 0.0 for _, m in velocity.items for v in m.velocity)
             assert max(abs(p) for p in joints.last().velocity) < 0.01
             assert log.read_text().count("non-finite proportional input") == 1  # once per burst
-            end = time.monotonic() + 1.0
-            while time.monotonic() < end:
-                pub.publish(joy(ros.node.get_clock().now().nanoseconds, [0.2], [0]))
-                ros.spin_for(0.05)
-            assert joints.last().velocity[0] == pytest.approx(0.2 * 4.7, rel=0.05)
-            stopped_sending = time.monotonic()
-            zeros = lambda: [t for t, m in velocity.items if t > stopped_sending and m.velocity[0] == 0.0]
-            ros.spin_until(zeros, 2.0, "a zero velocity command")
-            ros.spin_until(lambda: abs(joints.last().velocity[0]) < 0.02, 2.0, "the arm to stop")
-            zero = zeros()[0]
-            assert zero - stopped_sending <= 0.25 + 0.05 + 0.02  # timeout + one watchdog tick
+            ros.spin_until(lambda: send(0.2) or
+                           joints.last().velocity[0] == pytest.approx(0.2 * 4.7, rel=0.05),
+                           30.0, "the shoulder at 0.2 x its speed")
+            last_sent = sent[-1]
+            zeros = lambda: [stamp_ns(m.header.stamp) for _, m in velocity.items
+                             if stamp_ns(m.header.stamp) > last_sent and m.velocity[0] == 0.0]
+            ros.spin_until(zeros, 10.0, "a zero velocity command")
+            ros.spin_until(lambda: abs(joints.last().velocity[0]) < 0.02, 10.0, "the arm to stop")
+            after_s = (zeros()[0] - last_sent) / 1e9
+            assert 0.25 <= after_s <= 0.25 + 0.05 + 0.02, f"{after_s:.3f} s"
             assert "no user command" in log.read_text()
     finally:
         ros.node.destroy_publisher(pub)

@@ -1,7 +1,6 @@
 """Learner, predictor and haptic nodes on real rclpy: flow, resume after SIGKILL, serial."""
 import os
 import signal
-import time
 
 import numpy as np
 import pytest
@@ -17,9 +16,8 @@ from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 from bento_learning.nodes import named_array
 
-from .ros_helpers import node_process
+from .ros_helpers import DISCOVERY_S, node_process
 
-DISCOVERY_S = 10.0
 DT = 50_000_000
 
 
@@ -76,12 +74,15 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
             send(0.5)
             send(0.02)
             send(0.8, auto=True)
-            deadline = time.monotonic() + 3.0
-            while lines.count(b"\n") < 4 and time.monotonic() < deadline:
+
+            def read_lines():  # polled: the serial writer runs on the node's own pace
+                nonlocal lines
                 try:
                     lines += os.read(master, 1024)
                 except BlockingIOError:
-                    ros.spin_for(0.05)
+                    pass
+                return lines.count(b"\n") >= 4
+            ros.spin_until(read_lines, 20.0, "four serial lines")
     finally:
         os.close(master)
         os.close(slave)
@@ -109,36 +110,51 @@ def scripted_joint_states(n):
     return out
 
 
+def checkpoint_step(path) -> int | None:
+    """The step (index into the stream) of the checkpoint at ``path``; None if none yet."""
+    if not path.exists():
+        return None
+    _, extra = checkpoint.load_with_extra(path, AdaptiveSwitching().coder.config)
+    return int(extra["t_ns"]) // DT
+
+
 def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tmp_path):
+    """Kill -9 once a checkpoint from the middle of the run is on disk; the restarted learner
+    goes on exactly as the reference learner restored at that checkpoint's own step."""
     stream = scripted_joint_states(400)
     preds = collect(JointState, topics.JOINT_PREDICTIONS)
     pub = ros.node.create_publisher(JointState, topics.JOINT_STATES, STEP_QOS)
     ckpt_dir = tmp_path / "ckpt"
+    path = ckpt_dir / "switching_learner.npz"
     params = {"checkpoint_dir": str(ckpt_dir), "checkpoint_period": 0.2}
+
+    def feed(msgs, first):  # one at a time, each answered before the next, >= 10 ms apart
+        for i, msg in enumerate(msgs):
+            pub.publish(msg)
+            ros.spin_for(0.01)  # pacing: 50 steps span > 2 checkpoint periods
+            ros.spin_until(lambda: len(preds.items) > first + i, 20.0, f"prediction {first + i}")
     try:
         with node_process("bento_learning.learner_node", params, tmp_path, "learner1",
                           params_file=config_file("paper")) as (proc, _):
             ros.spin_until(lambda: pub.get_subscription_count() >= 1, DISCOVERY_S, "learner")
-            for msg in stream[:100]:
-                pub.publish(msg)
-                ros.spin_for(0.01)
-            ros.spin_until(lambda: len(preds.items) >= 100, 20.0, "100 predictions")
-            ros.spin_for(0.3)  # more than a checkpoint period: step 100 takes a snapshot
-            for msg in stream[100:150]:
-                pub.publish(msg)
-                ros.spin_for(0.01)
-            ros.spin_until(lambda: len(preds.items) >= 150, 20.0, "150 predictions")
+            feed(stream[:100], 0)
+            feed(stream[100:150], 100)
+            # the writer thread saves a snapshot taken at one of steps 100..149 (a period of
+            # 0.2 s passes among them); wait until it is on disk, then kill
+            ros.spin_until(lambda: (checkpoint_step(path) or 0) >= 100, 20.0,
+                           "a checkpoint of a step >= 100 on disk")
             os.kill(proc.pid, signal.SIGKILL)
             proc.wait()
-        path = ckpt_dir / "switching_learner.npz"
+        c = checkpoint_step(path)
+        assert 100 <= c < 150  # from the middle of the run, not from its end
         model = AdaptiveSwitching()
-        _, extra = checkpoint.load_with_extra(path, model.coder.config)
-        c = extra["t_ns"] // DT
-        assert 100 <= c < 150  # a checkpoint from the middle of the run, not only at the end
         for msg in stream[: c + 1]:  # the reference: the same learner up to step c
             model.step(msg.position, msg.velocity, msg.effort)
         expected = [model.step(m.position, m.velocity, m.effort).predictions
                     for m in stream[c + 1: c + 41]]
+        fresh = AdaptiveSwitching()  # what a learner that resumed nothing would predict
+        unresumed = [fresh.step(m.position, m.velocity, m.effort).predictions
+                     for m in stream[c + 1: c + 41]]
         preds.items.clear()
         with node_process("bento_learning.learner_node", params | {"resume": True}, tmp_path, "learner2",
                           params_file=config_file("paper")) as (proc, log):
@@ -148,10 +164,11 @@ def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tm
                 ros.spin_for(0.01)
             ros.spin_until(lambda: len([m for _, m in preds.items
                                         if stamp_ns(m.header.stamp) > c * DT]) >= 40,
-                           10.0, "40 predictions after the checkpoint")
+                           20.0, "40 predictions after the checkpoint")
         got = [np.array(m.position) for _, m in preds.items if stamp_ns(m.header.stamp) > c * DT]
         np.testing.assert_allclose(got[:40], expected, atol=1e-9, rtol=0)
-        assert np.abs(expected[-1]).max() > 0.01  # it had learned something to resume
+        # it had learned something to resume: the reference differs from a fresh learner
+        assert np.abs(np.array(expected) - np.array(unresumed)).max() > 1e-3
     finally:
         ros.node.destroy_publisher(pub)
 

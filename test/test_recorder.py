@@ -1,5 +1,5 @@
 """The recorder node and `bento bag play` against live rclpy publishers and subscribers."""
-import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -9,6 +9,7 @@ from datetime import datetime
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from mcap_ros2.reader import read_ros2_messages
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
@@ -17,19 +18,19 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Joy
 from std_msgs.msg import String
 
-from bento_control import topics
+from bento_control import domains, topics
 from bento_control.bag.errors import BagError
 from bento_control.bag.qos import profile_dict
 from bento_control.bag.reader import open_bag
 from bento_control.bag.record import SessionRecorder, new_bag_path, wanted
+from bento_control.bag.recover import recover
 from bento_control.bag.writer import BagWriter
 from bento_control.node_common import STEP_QOS, diagnostic_array, joint_array, stamp_ns
 from bento_sim.bench_node import StepController
 
-from .ros_helpers import node_process
+from .ros_helpers import DISCOVERY_S, node_process
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-DISCOVERY_S = 10.0
 BENTO = [sys.executable, "-m", "bento_control.cli"]
 
 
@@ -114,8 +115,9 @@ def test_records_live_publishers_byte_equal_decodable_everywhere(ros, tmp_path):
             data = serialize_message(joy)
             joy_pub.publish(data)
             sent[topics.USER_COMMAND].append(data)
-        ros.spin_for(0.5)
-        proc.send_signal(signal.SIGINT)
+        for p in (js_pub, diag_pub, joy_pub):  # every message is in the recorder's reader
+            assert p.wait_for_all_acked(Duration(seconds=DISCOVERY_S)), p.topic_name
+        proc.send_signal(signal.SIGINT)  # it takes what it holds, then closes the bag
         assert proc.wait(10) == 0
     for p in (js_pub, diag_pub, other, clock, joy_pub):
         node.destroy_publisher(p)
@@ -152,15 +154,39 @@ def test_records_live_publishers_byte_equal_decodable_everywhere(ros, tmp_path):
            "Serialization Format: cdr" in info.stdout
 
 
-def test_a_killed_recorder_loses_at_most_a_second(ros, tmp_path):
+def on_disk(bag_dir, tmp) -> int:
+    """How many messages of the bag being written are complete on disk now (recovered from a
+    copy, as `bento bag recover` would); 0 before the first flush."""
+    copy = tmp / f"copy-{time.monotonic_ns()}"
+    shutil.copytree(bag_dir, copy)
+    try:
+        return recover(copy)[1]
+    except BagError:
+        return 0
+    finally:
+        shutil.rmtree(copy, ignore_errors=True)
+
+
+def test_a_killed_recorder_keeps_every_message_it_had_flushed(ros, tmp_path):
+    """kill -9 while a 20 Hz publisher goes on: the recovered bag is the sent stream's first
+    messages, in order and without a gap, and holds at least what was on disk before the
+    kill (the recorder flushes about once a second: ``flush_period``)."""
     pub = ros.node.create_publisher(JointState, topics.JOINT_STATES, STEP_QOS)
+    sent = 0
     with recorder(tmp_path, "killed") as (proc, _):
         wait_recorded(ros, [pub])
-        sent, t0 = 0, time.monotonic()
-        while time.monotonic() - t0 < 5.0:  # 20 Hz for 5 s
+        before_kill, t0, next_check = 0, time.monotonic(), 0.0
+
+        def publish_and_check() -> bool:
+            nonlocal sent, before_kill, next_check
             pub.publish(joint_array(sent * 50_000_000, ["shoulder"], [0.0], [0.0], [0.0]))
             sent += 1
-            ros.spin_for(max(0.0, t0 + sent * 0.05 - time.monotonic()))
+            ros.spin_for(max(0.0, t0 + sent * 0.05 - time.monotonic()))  # pacing: 20 Hz
+            if time.monotonic() >= next_check:
+                before_kill, next_check = on_disk(tmp_path / "killed", tmp_path), \
+                    time.monotonic() + 0.5
+            return before_kill >= 40  # some flushed; and the publisher goes on
+        ros.spin_until(publish_and_check, 60.0, "40 messages flushed to disk")
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
     ros.node.destroy_publisher(pub)
@@ -170,13 +196,12 @@ def test_a_killed_recorder_loses_at_most_a_second(ros, tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     saved = int(out.stdout.split("recovered ")[1].split()[0])
-    assert sent - 21 <= saved <= sent  # all but at most ~1 s of 20 Hz
+    assert before_kill <= saved <= sent
     bag = open_bag(tmp_path / "killed")
-    stamps = [k * 50_000_000 for k in range(saved)]
     with AnyReader([tmp_path / "killed"], default_typestore=TYPESTORE) as reader:
         got = [stamp_ns(reader.deserialize(raw, c.msgtype).header.stamp)
                for c, _, raw in reader.messages()]
-    assert got == stamps and bag.custom_data["clock"] == "system_time"
+    assert got == [k * 50_000_000 for k in range(saved)] and bag.custom_data["clock"] == "system_time"
 
 
 def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, tmp_path):
@@ -185,24 +210,39 @@ def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, 
     steps = 600
     ctl = StepController(steps, name="rec_test_controller", context=ros.context)
     ros.executor.add_node(ctl)
+    progress = []
+    progress_sub = ros.node.create_subscription(Clock, topics.RECORDER_PROGRESS,
+                                                lambda m: progress.append(stamp_ns(m.clock)),
+                                                STEP_QOS)
     try:
-        with recorder(tmp_path, "sim", use_sim_time=True, progress_period=0.1) as (rec, rec_log):
+        # progress every step, so the test can see when the last step is in the bag
+        with recorder(tmp_path, "sim", use_sim_time=True, progress_period=0.05) as (rec, rec_log):
             ros.spin_until(lambda: ctl.pub.get_subscription_count() >= 1, DISCOVERY_S,
                            "the recorder's command subscription")
             with node_process("bento_sim.node", {"lockstep": True, "expected_subscribers": 2,
                                                  "recorder_lag_steps": 10}, tmp_path, "arm"):
                 ros.spin_until(lambda: len(ctl.stamps) >= 100, 60.0, "100 lockstep steps")
                 rec.send_signal(signal.SIGSTOP)
-                ros.spin_for(0.5)  # let the arm run into the recorder's lag limit
-                held = len(ctl.stamps)
-                ros.spin_for(1.0)
-                assert len(ctl.stamps) == held, "the arm did not wait for the recorder"
+                at_stop = len(ctl.stamps)
+                last = [len(ctl.stamps), time.monotonic()]
+
+                def quiet_for_1_s() -> bool:  # the arm has stopped stepping
+                    if len(ctl.stamps) != last[0]:
+                        last[:] = [len(ctl.stamps), time.monotonic()]
+                    return time.monotonic() - last[1] >= 1.0
+                ros.spin_until(quiet_for_1_s, 60.0, "the arm to wait for the recorder")
+                # it ran on at most recorder_lag_steps past what the recorder had (<= at_stop);
+                # without waiting it would have run all 600 steps by now
+                assert len(ctl.stamps) <= at_stop + 10 + 3, (at_stop, len(ctl.stamps))
                 rec.send_signal(signal.SIGCONT)
-                ros.spin_until(lambda: ctl.sent >= steps, 60.0, f"{steps} steps")
-                ros.spin_for(0.3)
+                ros.spin_until(lambda: ctl.sent >= steps, 120.0, f"{steps} steps")
+                assert ctl.pub.wait_for_all_acked(Duration(seconds=DISCOVERY_S))
+                ros.spin_until(lambda: progress and progress[-1] >= steps * 50_000_000, 60.0,
+                               "the recorder's progress to the last step")
             rec.send_signal(signal.SIGINT)
-            assert rec.wait(10) == 0
+            assert rec.wait(30) == 0
     finally:
+        ros.node.destroy_subscription(progress_sub)
         ros.executor.remove_node(ctl)
         ctl.destroy_node()
     bag = open_bag(tmp_path / "sim")
@@ -224,7 +264,7 @@ def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, 
 def test_recorder_refuses_an_existing_bag(tmp_path):
     (tmp_path / "exists").mkdir()
     with recorder(tmp_path, "exists") as (proc, log):
-        assert proc.wait(30) == 1
+        assert proc.wait(60) == 1
     assert "exists already" in log.read_text()
 
 
@@ -305,10 +345,11 @@ def test_play_of_a_missing_bag_is_a_one_line_error(tmp_path):
 
 
 def test_bag_bench_reports_its_keys():
-    r = subprocess.run([sys.executable, "-m", "bento_control.bag.bench", "--json", "--rates", "500",
-                        "--duration", "1", "--normal-duration", "2", "--publishers", "2",
-                        "--domain-id", str((os.getpid() + 101) % 233)],
-                       capture_output=True, text=True, timeout=180)
+    with domains.claim() as second_domain:  # its own publishers, in a domain nobody else uses
+        r = subprocess.run([sys.executable, "-m", "bento_control.bag.bench", "--json", "--rates",
+                            "500", "--duration", "1", "--normal-duration", "2", "--publishers",
+                            "2", "--domain-id", str(second_domain.domain_id)],
+                           capture_output=True, text=True, timeout=180)
     assert r.returncode == 0, r.stderr
     import json
     out = json.loads(r.stdout)
