@@ -54,6 +54,18 @@ JOINT_STATE_READERS = sum(any(t == topics.JOINT_STATES for t, _ in cur + prev)
                           for cur, prev, _ in ROLES.values())
 
 
+def expected_endpoints(clock: bool = True, lean: bool = False) -> dict[str, tuple[int, int]]:
+    """topic -> (publishers, subscribers) of the roles' graph once discovery is complete."""
+    out: dict[str, list[int]] = {}
+    for current, previous, outputs in ROLES.values():
+        for t, _ in outputs:
+            if not (lean and t in UNREAD) and (clock or t != "/clock"):
+                out.setdefault(t, [0, 0])[0] += 1
+        for t, _ in current + previous:
+            out.setdefault(t, [0, 0])[1] += 1
+    return {t: (p, s) for t, (p, s) in out.items()}
+
+
 @functools.cache
 def _types() -> dict[str, type]:
     from diagnostic_msgs.msg import DiagnosticArray
@@ -131,12 +143,18 @@ class _Role:
                                                "x_realtime": self.steps * DT_NS / 1e9 / wall}))
             raise SystemExit(0)
 
-    def start(self, pump) -> None:
-        """The arm: step 0 once every reader of joint states has matched."""
+    def start(self, pump, clock: bool, lean: bool) -> None:
+        """The arm: step 0 once every reader of joint states has matched and every role's
+        endpoint is in the graph (discovery is then over and not part of the timing)."""
         js = next(pub for pub, kind in self.pubs if pub.topic_name == topics.JOINT_STATES)
-        while js.get_subscription_count() < JOINT_STATE_READERS or not self.subs[0].get_publisher_count():
+        expected = expected_endpoints(clock, lean)
+
+        def discovered() -> bool:
+            return all(self.node.count_publishers(t) >= p and self.node.count_subscribers(t) >= s
+                       for t, (p, s) in expected.items())
+        while (js.get_subscription_count() < JOINT_STATE_READERS
+               or not self.subs[0].get_publisher_count() or not discovered()):
             pump.pump(0.05)
-        time.sleep(1.0)  # let every other match settle (not part of the timing)
         self.t0 = time.monotonic()
         self.publish(0)
 
@@ -164,7 +182,7 @@ def run_roles(argv: list[str] | None = None) -> int:
     try:
         for r in roles:
             if r.arm:
-                r.start(pump)
+                r.start(pump, not args.no_clock, args.lean)
         pump.spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -36,6 +36,8 @@ class RosHarness:
             self.executor.spin_once(timeout_sec=0.01)
 
     def spin_for(self, seconds: float) -> None:
+        """Spin for ``seconds``: for pacing what the test sends, or to give a node the chance
+        to do what it must not do (then assert it did not); never to wait for something."""
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.005)

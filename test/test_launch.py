@@ -1,12 +1,14 @@
 """`bento launch`, `bento evaluate` and `bento experiment` with real node processes."""
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
@@ -17,6 +19,8 @@ from bento_control import evaluate as ev
 from bento_control import topics
 from bento_control.bag.reader import open_bag
 from bento_control.node_common import STEP_QOS
+from bento_learning import checkpoint
+from bento_learning.adaptive import AdaptiveSwitching
 
 from .test_graph import fifo_permitted
 
@@ -88,6 +92,21 @@ def test_the_same_seed_gives_the_same_session(two_sessions):
     assert (sa.position == sb.position).all()
 
 
+def checkpoint_t_ns(path: Path) -> int | None:
+    """The step time (ns) of the learner checkpoint at ``path``; None if there is none yet."""
+    if not path.exists():
+        return None
+    return int(checkpoint.load_with_extra(path, AdaptiveSwitching().coder.config)[1]["t_ns"])
+
+
+def _alive(pid: int) -> bool:
+    """The process exists and is not a zombie."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
 def _child(parent: int, module: str) -> int | None:
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
@@ -114,16 +133,22 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         ros.spin_until(lambda: len(moving) > 60 and moving[-1], 60.0, "the arm moving")
+        moved_ns = time.time_ns()  # the learner has had steps with a moving arm before this
         controller = _child(launcher.pid, "bento_control.controller_node")
         os.kill(controller, signal.SIGKILL)
         killed_ns = time.time_ns()
         logs = next(tmp_path.glob("*.logs"))
-        ros.spin_until(lambda: (logs / "checkpoints" / "switching_learner.npz").exists(), 30.0,
-                       "a learner checkpoint")
+        ckpt = logs / "checkpoints" / "switching_learner.npz"
+        ros.spin_until(lambda: (checkpoint_t_ns(ckpt) or 0) > moved_ns, 30.0,
+                       "a learner checkpoint taken after the arm moved")
         ros.spin_until(lambda: _child(launcher.pid, "bento_control.controller_node") not in
                        (None, controller), 30.0, "the controller's restart")
         learner = _child(launcher.pid, "bento_learning.learner_node")
         os.kill(learner, signal.SIGKILL)
+        ros.spin_until(lambda: not _alive(learner), 30.0, "the learner's death")
+        # what the restarted learner will resume from (it writes its first checkpoint only a
+        # checkpoint period after the launcher's restart back-off and its own start-up)
+        shutil.copy(ckpt, tmp_path / "resumed_from.npz")
         out, err = launcher.communicate(timeout=120)
     finally:
         ros.node.destroy_subscription(sub)
@@ -161,40 +186,46 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     before = [sel for t, sel in states if t < killed_ns][-1]
     after = [sel for t, sel in states if t > killed_ns][0]
     assert after == before
-    assert "resumed from" in (logs / "learner.log").read_text()
-    # learning goes on from the checkpoint: the restarted learner's first predictions are
-    # those of a learner that has learned (a fresh one starts at 0)
+    # learning goes on from the checkpoint: the restarted learner resumed the very checkpoint
+    # the killed one left, and that one had learned (a fresh learner's weights are all 0)
+    resumed, extra = checkpoint.load_with_extra(tmp_path / "resumed_from.npz",
+                                                AdaptiveSwitching().coder.config)
+    assert f"(step at {extra['t_ns']} ns)" in (logs / "learner.log").read_text()
+    assert np.abs(resumed.weights).max() > 0
     learner_back = max(log for _, m, log in bag.decoded([topics.LAUNCH_EVENT])
                        if ev.key_values(m).get("event") == "restarted")
-    after = [m for _, m, log in bag.decoded([topics.JOINT_PREDICTIONS]) if log > learner_back]
-    assert after and max(after[0].position) > 0.01
+    assert any(log > learner_back for _, _, log in bag.decoded([topics.JOINT_PREDICTIONS]))
 
 
-def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(tmp_path):
+def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, tmp_path):
+    states = []
+    sub = ros.node.create_subscription(JointState, topics.JOINT_STATES,
+                                       lambda m: states.append(m), STEP_QOS)
     launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--method", "static",
                                          "--duration", "120", "--bag-dir", str(tmp_path),
                                          "--json", "--domain-id", DOMAIN],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
-        while _child(launcher.pid, "bento_sim.node") is None and time.monotonic() < deadline:
-            time.sleep(0.1)
+        ros.spin_until(lambda: _child(launcher.pid, "bento_sim.node") is not None, 60.0,
+                       "the arm node")
         children = [_child(launcher.pid, m) for m in ("bento_sim.node", "bento_control.controller_node",
                                                        "bento_control.recorder_node")]
         assert None not in children
         rec_log = next(tmp_path.glob("*.logs")) / "recorder.log"
-        while (f"recording {topics.JOINT_STATES}" not in rec_log.read_text()
-               and time.monotonic() < deadline):
-            time.sleep(0.1)  # the arm is up and recorded; then let the session run a moment
-        time.sleep(1.5)
+        ros.spin_until(lambda: f"recording {topics.JOINT_STATES}" in rec_log.read_text(), 60.0,
+                       "the recorder to record joint_states")
+        # the recorder's reader is matched: every state published from now on reaches it
+        seen = len(states)
+        ros.spin_until(lambda: len(states) >= seen + 20, 60.0, "20 more joint states")
         launcher.send_signal(signal.SIGTERM)
         out, err = launcher.communicate(timeout=60)
     finally:
+        ros.node.destroy_subscription(sub)
         if launcher.poll() is None:
             launcher.kill()
     assert launcher.returncode == 130, err
     summary = json.loads(out)
-    assert summary["interrupted"] and open_bag(summary["bag"]).topics[topics.JOINT_STATES].count > 10
+    assert summary["interrupted"] and open_bag(summary["bag"]).topics[topics.JOINT_STATES].count >= 20
     assert all(not Path(f"/proc/{pid}").exists() or
                Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z" for pid in children)
 
