@@ -61,6 +61,7 @@ def probe(ros):
     p.close()
 
 
+@pytest.mark.timing
 def test_real_time_rate_fields_and_driving(ros, probe, tmp_path):
     """Timing is this test's subject: the rate is measured from the arm's own stamps (when it
     published, on the system clock) over 60 steps, so this process's receive latency does not
@@ -72,6 +73,8 @@ def test_real_time_rate_fields_and_driving(ros, probe, tmp_path):
         stamps = [stamp_ns(m.header.stamp) for _, m in probe.states[start:start + 61]]
         rate = 60 / ((stamps[-1] - stamps[0]) / 1e9)
         assert 19.0 <= rate <= 21.0, f"{rate:.2f} Hz"
+        ros.spin_until(lambda: probe.diagnostics, DISCOVERY_S, "diagnostics")
+        assert 18.0 <= float(probe.diagnostics[-1]["rate_hz"]) <= 22.0  # the arm's own count
         msg = probe.states[-1][1]
         assert list(msg.name) == list(JOINTS)
         assert len(msg.position) == len(msg.velocity) == len(msg.effort) == 5
@@ -94,6 +97,7 @@ def test_real_time_rate_fields_and_driving(ros, probe, tmp_path):
         assert proc.poll() is None
 
 
+@pytest.mark.timing
 def test_watchdog_stops_the_arm_within_300_ms(ros, probe, tmp_path):
     """Timing is this test's subject: the stop is timed from our last command's stamp to the
     stamp of the first still joint state (both the system clock, when sent and when the arm
@@ -131,7 +135,6 @@ def test_malformed_commands_are_logged_once_and_ignored(ros, probe, tmp_path):
         assert abs(probe.states[-1][1].velocity[1]) < 1e-3  # nothing moved
         d = probe.diagnostics[-1]
         assert {"rate_hz", "missed_steps", "rejected_commands", "mode"} <= set(d)
-        assert 18.0 <= float(d["rate_hz"]) <= 22.0
     lines = [line for line in log.read_text().splitlines() if "rejected velocity command" in line]
     assert len(lines) == 2
     assert "unknown joints ['knee']" in lines[0] and "1 names but 2 velocities" in lines[1]

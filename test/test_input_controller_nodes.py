@@ -119,6 +119,7 @@ def test_gamepad_fifo_drives_the_command_and_unplugging_gives_zero(ros, collect,
         assert "connected again" in log.read_text()
 
 
+@pytest.mark.timing
 def test_stale_user_command_stops_the_arm_and_nan_never_moves_it(ros, collect, tmp_path):
     """The stale stop is timed (its subject): from our last command's stamp to the stamp of
     the controller's first zero command after it, both the system clock, so only the

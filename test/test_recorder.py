@@ -310,6 +310,7 @@ def play_and_collect(ros, bag, *args, topic=topics.JOINT_STATES, count=40):
     return got, clocks, out
 
 
+@pytest.mark.timing
 def test_play_delivers_the_same_messages_in_order_with_the_recorded_timing(ros, tmp_path):
     datas = sim_bag(tmp_path / "p")
     got, clocks, out = play_and_collect(ros, tmp_path / "p")
