@@ -11,12 +11,21 @@
 The output is shaped like the ros2 CLI's (ros2cli is not installed here). Every verb polls
 the graph (never a fixed sleep) until what it was asked about appears, for at most
 ``--timeout`` seconds. A list waits until a node it would show (for ``topic list``: a node
-``node list`` would show) is seen and the answer has stopped changing for a while: at least
-``SETTLE_S``, and at least as long as the first answer took to come, so that discovery
-slowed down by a loaded CPU is not cut short; ``topic info`` and ``node info`` settle the
-same way. The topic verbs also wait for the nodes of the topic's endpoints, ``node info``
-for the node's endpoints. ``echo --once`` and ``hz --count`` also give up when no message
-comes within ``--timeout``; without them they run, like ros2, until Ctrl-C.
+``node list`` would show) is seen, the node of every endpoint is known, and the graph (its
+nodes, topics and endpoints, so its participants) has stopped changing for a settle window
+that adapts to what discovery does (:func:`settle_window`): at least ``SETTLE_S``, as long
+as the first answer took to come (on a loaded CPU all of discovery is slow) and twice the
+longest pause seen between two changes since then (participants come one after another,
+in no particular order), at most ``MAX_SETTLE_S``. Once a node of a ``bento launch``
+graph is seen, the launcher's plan (/bento/launch/plan, transient local: its nodes and the
+topics they publish) is waited for too, and then ``node list`` waits until every node of
+the plan is listed, ``topic list`` until every node and every topic of it is seen; the
+plan complete, the pause term is dropped (the plan says what was still to come). What is
+still missing at the deadline is named in one warning line on stderr (the list is printed
+all the same, exit code 0). ``topic info`` and ``node info`` settle the same way, without
+a plan. The topic verbs also wait for the nodes of the topic's endpoints, ``node info`` for
+the node's endpoints. ``echo --once`` and ``hz --count`` also give up when no message comes
+within ``--timeout``; without them they run, like ros2, until Ctrl-C.
 Errors are one line on stderr (``bento topic echo: ...``) with exit code 1, 2 for usage
 errors; Ctrl-C ends a verb quietly with exit code 0.
 
@@ -39,6 +48,8 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
+from dataclasses import dataclass, field
+
 import rclpy
 import yaml
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -46,11 +57,20 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile,
                        ReliabilityPolicy)
 
-#: How long a verb waits for what it was asked about (s), unless --timeout says otherwise.
-DEFAULT_TIMEOUT_S = 5.0
+from .topics import LAUNCH_PLAN
+
+#: How long a verb waits for what it was asked about (s), unless --timeout says otherwise:
+#: discovering all 8 participants of a real-time session took 2-3.5 s on a quiet 2-core
+#: machine, up to 4.5 s on a loaded one. A list with a launch plan returns once the plan is
+#: complete, so only an incomplete graph or an empty domain waits this long.
+DEFAULT_TIMEOUT_S = 10.0
 #: A graph answer counts as complete once it has not changed for this long (s), and for at
-#: least as long as the first answer took to come (see :meth:`Graph.wait_for`).
+#: least as long as the first answer took to come (see :func:`settle_window`).
 SETTLE_S = 0.3
+#: ... and for this many times the longest pause between two changes seen so far,
+GAP_FACTOR = 2.0
+#: ... but never for longer than this (s); the verb's --timeout bounds the whole wait.
+MAX_SETTLE_S = 5.0
 #: Poll period while waiting for the graph (s).
 POLL_S = 0.02
 #: ros2 topic echo's default truncation of strings and sequences.
@@ -272,6 +292,85 @@ def endpoint_node_known(info: Any) -> bool:
             and info.node_namespace != UNKNOWN_NODE_NAMESPACE)
 
 
+def settle_window(settle_s: float, first_s: float, longest_gap_s: float,
+                  cap_s: float = MAX_SETTLE_S) -> float:
+    """How long a graph answer must stay unchanged to count as complete (s).
+
+    ``settle_s`` at least; at least ``first_s``, how long the first ready answer took to
+    come after discovery started (on a loaded CPU all of discovery is slow, and a pause of a
+    fixed length between two of its steps does not mean that it is over); at least
+    ``GAP_FACTOR`` times ``longest_gap_s``, the longest pause seen between two successive
+    changes (discovery comes in bursts, one participant after the other); at most ``cap_s``.
+    0 when ``settle_s`` is 0 (no settling asked for).
+    """
+    if settle_s <= 0:
+        return 0.0
+    return min(cap_s, max(settle_s, first_s, GAP_FACTOR * longest_gap_s))
+
+
+#: The launcher's node (``bento_control.launch.LAUNCHER_NODE``): it publishes the plan.
+LAUNCHER_NODE = "/bento_launch"
+#: The nodes a ``bento launch`` graph can have (``bento_control.launch.NODE_NAMES``, not
+#: imported: that module takes longer to import than a list takes on a quiet machine).
+#: Seeing one of them means a launcher and its plan are to be waited for: participants are
+#: discovered in no particular order, the launcher's can come seconds after the others.
+LAUNCH_NODES = frozenset({LAUNCHER_NODE, "/recorder", "/switching_learner",
+                          "/switch_predictor", "/haptic_feedback", "/switching_controller",
+                          "/input", "/arm_sim"})
+
+
+@dataclass(frozen=True)
+class LaunchPlan:
+    """What ``bento launch`` announces on /bento/launch/plan (the union over its publishers,
+    e.g. the launchers of a graph split over two machines): fully qualified node names and
+    the topics those nodes publish."""
+
+    nodes: frozenset[str] = frozenset()
+    topics: frozenset[str] = frozenset()
+
+    @classmethod
+    def from_key_values(cls, values: dict[str, str]) -> LaunchPlan:
+        """From the message's key/values: ``nodes`` and ``topics``, names separated by spaces."""
+        return cls(frozenset(values.get("nodes", "").split()),
+                   frozenset(values.get("topics", "").split()))
+
+    def __or__(self, other: LaunchPlan) -> LaunchPlan:
+        return LaunchPlan(self.nodes | other.nodes, self.topics | other.topics)
+
+
+#: :attr:`Graph.plan` while a node of a launch graph is seen but no plan has come yet.
+PLAN_PENDING = "pending"
+
+
+def plan_missing(plan: LaunchPlan | str | None, nodes: Sequence[str],
+                 topics: Sequence[str] | None = None) -> list[str]:
+    """The plan's nodes not in ``nodes`` and, with ``topics``, its topics not in ``topics``
+    (sorted, nodes first); the plan topic while no plan has come; nothing without a plan."""
+    if plan is None:
+        return []
+    if plan == PLAN_PENDING:
+        return [LAUNCH_PLAN]
+    return (sorted(plan.nodes - set(nodes))
+            + (sorted(plan.topics - set(topics)) if topics is not None else []))
+
+
+@dataclass(frozen=True)
+class GraphState:
+    """What a list sees: the other nodes (fully qualified, hidden ones only if asked for),
+    the topics with their types, and the endpoints of nodes shown (topic, kind, gid, node),
+    so their participants too. Endpoints whose node is not known yet are only counted
+    (``unknown``, not compared): once known they show up as endpoints of their node."""
+
+    nodes: tuple[str, ...]
+    topics: tuple[tuple[str, tuple[str, ...]], ...]
+    endpoints: frozenset = frozenset()
+    unknown: int = field(default=0, compare=False)
+
+    @property
+    def topic_names(self) -> list[str]:
+        return [t for t, _ in self.topics]
+
+
 class Graph:
     """One rclpy context with the CLI's hidden node; polls the graph until a probe answers."""
 
@@ -285,6 +384,8 @@ class Graph:
         self.node = None
         self.executor = None
         self.interrupted = False
+        self._plan_sub = None
+        self._plan: LaunchPlan | None = None  #: the union of the plans received
         if threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, self._on_sigint)
         rclpy.init(args=["bento", *ros_args], context=self.context)
@@ -331,30 +432,45 @@ class Graph:
 
     def wait_for(self, probe: Callable[[], T | None], timeout_s: float,
                  settle_s: float = 0.0,
-                 ready: Callable[[T], bool] | None = None) -> T | None:
-        """Poll ``probe()`` until its answer is not None, ``ready(answer)`` (if given) and
-        the answer has not changed for a while; returns the last answer at the deadline
-        (None if there never was one), ready or not.
+                 ready: Callable[[T], bool] | None = None,
+                 complete: Callable[[T], bool | None] | None = None) -> T | None:
+        """Poll ``probe()`` until its answer is not None, ``ready(answer)`` (if given), not
+        ``complete(answer) is False`` (if given) and the answer has not changed for a
+        while; returns the last answer at the deadline (None if there never was one), ready
+        or not.
 
-        With ``settle_s`` > 0, "a while" is ``settle_s`` but at least as long as the first
-        ready answer took to come after discovery started: on a loaded CPU all of discovery
-        is slow, and a pause of a fixed length between two of its steps does not mean that
-        it is over. With ``settle_s`` == 0 the first ready answer is returned.
+        "A while" is :func:`settle_window` of ``settle_s``, of how long the first ready
+        answer took to come after discovery started, and of the longest pause between two
+        successive changes since then (the first ready answer counting as one); with
+        ``settle_s`` == 0 the first ready answer is returned. ``complete`` says whether
+        everything known to be coming has come (e.g. everything of the launch plan seen),
+        None if nothing is known (no plan): it does not count for how long the first ready
+        answer took, and once it is True the pause term is dropped (the pauses only matter
+        while it is not known what is still to come).
         """
         deadline = self.clock() + timeout_s
         value: T | None = None
-        since = 0.0
-        quiet_s: float | None = None  # set by the first ready answer
+        since = 0.0  # when the answer last changed
+        first_s: float | None = None  # how long the first ready answer took to come
+        changed_at = 0.0  # the last change since the first ready answer (or that answer)
+        longest_gap = 0.0  # the longest pause between two of these
         while True:
             now = self.clock()
             current = probe()
             if current is None or value is None or current != value:
-                value, since = current, now
+                since = now
+                if first_s is not None:
+                    longest_gap = max(longest_gap, now - changed_at)
+                    changed_at = now
+            value = current  # equal, it can still differ in what is not compared (readiness)
             is_ready = value is not None and (ready is None or ready(value))
-            if is_ready and quiet_s is None:
-                quiet_s = max(settle_s, now - self.started) if settle_s > 0 else 0.0
-            if is_ready and now - since >= quiet_s:
-                return value
+            if is_ready and first_s is None:
+                first_s, changed_at = now - self.started, now
+            done = None if complete is None or not is_ready else complete(value)
+            if is_ready and done is not False:
+                gap = 0.0 if done else longest_gap
+                if now - since >= settle_window(settle_s, first_s, gap):
+                    return value
             if now >= deadline:
                 return value
             self.spin_once()
@@ -366,21 +482,70 @@ class Graph:
         return [(n, ns) for n, ns in self.node.get_node_names_and_namespaces()
                 if not (n == self.name and ns == self.node.get_namespace())]
 
-    def visible_nodes(self) -> list[str]:
-        """Fully qualified names of the other nodes ``node list`` shows (not hidden)."""
-        return [full_node_name(n, ns) for n, ns in self.other_nodes() if not n.startswith("_")]
-
     def topic_types(self) -> dict[str, list[str]]:
-        """topic -> types, leaving out topics that only this node uses (/parameter_events)."""
-        own = {t for t, _ in self.node.get_publisher_names_and_types_by_node(
-            self.name, self.node.get_namespace())}
+        """topic -> types, leaving out topics that only this node uses (/parameter_events,
+        the launch plan after its launcher has gone)."""
+        n, ns = self.name, self.node.get_namespace()
+        own_pub = {t for t, _ in self.node.get_publisher_names_and_types_by_node(n, ns)}
+        own_sub = {t for t, _ in self.node.get_subscriber_names_and_types_by_node(n, ns)}
         out = {}
         for topic, types in self.node.get_topic_names_and_types():
-            if topic in own and self.node.count_publishers(topic) <= 1 \
-                    and self.node.count_subscribers(topic) == 0:
+            mine = (int(topic in own_pub), int(topic in own_sub))
+            if any(mine) and self.node.count_publishers(topic) <= mine[0] \
+                    and self.node.count_subscribers(topic) <= mine[1]:
                 continue
             out[topic] = list(types)
         return out
+
+    def graph_state(self, hidden: bool = False) -> GraphState | None:
+        """The graph as a list sees it (see :class:`GraphState`; hidden nodes and their
+        endpoints only with ``hidden``); None while no other node, not even a hidden one,
+        is seen. Watches for the launch plan (see :attr:`plan`) on the way."""
+        others = self.other_nodes()
+        if not others:
+            return None
+        nodes = tuple(sorted({full_node_name(n, ns) for n, ns in others
+                              if hidden or not n.startswith("_")}))
+        self._watch_plan(nodes)
+        types = self.topic_types()
+        mine = (self.name, self.node.get_namespace())
+        endpoints, unknown = set(), 0
+        for topic in types:
+            for kind, infos in (("publisher", self.node.get_publishers_info_by_topic(topic)),
+                                ("subscription",
+                                 self.node.get_subscriptions_info_by_topic(topic))):
+                for i in infos:
+                    if not endpoint_node_known(i):
+                        unknown += 1
+                    elif (i.node_name, i.node_namespace) != mine \
+                            and (hidden or not i.node_name.startswith("_")):
+                        endpoints.add((topic, kind, bytes(i.endpoint_gid),
+                                       full_node_name(i.node_name, i.node_namespace)))
+        return GraphState(nodes, tuple(sorted((t, tuple(ty)) for t, ty in types.items())),
+                          frozenset(endpoints), unknown)
+
+    # --- the launch plan --------------------------------------------------------------
+
+    @property
+    def plan(self) -> LaunchPlan | str | None:
+        """The launch plan(s) received (:class:`LaunchPlan`), PLAN_PENDING while a node of a
+        launch graph is seen but no plan has come yet, None otherwise."""
+        if self._plan is not None:
+            return self._plan
+        return PLAN_PENDING if self._plan_sub is not None else None
+
+    def _watch_plan(self, nodes: Sequence[str]) -> None:
+        """Subscribe to the launch plan once a node of a launch graph is seen (not on the
+        plan topic alone: a bag being played back can have it)."""
+        if self._plan_sub is None and not LAUNCH_NODES.isdisjoint(nodes):
+            from diagnostic_msgs.msg import DiagnosticArray
+            self._plan_sub = self.node.create_subscription(DiagnosticArray, LAUNCH_PLAN,
+                                                           self._on_plan, PLAN_QOS)
+
+    def _on_plan(self, msg: Any) -> None:
+        values = {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}
+        plan = LaunchPlan.from_key_values(values)
+        self._plan = plan if self._plan is None else self._plan | plan
 
     def node_interfaces(self, name: str, namespace: str) -> tuple | None:
         """The node's (subscribers, publishers, service servers, service clients, action
@@ -457,6 +622,11 @@ def echo_qos(publishers_qos: Sequence[QoSProfile], reliability: str | None = Non
     return profile
 
 
+#: The launch plan's QoS (bento_control.launch.PLAN_QOS): its one message, latched.
+PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
 #: ros2 topic hz's subscription: best effort and volatile match every publisher, and a
 #: transient-local publisher's history does not arrive as one burst.
 HZ_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -468,15 +638,39 @@ HZ_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 # Verbs
 # ---------------------------------------------------------------------------------------
 
+def wait_for_list(graph: Graph, args: argparse.Namespace, topics: bool,
+                  hidden: bool = False) -> GraphState | None:
+    """The graph settled for a list (see the module's doc): ready once a node ``node list``
+    would show is seen and every endpoint's node is known, complete once every node of the
+    launch plan is seen and, with ``topics``, every topic of it (every participant
+    discovered, so also the topics the plan does not name). What of the plan is still
+    missing at the deadline is named in one warning line on stderr."""
+    def missing(state: GraphState | None) -> list[str]:
+        return plan_missing(graph.plan, state.nodes if state else (),
+                            (state.topic_names if state else ()) if topics else None)
+
+    def ready(state: GraphState) -> bool:
+        # without -a, other CLI processes (hidden nodes) alone are not the graph asked about
+        return bool(state.nodes) and not state.unknown
+
+    def complete(state: GraphState) -> bool | None:
+        return None if graph.plan is None else not missing(state)
+
+    found = graph.wait_for(lambda: graph.graph_state(hidden), args.timeout, SETTLE_S,
+                           ready, complete)
+    if graph.plan == PLAN_PENDING:
+        print(f"{args.prog}: warning: nodes of a bento launch graph are seen but not the "
+              f"launcher's plan ({LAUNCH_PLAN}) within {args.timeout:g} s: the list may be "
+              f"incomplete", file=sys.stderr, flush=True)
+    elif names := missing(found):
+        print(f"{args.prog}: warning: in the launch plan but not seen within "
+              f"{args.timeout:g} s: {', '.join(names)}", file=sys.stderr, flush=True)
+    return found
+
+
 def topic_list(graph: Graph, args: argparse.Namespace) -> int:
-    def probe():
-        if not graph.other_nodes():
-            return None
-        # other CLI processes (hidden nodes) alone are not the graph being asked about
-        return (bool(graph.visible_nodes()),
-                tuple(sorted((t, tuple(ty)) for t, ty in graph.topic_types().items())))
-    found = graph.wait_for(probe, args.timeout, SETTLE_S, ready=lambda answer: answer[0])
-    for topic, types in found[1] if found else ():
+    found = wait_for_list(graph, args, topics=True)
+    for topic, types in found.topics if found else ():
         if is_hidden_name(topic) and not args.include_hidden_topics:
             continue
         print(f"{topic} [{', '.join(types)}]" if args.show_types else topic)
@@ -562,12 +756,8 @@ def topic_hz(graph: Graph, args: argparse.Namespace) -> int:
 
 
 def node_list(graph: Graph, args: argparse.Namespace) -> int:
-    def probe():
-        nodes = graph.other_nodes()
-        return tuple(sorted({full_node_name(n, ns) for n, ns in nodes
-                             if args.all or not n.startswith("_")})) if nodes else None
-    # other CLI processes (hidden nodes) alone do not make a list complete
-    for name in graph.wait_for(probe, args.timeout, SETTLE_S, ready=bool) or ():
+    found = wait_for_list(graph, args, topics=False, hidden=args.all)
+    for name in found.nodes if found else ():
         print(name)
     return 0
 

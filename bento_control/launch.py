@@ -11,7 +11,9 @@ publisher, starts the arm (the clock) last, restarts a node that dies (with back
 event is logged and published on /bento/launch/event, so the bag has it), and at the end of
 ``--duration`` (s of simulated time in a simulated session), when the simulated user's task
 is done, or on Ctrl-C stops the nodes in order (the recorder last), and prints the bag path
-and a summary computed from the controller's live counters.
+and a summary computed from the controller's live counters. It announces its plan (the
+nodes' names and the topics they publish) once on /bento/launch/plan, transient local, so
+that ``bento node list`` and ``bento topic list`` can wait until all of it is discovered.
 """
 from __future__ import annotations
 
@@ -28,13 +30,14 @@ from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from .cliargs import OneLineParser
 from . import topics
 from .bag.errors import BagError
-from .bag.record import new_bag_path
+from .bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, new_bag_path, wanted
 from .graph import INPUTS, METHODS, NodeSpec, Plan, PlanError, plan, summary
 from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, cdr_stamp_ns, diagnostic_array,
                           key_values)
@@ -46,6 +49,24 @@ MAX_RESTARTS = 5
 LOCKSTEP_FATAL = ("arm", "controller", "input")
 #: controller counters that the summary adds up over the controller's lifetimes
 COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
+#: the launcher's own node
+LAUNCHER_NODE = "bento_launch"
+#: the ROS node name of each plan node (each node module names its own node)
+NODE_NAMES = {"recorder": "/recorder", "learner": "/switching_learner",
+              "predictor": "/switch_predictor", "haptic": "/haptic_feedback",
+              "controller": "/switching_controller", "input": "/input", "arm": "/arm_sim"}
+#: /bento/launch/plan: published once; a late subscriber (``bento node list``) still gets it
+PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def plan_contents(graph: Plan) -> dict[str, list[str]]:
+    """What the launcher announces on /bento/launch/plan: the fully qualified names of the
+    plan's nodes and its own, and the topics they publish (``nodes``, ``topics``)."""
+    return {"nodes": sorted({NODE_NAMES[s.name] for s in graph.nodes} | {"/" + LAUNCHER_NODE}),
+            "topics": sorted({t for s in graph.nodes for t in s.publishes}
+                             | {topics.LAUNCH_EVENT, topics.LAUNCH_PLAN})}
 
 
 class LaunchError(RuntimeError):
@@ -188,9 +209,15 @@ class Session:
         domain = int(self.env["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in self.env else None
         rclpy.init(args=[], context=self.context,
                    **({"domain_id": domain} if domain is not None else {}))
-        node = rclpy.create_node("bento_launch", context=self.context)
+        node = rclpy.create_node(LAUNCHER_NODE, context=self.context)
         self.node = node
         self.event_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_EVENT, STEP_QOS)
+        # the plan, for `bento node list` and `bento topic list` (they wait until it is seen):
+        # names separated by spaces (a ROS name has none)
+        self.plan_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_PLAN, PLAN_QOS)
+        self.plan_pub.publish(diagnostic_array(
+            time.time_ns(), "launch plan",
+            {k: " ".join(v) for k, v in plan_contents(self.graph).items()}))
         # raw: the per-step topics are only kept as bytes (the stamp read from them) and
         # deserialised when needed, so watching the session costs the graph little CPU
         subs = [node.create_subscription(DiagnosticArray, topics.SWITCHING_STATE,
@@ -254,6 +281,16 @@ class Session:
     def _publishers_missing(self, specs) -> list[str]:
         return [t for s in specs for t in s.publishes if self.node.count_publishers(t) == 0]
 
+    def _unrecorded(self, specs) -> list[str]:
+        """Topics the ``specs`` publish that the recorder records but has not subscribed yet
+        (as this node sees the graph). A node stopped before the recorder matched its
+        publisher would leave its topic out of the bag, history and all."""
+        if "recorder" not in self.running:
+            return []
+        return [t for s in specs for t in s.publishes if wanted(t, DEFAULT_PREFIXES, DEFAULT_TOPICS, DEFAULT_EXCLUDE)
+                and not any(i.node_name == "recorder"
+                            for i in self.node.get_subscriptions_info_by_topic(t))]
+
     # -- the session ----------------------------------------------------------------------
     def run(self) -> dict:
         self._monitor()
@@ -270,6 +307,8 @@ class Session:
             self._spin_until(lambda: not self._publishers_missing(others),
                              self.discovery_timeout_s,
                              lambda: f"publishers of {', '.join(self._publishers_missing(others))}")
+            self._spin_until(lambda: not self._unrecorded(others), self.discovery_timeout_s,
+                             lambda: f"the recorder to subscribe {', '.join(self._unrecorded(others))}")
             if "arm" in specs:
                 if self.node.count_publishers(topics.JOINT_STATES):
                     raise LaunchError("an arm already publishes /bento/arm/joint_states in this "

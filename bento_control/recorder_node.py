@@ -35,7 +35,8 @@ from rosgraph_msgs.msg import Clock
 from bento_control.bag import qos as bag_qos
 from bento_control.bag.errors import BagError
 from bento_control.bag.msgdef import message_class, schema_text
-from bento_control.bag.record import SessionRecorder, new_bag_path, wanted
+from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS,
+                                       SessionRecorder, new_bag_path, wanted)
 from bento_control.node_common import NS_PER_S, STEP_QOS, NodeFailure, set_stamp
 from bento_control.topics import RECORDER_PROGRESS
 
@@ -66,7 +67,8 @@ class RecorderNode(Node):
         super().__init__("recorder")
         p = {name: self.declare_parameter(name, default).value for name, default in (
             ("bag_dir", "bags"), ("label", "session"), ("path", ""), ("compression", "zstd"),
-            ("prefixes", ["/bento/"]), ("topics", ["/diagnostics"]), ("exclude", ["/clock"]),
+            ("prefixes", DEFAULT_PREFIXES), ("topics", DEFAULT_TOPICS),
+            ("exclude", DEFAULT_EXCLUDE),
             ("depth", 10000), ("discovery_period", 0.2), ("flush_period", 1.0),
             ("progress_period", 0.25), ("metadata", [""]))}
         self.p = p

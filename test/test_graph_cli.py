@@ -2,6 +2,7 @@
 verbs as real CLI processes against a real publisher process in this test's ROS domain."""
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import select
@@ -274,6 +275,97 @@ def test_echo_ends_quietly_on_ctrl_c(talker):
         proc.stderr.close()
 
 
+#: A stand-in for a node of a ``bento launch`` graph (its name argv[1]); with argv[2] (nodes)
+#: and argv[3] (topics), the launcher's: it publishes the launch plan as the launcher does.
+FAKE_LAUNCH_NODE_SCRIPT = """
+import sys, time
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import ExternalShutdownException
+from bento_control import topics
+from bento_control.launch import PLAN_QOS
+from bento_control.node_common import diagnostic_array
+
+rclpy.init()
+node = rclpy.create_node(sys.argv[1])
+if len(sys.argv) > 2:
+    plan = node.create_publisher(DiagnosticArray, topics.LAUNCH_PLAN, PLAN_QOS)
+    plan.publish(diagnostic_array(time.time_ns(), "launch plan",
+                                  {"nodes": sys.argv[2], "topics": sys.argv[3]}))
+print("ready", flush=True)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+"""
+
+
+@contextlib.contextmanager
+def launch_graph(tmp_path: Path, plan_nodes: list[str], plan_topics: list[str]):
+    """A fake launch graph in a domain of its own (no talker: a node that is not a launch
+    graph's, discovered first, would let a list settle before it sees the launcher): the
+    launcher with the given plan and a node named like the recorder. Yields the env."""
+    from bento_control import domains
+    from bento_control.launch import LAUNCHER_NODE
+    with domains.claim() as domain:
+        env = ros_env(domain.domain_id, os.environ["ROS_LOG_DIR"])
+        procs = []
+        try:
+            for name, args in ((LAUNCHER_NODE, [" ".join(plan_nodes), " ".join(plan_topics)]),
+                               ("recorder", [])):
+                log = tmp_path / f"{name}.log"
+                with open(log, "wb") as out:
+                    procs.append((log, subprocess.Popen(
+                        [sys.executable, "-c", FAKE_LAUNCH_NODE_SCRIPT, name, *args], env=env,
+                        stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)))
+            deadline = time.monotonic() + 30
+            for log, proc in procs:
+                while "ready" not in log.read_text():
+                    assert proc.poll() is None, f"fake node exited: {log.read_text()}"
+                    assert time.monotonic() < deadline, "fake node not ready within 30 s"
+                    time.sleep(0.05)
+            yield env
+        finally:
+            for _, proc in procs:
+                stop(proc)
+
+
+def _lists(env: dict[str, str], *args: str) -> tuple[subprocess.CompletedProcess, ...]:
+    """``node list`` and ``topic list`` with ``args``, side by side."""
+    def run(*argv: str) -> subprocess.CompletedProcess:
+        return subprocess.run(cli_command(*argv, *args), env=env, capture_output=True,
+                              text=True, timeout=PROCESS_TIMEOUT, stdin=subprocess.DEVNULL)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        nodes, topic_list = pool.submit(run, "node", "list"), pool.submit(run, "topic", "list")
+        return nodes.result(), topic_list.result()
+
+
+def test_lists_wait_for_a_launch_plan_and_end_once_it_is_complete(tmp_path):
+    from bento_control.topics import LAUNCH_PLAN
+    with launch_graph(tmp_path, ["/bento_launch", "/recorder"], [LAUNCH_PLAN]) as env:
+        nodes, topic_list = _lists(env, "--timeout", FOUND_TIMEOUT)
+    # no warning: everything of the plan was seen before the deadline, whichever of the two
+    # processes was discovered first
+    assert ok(nodes).splitlines() == ["/bento_launch", "/recorder"]
+    assert LAUNCH_PLAN in ok(topic_list).splitlines()
+
+
+def test_what_the_launch_plan_has_and_the_graph_not_is_one_warning_line(tmp_path):
+    from bento_control.topics import LAUNCH_PLAN
+    with launch_graph(tmp_path, ["/bento_launch", "/recorder", "/bento_test/absent"],
+                      [LAUNCH_PLAN, "/bento/test/never"]) as env:
+        nodes, topic_list = _lists(env, "--timeout", FOUND_TIMEOUT)
+    for result in (nodes, topic_list):  # what is seen, all the same, and exit code 0
+        assert result.returncode == 0, result
+    assert nodes.stdout.splitlines() == ["/bento_launch", "/recorder"]
+    assert LAUNCH_PLAN in topic_list.stdout.splitlines()
+    assert nodes.stderr == (f"bento node list: warning: in the launch plan but not seen "
+                            f"within {FOUND_TIMEOUT} s: /bento_test/absent\n")
+    assert topic_list.stderr == (f"bento topic list: warning: in the launch plan but not seen "
+                                 f"within {FOUND_TIMEOUT} s: /bento_test/absent, "
+                                 f"/bento/test/never\n")
+
+
 def test_usage_errors_exit_2():
     result = run_cli("topic", "echo")
     assert result.returncode == 2
@@ -433,3 +525,158 @@ def test_endpoints_of_undiscovered_nodes_are_not_known():
     assert g.endpoint_node_known(TopicEndpointInfo(node_name="talker", node_namespace="/"))
     assert not g.endpoint_node_known(TopicEndpointInfo(node_name=g.UNKNOWN_NODE_NAME,
                                                        node_namespace=g.UNKNOWN_NODE_NAMESPACE))
+
+
+# --- the settle rule and the launch plan, in-process on a fake clock --------------------
+
+def test_settle_window_known_answers():
+    # quiet machine, one burst: SETTLE_S
+    assert g.settle_window(g.SETTLE_S, 0.1, 0.0) == g.SETTLE_S
+    # the first answer took 2 s: as long again
+    assert g.settle_window(g.SETTLE_S, 2.0, 0.5) == 2.0
+    # pauses of up to 1.3 s between two changes: twice that
+    assert g.settle_window(g.SETTLE_S, 0.2, 1.3) == pytest.approx(2.6)
+    # never more than MAX_SETTLE_S
+    assert g.settle_window(g.SETTLE_S, 0.2, 4.0) == g.MAX_SETTLE_S == 5.0
+    assert g.settle_window(g.SETTLE_S, 7.0, 0.0, cap_s=3.0) == 3.0
+    # no settling asked for
+    assert g.settle_window(0.0, 2.0, 1.0) == 0.0
+
+
+def test_wait_for_settles_for_twice_the_longest_pause_between_changes():
+    # participants come 0.25, 0.25 then 0.35 s apart: with SETTLE_S alone the answer of
+    # 0.6 s would be taken at 0.9 s; twice the pauses seen (0.5 s, then 0.7 s) waits for
+    # the last one and returns 0.7 s after it
+    answers = [(0.0, None), (0.1, "a"), (0.35, "ab"), (0.6, "abc"), (0.95, "abcd")]
+    graph = _FakeGraph(answers)
+    assert graph.wait_for(graph.probe, 15.0, g.SETTLE_S) == "abcd"
+    # (each change is seen at the next poll, POLL_S apart: pauses up to 0.36 s)
+    assert graph.now == pytest.approx(0.95 + 0.7, abs=0.06)
+    # a pause before the first ready answer is covered by how long that answer took (it is
+    # not a pause between two changes of a ready answer)
+    graph = _FakeGraph([(0.0, None), (0.2, ()), (1.5, ("/a",)), (1.7, ("/a", "/b"))])
+    assert graph.wait_for(graph.probe, 15.0, g.SETTLE_S, ready=bool) == ("/a", "/b")
+    assert graph.now == pytest.approx(1.7 + 1.5, abs=0.03)  # max(1.5 s, 2 x 0.2 s)
+
+
+def test_wait_for_caps_the_settle_window_and_keeps_the_deadline():
+    # the first answer took 2.9 s, the next came 2.6 s later: the window would be 5.2 s,
+    # MAX_SETTLE_S caps it
+    answers = [(0.0, None), (2.9, "a"), (5.5, "ab")]
+    graph = _FakeGraph(answers)
+    assert graph.wait_for(graph.probe, 15.0, g.SETTLE_S) == "ab"
+    assert graph.now == pytest.approx(5.5 + g.MAX_SETTLE_S, abs=0.03)
+    # and the deadline bounds the whole wait: the last answer then
+    graph = _FakeGraph(answers)
+    assert graph.wait_for(graph.probe, 8.0, g.SETTLE_S) == "ab"
+    assert graph.now == pytest.approx(8.0, abs=0.03)
+
+
+def test_wait_for_waits_until_complete_and_then_drops_the_pause_term():
+    answers = [(0.0, None), (0.1, "a"), (0.35, "ab"), (0.6, "abc")]
+    # nothing known about what is to come (None): the pauses count, 2 x 0.25 s
+    graph = _FakeGraph(answers)
+    assert graph.wait_for(graph.probe, 15.0, g.SETTLE_S, complete=lambda v: None) == "abc"
+    assert graph.now == pytest.approx(0.6 + 0.5, abs=0.03)
+    # "abc" is all there is to come: SETTLE_S after it
+    graph = _FakeGraph(answers)
+    assert graph.wait_for(graph.probe, 15.0, g.SETTLE_S,
+                          complete=lambda v: v == "abc") == "abc"
+    assert graph.now == pytest.approx(0.6 + g.SETTLE_S, abs=0.03)
+    # waiting for completeness does not make the first answer "slow": it took 0.5 s, so
+    # the complete one is returned 0.5 s after it came at 2 s (not 2 s after)
+    graph = _FakeGraph([(0.0, None), (0.5, "a"), (2.0, "ab")])
+    assert graph.wait_for(graph.probe, 15.0, g.SETTLE_S, complete=lambda v: v == "ab") == "ab"
+    assert graph.now == pytest.approx(2.5, abs=0.03)
+    # never complete: the last answer at the deadline
+    graph = _FakeGraph(answers)
+    assert graph.wait_for(graph.probe, 3.0, g.SETTLE_S, complete=lambda v: False) == "abc"
+    assert graph.now == pytest.approx(3.0, abs=0.03)
+
+
+def test_launch_plan_from_its_message_and_what_is_missing():
+    plan = g.LaunchPlan.from_key_values({"nodes": "/bento_launch /arm_sim",
+                                         "topics": "/bento/arm/joint_states"})
+    assert plan == g.LaunchPlan(frozenset({"/bento_launch", "/arm_sim"}),
+                                frozenset({"/bento/arm/joint_states"}))
+    other = g.LaunchPlan(frozenset({"/input"}), frozenset({"/bento/user/command"}))
+    assert (plan | other).nodes == {"/bento_launch", "/arm_sim", "/input"}
+    assert g.plan_missing(plan, ["/arm_sim"]) == ["/bento_launch"]
+    assert g.plan_missing(plan, ["/arm_sim"], []) == ["/bento_launch", "/bento/arm/joint_states"]
+    assert g.plan_missing(plan, ["/arm_sim", "/bento_launch", "/x"], ["/bento/arm/joint_states"]) == []
+    assert g.plan_missing(None, []) == []
+    assert g.plan_missing(g.PLAN_PENDING, ["/arm_sim"]) == [g.LAUNCH_PLAN]
+
+
+def _state(*nodes: str, topics: tuple[str, ...] = (), endpoints: tuple = (),
+           unknown: int = 0) -> g.GraphState:
+    return g.GraphState(tuple(sorted(nodes)), tuple((t, ("std_msgs/msg/String",)) for t in topics),
+                        frozenset(endpoints), unknown)
+
+
+class _FakeListGraph(_FakeGraph):
+    """A graph whose states (``answers``) and launch plan (``plans``: (from time s, plan))
+    change over fake time."""
+
+    def __init__(self, answers, plans=()):
+        super().__init__(answers)
+        self.plans = plans
+
+    def graph_state(self, hidden: bool = False):
+        return self.probe()
+
+    @property
+    def plan(self):
+        return ([None] + [p for t, p in self.plans if t <= self.now + 1e-9])[-1]
+
+
+def _list_args(prog: str, timeout: float = 15.0):
+    import argparse
+    return argparse.Namespace(prog=prog, timeout=timeout)
+
+
+def test_a_list_waits_for_every_node_of_the_launch_plan(capsys):
+    # the first node at 0.3 s (a quiet window would end at 0.6 s), the launcher's plan at
+    # 1 s, the last planned node at 2 s: returned SETTLE_S later, no warning
+    full = g.LaunchPlan(frozenset({"/bento_launch", "/recorder", "/arm_sim"}),
+                        frozenset({"/bento/arm/joint_states"}))
+    graph = _FakeListGraph([(0.0, None), (0.3, _state("/recorder")),
+                            (1.0, _state("/recorder", "/bento_launch")),
+                            (2.0, _state("/recorder", "/bento_launch", "/arm_sim"))],
+                           [(0.3, g.PLAN_PENDING), (1.0, full)])
+    found = g.wait_for_list(graph, _list_args("bento node list"), topics=False)
+    assert found.nodes == ("/arm_sim", "/bento_launch", "/recorder")
+    assert graph.now == pytest.approx(2.0 + g.SETTLE_S, abs=0.03)
+    assert capsys.readouterr().err == ""
+    # a topic list also waits for the plan's topics, and for the node of every endpoint
+    # (an endpoint whose node is not known yet is only counted; known, it is compared)
+    nodes = ("/bento_launch", "/recorder", "/arm_sim")
+    joints = ("/bento/arm/joint_states",)
+    endpoint = (joints[0], "publisher", b"gid", "/arm_sim")
+    graph = _FakeListGraph([(0.0, None), (0.3, _state(*nodes)),
+                            (1.0, _state(*nodes, topics=joints, unknown=1)),
+                            (1.5, _state(*nodes, topics=joints, endpoints=[endpoint]))],
+                           [(0.3, full)])
+    found = g.wait_for_list(graph, _list_args("bento topic list"), topics=True)
+    assert found.topic_names == ["/bento/arm/joint_states"]
+    assert graph.now == pytest.approx(1.5 + g.SETTLE_S, abs=0.03)
+    assert capsys.readouterr().err == ""
+
+
+def test_what_the_plan_has_and_the_graph_not_is_one_warning_line(capsys):
+    plan = g.LaunchPlan(frozenset({"/bento_launch", "/recorder", "/arm_sim"}),
+                        frozenset({"/bento/arm/joint_states", "/bento/user/command"}))
+    states = [(0.0, None), (0.3, _state("/bento_launch", "/recorder",
+                                        topics=("/bento/user/command",)))]
+    graph = _FakeListGraph(states, [(0.3, plan)])
+    found = g.wait_for_list(graph, _list_args("bento topic list", 4.0), topics=True)
+    assert found.nodes == ("/bento_launch", "/recorder")  # what is seen, all the same
+    assert graph.now == pytest.approx(4.0, abs=0.03)
+    assert capsys.readouterr().err == ("bento topic list: warning: in the launch plan but not "
+                                       "seen within 4 s: /arm_sim, /bento/arm/joint_states\n")
+    # a node of a launch graph, but no plan comes
+    graph = _FakeListGraph(states, [(0.3, g.PLAN_PENDING)])
+    g.wait_for_list(graph, _list_args("bento node list", 2.0), topics=False)
+    assert capsys.readouterr().err == (
+        "bento node list: warning: nodes of a bento launch graph are seen but not the "
+        "launcher's plan (/bento/launch/plan) within 2 s: the list may be incomplete\n")
