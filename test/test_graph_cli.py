@@ -244,13 +244,19 @@ def test_errors_are_one_line(out, name, prog, pattern):
     assert re.fullmatch(f"{re.escape(prog)}: {pattern}\n", result.stderr), result.stderr
 
 
+@pytest.mark.timing
 def test_topic_hz(talker):
+    """The report's shape and its numbers' consistency; the rate itself is the talker's timer
+    as received here, which a loaded CPU stalls for up to ~0.3 s (seen: 16.4 Hz), so it is
+    only asked to be a 20 Hz talker's and not, say, 1 Hz or 100 Hz."""
     result = run_cli("topic", "hz", JOINTS_TOPIC, "--count", "1", "--timeout", FOUND_TIMEOUT)
-    m = re.fullmatch(r"average rate: (\d+\.\d{3})\n\tmin: \d\.\d{3}s max: \d\.\d{3}s "
+    m = re.fullmatch(r"average rate: (\d+\.\d{3})\n\tmin: (\d\.\d{3})s max: (\d\.\d{3})s "
                      r"std dev: \d\.\d{5}s window: (\d+)\n", ok(result))
     assert m, result.stdout
-    assert abs(float(m[1]) - 20.0) < 0.15 * 20.0, result.stdout
-    assert int(m[2]) >= 15
+    rate, shortest, longest = float(m[1]), float(m[2]), float(m[3])
+    assert 1 / longest - 1e-3 <= rate <= 1 / max(shortest, 1e-3) + 1e-3, result.stdout
+    assert 10.0 < rate < 30.0, result.stdout
+    assert int(m[4]) >= 15
 
 
 def test_echo_ends_quietly_on_ctrl_c(talker):

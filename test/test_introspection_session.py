@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from bento_control import graph_cli, launch, topics
-from bento_control.graph import plan
+from bento_control.graph import ORDER, plan
 from bento_control.procs import ros_env
 
 BENTO = [sys.executable, "-m", "bento_control.cli"]
@@ -118,6 +118,7 @@ def lists(session) -> dict[str, list[subprocess.CompletedProcess]]:
 
 
 def test_the_plan_names_every_node_and_topic_of_the_session():
+    assert set(launch.NODE_NAMES) == set(ORDER)  # every node a plan can have is named
     names = expected()
     # 7 nodes of the graph and the launcher's own
     assert names["nodes"] == sorted(graph_cli.LAUNCH_NODES) and len(names["nodes"]) == 8
