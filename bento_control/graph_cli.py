@@ -57,6 +57,8 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile,
                        ReliabilityPolicy)
 
+from .launch_plan import LAUNCH_NODES, PLAN_QOS, LaunchPlan
+from .node_common import key_values
 from .topics import LAUNCH_PLAN
 
 #: How long a verb waits for what it was asked about (s), unless --timeout says otherwise:
@@ -308,36 +310,6 @@ def settle_window(settle_s: float, first_s: float, longest_gap_s: float,
     return min(cap_s, max(settle_s, first_s, GAP_FACTOR * longest_gap_s))
 
 
-#: The launcher's node (``bento_control.launch.LAUNCHER_NODE``): it publishes the plan.
-LAUNCHER_NODE = "/bento_launch"
-#: The nodes a ``bento launch`` graph can have (``bento_control.launch.NODE_NAMES``, not
-#: imported: that module takes longer to import than a list takes on a quiet machine).
-#: Seeing one of them means a launcher and its plan are to be waited for: participants are
-#: discovered in no particular order, the launcher's can come seconds after the others.
-LAUNCH_NODES = frozenset({LAUNCHER_NODE, "/recorder", "/switching_learner",
-                          "/switch_predictor", "/haptic_feedback", "/switching_controller",
-                          "/input", "/arm_sim"})
-
-
-@dataclass(frozen=True)
-class LaunchPlan:
-    """What ``bento launch`` announces on /bento/launch/plan (the union over its publishers,
-    e.g. the launchers of a graph split over two machines): fully qualified node names and
-    the topics those nodes publish."""
-
-    nodes: frozenset[str] = frozenset()
-    topics: frozenset[str] = frozenset()
-
-    @classmethod
-    def from_key_values(cls, values: dict[str, str]) -> LaunchPlan:
-        """From the message's key/values: ``nodes`` and ``topics``, names separated by spaces."""
-        return cls(frozenset(values.get("nodes", "").split()),
-                   frozenset(values.get("topics", "").split()))
-
-    def __or__(self, other: LaunchPlan) -> LaunchPlan:
-        return LaunchPlan(self.nodes | other.nodes, self.topics | other.topics)
-
-
 #: :attr:`Graph.plan` while a node of a launch graph is seen but no plan has come yet.
 PLAN_PENDING = "pending"
 
@@ -543,8 +515,7 @@ class Graph:
                                                            self._on_plan, PLAN_QOS)
 
     def _on_plan(self, msg: Any) -> None:
-        values = {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}
-        plan = LaunchPlan.from_key_values(values)
+        plan = LaunchPlan.from_key_values(key_values(msg))
         self._plan = plan if self._plan is None else self._plan | plan
 
     def node_interfaces(self, name: str, namespace: str) -> tuple | None:
@@ -621,11 +592,6 @@ def echo_qos(publishers_qos: Sequence[QoSProfile], reliability: str | None = Non
         profile.durability = DurabilityPolicy.TRANSIENT_LOCAL
     return profile
 
-
-#: The launch plan's QoS (bento_control.launch.PLAN_QOS): its one message, latched.
-PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 #: ros2 topic hz's subscription: best effort and volatile match every publisher, and a
 #: transient-local publisher's history does not arrive as one burst.

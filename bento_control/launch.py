@@ -30,7 +30,6 @@ from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
@@ -38,6 +37,7 @@ from .cliargs import OneLineParser
 from . import topics
 from .bag.errors import BagError
 from .bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, new_bag_path, wanted
+from .launch_plan import LAUNCHER_NODE, NODE_NAMES, PLAN_QOS, LaunchPlan
 from .graph import INPUTS, METHODS, NodeSpec, Plan, PlanError, plan, summary
 from .node_common import (NS_PER_S, STEP_QOS, SubscriptionPump, cdr_stamp_ns, diagnostic_array,
                           key_values)
@@ -49,16 +49,6 @@ MAX_RESTARTS = 5
 LOCKSTEP_FATAL = ("arm", "controller", "input")
 #: controller counters that the summary adds up over the controller's lifetimes
 COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
-#: the launcher's own node
-LAUNCHER_NODE = "bento_launch"
-#: the ROS node name of each plan node (each node module names its own node)
-NODE_NAMES = {"recorder": "/recorder", "learner": "/switching_learner",
-              "predictor": "/switch_predictor", "haptic": "/haptic_feedback",
-              "controller": "/switching_controller", "input": "/input", "arm": "/arm_sim"}
-#: /bento/launch/plan: published once; a late subscriber (``bento node list``) still gets it
-PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def plan_contents(graph: Plan) -> dict[str, list[str]]:
@@ -212,12 +202,12 @@ class Session:
         node = rclpy.create_node(LAUNCHER_NODE, context=self.context)
         self.node = node
         self.event_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_EVENT, STEP_QOS)
-        # the plan, for `bento node list` and `bento topic list` (they wait until it is seen):
-        # names separated by spaces (a ROS name has none)
+        # the plan, for `bento node list` and `bento topic list` (they wait until it is seen)
+        contents = plan_contents(self.graph)
         self.plan_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_PLAN, PLAN_QOS)
         self.plan_pub.publish(diagnostic_array(
             time.time_ns(), "launch plan",
-            {k: " ".join(v) for k, v in plan_contents(self.graph).items()}))
+            LaunchPlan(frozenset(contents["nodes"]), frozenset(contents["topics"])).key_values()))
         # raw: the per-step topics are only kept as bytes (the stamp read from them) and
         # deserialised when needed, so watching the session costs the graph little CPU
         subs = [node.create_subscription(DiagnosticArray, topics.SWITCHING_STATE,

@@ -289,7 +289,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from bento_control import topics
-from bento_control.launch import PLAN_QOS
+from bento_control.launch_plan import PLAN_QOS
 from bento_control.node_common import diagnostic_array
 
 rclpy.init()
@@ -312,7 +312,7 @@ def launch_graph(tmp_path: Path, plan_nodes: list[str], plan_topics: list[str]):
     graph's, discovered first, would let a list settle before it sees the launcher): the
     launcher with the given plan and a node named like the recorder. Yields the env."""
     from bento_control import domains
-    from bento_control.launch import LAUNCHER_NODE
+    from bento_control.launch_plan import LAUNCHER_NODE
     with domains.claim() as domain:
         env = ros_env(domain.domain_id, os.environ["ROS_LOG_DIR"])
         procs = []
@@ -605,6 +605,9 @@ def test_launch_plan_from_its_message_and_what_is_missing():
                                          "topics": "/bento/arm/joint_states"})
     assert plan == g.LaunchPlan(frozenset({"/bento_launch", "/arm_sim"}),
                                 frozenset({"/bento/arm/joint_states"}))
+    assert plan.key_values() == {"nodes": "/arm_sim /bento_launch",
+                                 "topics": "/bento/arm/joint_states"}
+    assert g.LaunchPlan.from_key_values(plan.key_values()) == plan
     other = g.LaunchPlan(frozenset({"/input"}), frozenset({"/bento/user/command"}))
     assert (plan | other).nodes == {"/bento_launch", "/arm_sim", "/input"}
     assert g.plan_missing(plan, ["/arm_sim"]) == ["/bento_launch"]

@@ -17,8 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from bento_control import graph_cli, launch, topics
+from bento_control import launch, topics
 from bento_control.graph import ORDER, plan
+from bento_control.launch_plan import LAUNCH_NODES, NODE_NAMES
 from bento_control.procs import ros_env
 
 BENTO = [sys.executable, "-m", "bento_control.cli"]
@@ -118,15 +119,13 @@ def lists(session) -> dict[str, list[subprocess.CompletedProcess]]:
 
 
 def test_the_plan_names_every_node_and_topic_of_the_session():
-    assert set(launch.NODE_NAMES) == set(ORDER)  # every node a plan can have is named
+    assert set(NODE_NAMES) == set(ORDER)  # every node a plan can have is named
     names = expected()
     # 7 nodes of the graph and the launcher's own
-    assert names["nodes"] == sorted(graph_cli.LAUNCH_NODES) and len(names["nodes"]) == 8
-    assert "/" + launch.LAUNCHER_NODE == graph_cli.LAUNCHER_NODE
+    assert names["nodes"] == sorted(LAUNCH_NODES) and len(names["nodes"]) == 8
     assert {topics.USER_COMMAND, topics.JOINT_PREDICTIONS, topics.RANKING,
             topics.SWITCH_PREDICTION, topics.AUTONOMOUS_SWITCH, topics.JOINT_STATES,
             topics.LAUNCH_EVENT, topics.LAUNCH_PLAN} <= set(names["topics"])
-    assert launch.PLAN_QOS == graph_cli.PLAN_QOS
 
 
 def test_ten_node_lists_in_a_row_each_list_all_8_nodes(lists):

@@ -1,0 +1,46 @@
+"""The launch plan: what ``bento launch`` announces on /bento/launch/plan so that ``bento
+node list`` and ``bento topic list`` know what is still to be discovered.
+
+One definition for the launcher, which writes it, and the CLI, which reads it. Light on
+purpose (``rclpy.qos`` only): the CLI must not pay for importing the launcher.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+#: The launcher's own node; it publishes the plan.
+LAUNCHER_NODE = "bento_launch"
+#: The ROS node name of each plan node (each node module names its own node).
+NODE_NAMES = {"recorder": "/recorder", "learner": "/switching_learner",
+              "predictor": "/switch_predictor", "haptic": "/haptic_feedback",
+              "controller": "/switching_controller", "input": "/input", "arm": "/arm_sim"}
+#: Every node a ``bento launch`` graph can have, fully qualified.
+LAUNCH_NODES = frozenset({"/" + LAUNCHER_NODE, *NODE_NAMES.values()})
+#: Published once; a late subscriber (``bento node list``) still gets it.
+PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclass(frozen=True)
+class LaunchPlan:
+    """Fully qualified node names and the topics those nodes publish (a union over the
+    plan's publishers, e.g. the launchers of a graph split over two machines)."""
+
+    nodes: frozenset[str] = frozenset()
+    topics: frozenset[str] = frozenset()
+
+    @classmethod
+    def from_key_values(cls, values: dict[str, str]) -> LaunchPlan:
+        """From the message's key/values: ``nodes`` and ``topics``, names separated by spaces."""
+        return cls(frozenset(values.get("nodes", "").split()),
+                   frozenset(values.get("topics", "").split()))
+
+    def key_values(self) -> dict[str, str]:
+        """The message's key/values (a ROS name has no spaces); see :meth:`from_key_values`."""
+        return {"nodes": " ".join(sorted(self.nodes)), "topics": " ".join(sorted(self.topics))}
+
+    def __or__(self, other: LaunchPlan) -> LaunchPlan:
+        return LaunchPlan(self.nodes | other.nodes, self.topics | other.topics)
