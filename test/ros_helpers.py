@@ -73,3 +73,49 @@ class Collector:
 
     def close(self) -> None:
         self.ros.node.destroy_subscription(self.sub)
+
+
+# -- node processes as /proc shows them, and what they leave on disk --------------------------
+def _stat(pid: int | str) -> list[str]:
+    """The fields of /proc/<pid>/stat after the command name (state, ppid, ...)."""
+    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+
+
+def children(parent: int) -> list[int]:
+    """The pids of ``parent``'s child processes."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            if int(_stat(stat.parent.name)[1]) == parent:
+                out.append(int(stat.parent.name))
+        except (OSError, IndexError, ValueError):
+            continue
+    return out
+
+
+def child(parent: int, module: str) -> int | None:
+    """The pid of ``parent``'s child running ``python -m module``; None if there is none."""
+    for pid in children(parent):
+        try:
+            if module.encode() in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"):
+                return pid
+        except OSError:
+            continue
+    return None
+
+
+def alive(pid: int) -> bool:
+    """The process exists and is not a zombie."""
+    try:
+        return _stat(pid)[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+def learner_checkpoint_t_ns(path: Path) -> int | None:
+    """The step time (ns) of the switching learner's checkpoint at ``path``; None if none yet."""
+    from bento_learning import checkpoint
+    from bento_learning.adaptive import AdaptiveSwitching
+    if not path.exists():
+        return None
+    return int(checkpoint.load_with_extra(path, AdaptiveSwitching().coder.config)[1]["t_ns"])

@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -79,19 +80,32 @@ def run_cli(*args: str, timeout: float = PROCESS_TIMEOUT) -> subprocess.Complete
                           timeout=timeout, stdin=subprocess.DEVNULL)
 
 
+def start_script(script: str, args: Sequence[str], env: dict[str, str],
+                 log: Path) -> subprocess.Popen:
+    """``python -c script args...`` with its output in ``log``."""
+    with open(log, "wb") as out:
+        return subprocess.Popen([sys.executable, "-c", script, *args], env=env, stdout=out,
+                                stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+
+def wait_ready(started: Sequence[tuple[Path, subprocess.Popen]], what: str,
+               timeout_s: float = 30.0) -> None:
+    """Poll until every (log, process) has printed ``ready``; fail if one exits first."""
+    deadline = time.monotonic() + timeout_s
+    for log, proc in started:
+        while "ready" not in log.read_text():
+            assert proc.poll() is None, f"{what} exited: {log.read_text()}"
+            assert time.monotonic() < deadline, f"{what} not ready within {timeout_s:g} s"
+            time.sleep(0.05)
+
+
 @pytest.fixture(scope="module")
 def talker(tmp_path_factory):
     """The publisher process, started once for the module and stopped (SIGINT, then kill)."""
     log = Path(tmp_path_factory.mktemp("graph_cli")) / "talker.log"
-    with open(log, "wb") as out:
-        proc = subprocess.Popen([sys.executable, "-c", TALKER_SCRIPT], env=_env(),
-                                stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    proc = start_script(TALKER_SCRIPT, [], _env(), log)
     try:
-        deadline = time.monotonic() + 30
-        while "ready" not in log.read_text():
-            assert proc.poll() is None, f"talker exited: {log.read_text()}"
-            assert time.monotonic() < deadline, "talker not ready within 30 s"
-            time.sleep(0.05)
+        wait_ready([(log, proc)], "talker")
         yield proc
     finally:
         stop(proc)
@@ -254,7 +268,8 @@ def test_topic_hz(talker):
                      r"std dev: \d\.\d{5}s window: (\d+)\n", ok(result))
     assert m, result.stdout
     rate, shortest, longest = float(m[1]), float(m[2]), float(m[3])
-    assert 1 / longest - 1e-3 <= rate <= 1 / max(shortest, 1e-3) + 1e-3, result.stdout
+    # the mean interval lies between the shortest and the longest, each printed to 0.5 ms
+    assert 1 / (longest + 5e-4) <= rate <= 1 / max(shortest - 5e-4, 1e-4), result.stdout
     assert 10.0 < rate < 30.0, result.stdout
     assert int(m[4]) >= 15
 
@@ -320,16 +335,8 @@ def launch_graph(tmp_path: Path, plan_nodes: list[str], plan_topics: list[str]):
             for name, args in ((LAUNCHER_NODE, [" ".join(plan_nodes), " ".join(plan_topics)]),
                                ("recorder", [])):
                 log = tmp_path / f"{name}.log"
-                with open(log, "wb") as out:
-                    procs.append((log, subprocess.Popen(
-                        [sys.executable, "-c", FAKE_LAUNCH_NODE_SCRIPT, name, *args], env=env,
-                        stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)))
-            deadline = time.monotonic() + 30
-            for log, proc in procs:
-                while "ready" not in log.read_text():
-                    assert proc.poll() is None, f"fake node exited: {log.read_text()}"
-                    assert time.monotonic() < deadline, "fake node not ready within 30 s"
-                    time.sleep(0.05)
+                procs.append((log, start_script(FAKE_LAUNCH_NODE_SCRIPT, [name, *args], env, log)))
+            wait_ready(procs, "fake node")
             yield env
         finally:
             for _, proc in procs:

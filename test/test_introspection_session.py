@@ -22,6 +22,8 @@ from bento_control.graph import ORDER, plan
 from bento_control.launch_plan import LAUNCH_NODES, NODE_NAMES
 from bento_control.procs import ros_env
 
+from .ros_helpers import alive, children
+
 BENTO = [sys.executable, "-m", "bento_control.cli"]
 METHOD = "autonomous-feedback"
 #: longer than the module takes; the session is ended with SIGTERM
@@ -43,24 +45,6 @@ def expected() -> dict[str, list[str]]:
                                      bag_path=Path("unused")))
 
 
-def _children(parent: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) == parent:
-                out.append(int(stat.parent.name))
-        except (OSError, IndexError, ValueError):
-            continue
-    return out
-
-
-def _alive(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
-
-
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     """The session, up (the recorder records the arm's joint states, so every node is
@@ -72,7 +56,7 @@ def session(tmp_path_factory):
             BENTO + ["launch", "--real-time", "--method", METHOD, "--duration", str(DURATION_S),
                      "--bag-dir", str(d), "--domain-id", os.environ["ROS_DOMAIN_ID"], "--json"],
             env=_env(), stdout=out, stderr=errf, stdin=subprocess.DEVNULL)
-    children: list[int] = []
+    node_pids: list[int] = []
     try:
         deadline = time.monotonic() + UP_TIMEOUT
         recorder_log = None
@@ -84,7 +68,7 @@ def session(tmp_path_factory):
             logs = next(d.glob("*.logs"), None)
             if logs is not None and (logs / "recorder.log").exists():
                 recorder_log = logs / "recorder.log"
-        children = _children(launcher.pid)
+        node_pids = children(launcher.pid)
         yield launcher
     finally:
         if launcher.poll() is None:
@@ -94,11 +78,11 @@ def session(tmp_path_factory):
             except subprocess.TimeoutExpired:
                 launcher.kill()
                 launcher.wait()
-        left = [pid for pid in children if _alive(pid)]
+        left = [pid for pid in node_pids if alive(pid)]
         for pid in left:
             os.kill(pid, signal.SIGKILL)
     assert launcher.returncode == 130, err.read_text()  # interrupted, summary printed
-    assert len(children) == len(expected()["nodes"]) - 1  # every node but the launcher
+    assert len(node_pids) == len(expected()["nodes"]) - 1  # every node but the launcher
     assert not left, f"node processes outlived the launcher: {left}"
 
 

@@ -22,6 +22,7 @@ from bento_control.node_common import STEP_QOS
 from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 
+from .ros_helpers import alive, child, learner_checkpoint_t_ns
 from .test_graph import fifo_permitted
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -92,33 +93,6 @@ def test_the_same_seed_gives_the_same_session(two_sessions):
     assert (sa.position == sb.position).all()
 
 
-def checkpoint_t_ns(path: Path) -> int | None:
-    """The step time (ns) of the learner checkpoint at ``path``; None if there is none yet."""
-    if not path.exists():
-        return None
-    return int(checkpoint.load_with_extra(path, AdaptiveSwitching().coder.config)[1]["t_ns"])
-
-
-def _alive(pid: int) -> bool:
-    """The process exists and is not a zombie."""
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return False
-
-
-def _child(parent: int, module: str) -> int | None:
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
-            cmd = (stat.parent / "cmdline").read_bytes().split(b"\0")
-        except (OSError, IndexError, ValueError):
-            continue
-        if ppid == parent and module.encode() in cmd:
-            return int(stat.parent.name)
-    return None
-
-
 def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_path):
     """Real time: kill -9 the controller while the arm moves (the arm stops within the
     watchdog's 250 ms, the controller comes back), then the learner (it resumes from its
@@ -134,18 +108,18 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     try:
         ros.spin_until(lambda: len(moving) > 60 and moving[-1], 60.0, "the arm moving")
         moved_ns = time.time_ns()  # the learner has had steps with a moving arm before this
-        controller = _child(launcher.pid, "bento_control.controller_node")
+        controller = child(launcher.pid, "bento_control.controller_node")
         os.kill(controller, signal.SIGKILL)
         killed_ns = time.time_ns()
         logs = next(tmp_path.glob("*.logs"))
         ckpt = logs / "checkpoints" / "switching_learner.npz"
-        ros.spin_until(lambda: (checkpoint_t_ns(ckpt) or 0) > moved_ns, 30.0,
+        ros.spin_until(lambda: (learner_checkpoint_t_ns(ckpt) or 0) > moved_ns, 30.0,
                        "a learner checkpoint taken after the arm moved")
-        ros.spin_until(lambda: _child(launcher.pid, "bento_control.controller_node") not in
+        ros.spin_until(lambda: child(launcher.pid, "bento_control.controller_node") not in
                        (None, controller), 30.0, "the controller's restart")
-        learner = _child(launcher.pid, "bento_learning.learner_node")
+        learner = child(launcher.pid, "bento_learning.learner_node")
         os.kill(learner, signal.SIGKILL)
-        ros.spin_until(lambda: not _alive(learner), 30.0, "the learner's death")
+        ros.spin_until(lambda: not alive(learner), 30.0, "the learner's death")
         # what the restarted learner will resume from (it writes its first checkpoint only a
         # checkpoint period after the launcher's restart back-off and its own start-up)
         shutil.copy(ckpt, tmp_path / "resumed_from.npz")
@@ -206,9 +180,9 @@ def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, t
                                          "--json", "--domain-id", DOMAIN],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        ros.spin_until(lambda: _child(launcher.pid, "bento_sim.node") is not None, 60.0,
+        ros.spin_until(lambda: child(launcher.pid, "bento_sim.node") is not None, 60.0,
                        "the arm node")
-        children = [_child(launcher.pid, m) for m in ("bento_sim.node", "bento_control.controller_node",
+        children = [child(launcher.pid, m) for m in ("bento_sim.node", "bento_control.controller_node",
                                                        "bento_control.recorder_node")]
         assert None not in children
         rec_log = next(tmp_path.glob("*.logs")) / "recorder.log"

@@ -12,11 +12,10 @@ from bento_control.haptic import HapticMapper, HapticSettings, parse_line, seria
 from bento_control.node_common import STEP_QOS, diagnostic_array, key_values, stamp_ns
 from bento_control.paths import config_file
 from bento_control.switching import STATIC_ORDER
-from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 from bento_learning.nodes import named_array
 
-from .ros_helpers import DISCOVERY_S, node_process
+from .ros_helpers import DISCOVERY_S, learner_checkpoint_t_ns, node_process
 
 DT = 50_000_000
 
@@ -112,10 +111,8 @@ def scripted_joint_states(n):
 
 def checkpoint_step(path) -> int | None:
     """The step (index into the stream) of the checkpoint at ``path``; None if none yet."""
-    if not path.exists():
-        return None
-    _, extra = checkpoint.load_with_extra(path, AdaptiveSwitching().coder.config)
-    return int(extra["t_ns"]) // DT
+    t_ns = learner_checkpoint_t_ns(path)
+    return None if t_ns is None else t_ns // DT
 
 
 def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tmp_path):
