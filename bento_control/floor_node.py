@@ -54,13 +54,19 @@ JOINT_STATE_READERS = sum(any(t == topics.JOINT_STATES for t, _ in cur + prev)
                           for cur, prev, _ in ROLES.values())
 
 
+def outputs(role: str, clock: bool = True, lean: bool = False) -> list[tuple[str, str]]:
+    """The role's outputs (topic, type) in a variant: without /clock (``clock`` False), without
+    what no lockstep node reads (``lean``)."""
+    return [(t, k) for t, k in ROLES[role][2]
+            if not (lean and t in UNREAD) and (clock or t != "/clock")]
+
+
 def expected_endpoints(clock: bool = True, lean: bool = False) -> dict[str, tuple[int, int]]:
     """topic -> (publishers, subscribers) of the roles' graph once discovery is complete."""
     out: dict[str, list[int]] = {}
-    for current, previous, outputs in ROLES.values():
-        for t, _ in outputs:
-            if not (lean and t in UNREAD) and (clock or t != "/clock"):
-                out.setdefault(t, [0, 0])[0] += 1
+    for role, (current, previous, _) in ROLES.items():
+        for t, _ in outputs(role, clock, lean):
+            out.setdefault(t, [0, 0])[0] += 1
         for t, _ in current + previous:
             out.setdefault(t, [0, 0])[1] += 1
     return {t: (p, s) for t, (p, s) in out.items()}
@@ -107,13 +113,13 @@ class _Role:
 
         from .lockstep import StepInputs
         from .node_common import STEP_QOS
-        current, previous, outputs = ROLES[role]
+        current, previous, _ = ROLES[role]
         types = _types()
         self.node = rclpy.create_node(f"floor_{role}", parameter_overrides=[
             Parameter("use_sim_time", value=clock)])
-        outputs = [(t, k) for t, k in outputs
-                   if not (lean and t in UNREAD) and (clock or t != "/clock")]
-        self.pubs = [(self.node.create_publisher(types[k], t, STEP_QOS), k) for t, k in outputs]
+        self.pubs = [(self.node.create_publisher(types[k], t, STEP_QOS), k)
+                     for t, k in outputs(role, clock, lean)]
+        self.clock, self.lean = clock, lean
         self.arm, self.steps, self.result, self.k, self.t0 = role == "arm", steps, result, 0, 0.0
         self.inputs = StepInputs([t for t, _ in current], [t for t, _ in previous], DT_NS)
         self.subs = [self.node.create_subscription(types[k], t, self._callback(t), STEP_QOS)
@@ -143,11 +149,11 @@ class _Role:
                                                "x_realtime": self.steps * DT_NS / 1e9 / wall}))
             raise SystemExit(0)
 
-    def start(self, pump, clock: bool, lean: bool) -> None:
+    def start(self, pump) -> None:
         """The arm: step 0 once every reader of joint states has matched and every role's
         endpoint is in the graph (discovery is then over and not part of the timing)."""
         js = next(pub for pub, kind in self.pubs if pub.topic_name == topics.JOINT_STATES)
-        expected = expected_endpoints(clock, lean)
+        expected = expected_endpoints(self.clock, self.lean)
 
         def discovered() -> bool:
             return all(self.node.count_publishers(t) >= p and self.node.count_subscribers(t) >= s
@@ -182,7 +188,7 @@ def run_roles(argv: list[str] | None = None) -> int:
     try:
         for r in roles:
             if r.arm:
-                r.start(pump, not args.no_clock, args.lean)
+                r.start(pump)
         pump.spin(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
