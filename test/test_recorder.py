@@ -207,7 +207,7 @@ def test_a_killed_recorder_keeps_every_message_it_had_flushed(ros, tmp_path):
 def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, tmp_path):
     """The arm holds a step while the recorder is > recorder_lag_steps behind, so stopping the
     recorder (SIGSTOP) stalls the session instead of losing messages."""
-    steps = 600
+    steps, lag = 600, 10
     ctl = StepController(steps, name="rec_test_controller", context=ros.context)
     ros.executor.add_node(ctl)
     progress = []
@@ -220,7 +220,7 @@ def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, 
             ros.spin_until(lambda: ctl.pub.get_subscription_count() >= 1, DISCOVERY_S,
                            "the recorder's command subscription")
             with node_process("bento_sim.node", {"lockstep": True, "expected_subscribers": 2,
-                                                 "recorder_lag_steps": 10}, tmp_path, "arm"):
+                                                 "recorder_lag_steps": lag}, tmp_path, "arm"):
                 ros.spin_until(lambda: len(ctl.stamps) >= 100, 60.0, "100 lockstep steps")
                 rec.send_signal(signal.SIGSTOP)
                 at_stop = len(ctl.stamps)
@@ -233,7 +233,7 @@ def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, 
                 ros.spin_until(quiet_for_1_s, 60.0, "the arm to wait for the recorder")
                 # it ran on at most recorder_lag_steps past what the recorder had (<= at_stop);
                 # without waiting it would have run all 600 steps by now
-                assert len(ctl.stamps) <= at_stop + 10 + 3, (at_stop, len(ctl.stamps))
+                assert len(ctl.stamps) <= at_stop + lag + 3, (at_stop, len(ctl.stamps))
                 rec.send_signal(signal.SIGCONT)
                 ros.spin_until(lambda: ctl.sent >= steps, 120.0, f"{steps} steps")
                 assert ctl.pub.wait_for_all_acked(Duration(seconds=DISCOVERY_S))
