@@ -140,7 +140,7 @@ BATCH = {
     "err_field_of_sequence": ["topic", "echo", JOINTS_TOPIC, "--field", "name.first",
                               "--timeout", FOUND_TIMEOUT],
     "err_incompatible_qos": ["topic", "echo", BEST_EFFORT_TOPIC, "--once",
-                             "--qos-reliability", "reliable", "--timeout", "2"],
+                             "--qos-reliability", "reliable", "--timeout", FOUND_TIMEOUT],
     "err_node_absent": ["node", "info", "/bento_test/nobody", "--timeout", ABSENT_TIMEOUT],
     "err_bad_node_name": ["node", "info", "/bento test"],
 }
@@ -245,7 +245,7 @@ def test_node_info(out):
     ("err_field_of_sequence", "bento topic echo",
      r"invalid field 'name.first': 'name' is a sequence<string>, it has no fields"),
     ("err_incompatible_qos", "bento topic echo",
-     r"no message on '/bento/test/best_effort' within 2 s "
+     rf"no message on '/bento/test/best_effort' within {FOUND_TIMEOUT} s "
      r"\(a publisher offers incompatible QoS: RELIABILITY\)"),
     ("err_node_absent", "bento node info", r"node '/bento_test/nobody' not found .*1 s"),
     ("err_bad_node_name", "bento node info", r"invalid node name '/bento test': .*"),
