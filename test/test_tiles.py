@@ -46,11 +46,18 @@ def test_same_input_same_features_and_clipping(v):
     np.testing.assert_array_equal(c.indices(np.full(D, -3.0)), c.indices(np.zeros(D)))
 
 
-@given(unit_vectors, st.floats(-1e-4, 1e-4))
-def test_nearby_inputs_share_tiles(v, eps):
+@given(unit_vectors, st.integers(0, D - 1), st.floats(-1e-4, 1e-4))
+def test_nearby_inputs_share_tiles(v, d, eps):
+    """A shift of 1e-4 along one input (6e-4 tile widths) crosses a tile boundary in at most
+    one tiling: this coder's displacements along every input are >= 0.017 tile widths apart.
+    (Shifted along all inputs at once, each input near a boundary can cost another tiling:
+    [0, 0, 0.045, 0, 0.045] + 9.6e-5 shares only 2 of 4.)"""
     c = coder()
-    shared = np.intersect1d(c.indices(v), c.indices(np.clip(v + eps, 0, 1)))
-    assert shared.size >= 3  # a shift of 1e-4 (6e-4 tile widths) moves at most a tiling or so
+    w = v.copy()
+    w[d] = np.clip(v[d] + eps, 0, 1)
+    x = c.indices(v)
+    shared = np.intersect1d(x, c.indices(w))
+    assert shared.size >= x.size - 1  # 3 of 4, or of fewer where two tilings hash alike
 
 
 @given(unit_vectors, st.integers(0, D - 1))
