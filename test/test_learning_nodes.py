@@ -208,8 +208,11 @@ def test_the_whole_loop_learns_to_switch_and_the_vibration_comes_first(ros, coll
     assert len(haptic.items) >= 1790
     vib = {stamp_ns(m.header.stamp): m.axes[0] for _, m in vibration.items}
     assert sorted(vib)[:1790] == [k * DT for k in range(1790)]  # every step
+    # the switches of the first 1790 steps, whose vibration was waited for (the graph runs
+    # on while the test collects, so later events can come before their vibration)
     autos = [float(key_values(m)["t"]) for _, m in events.items
-             if m.status[0].name == "switch" and key_values(m)["kind"] == "auto"]
+             if m.status[0].name == "switch" and key_values(m)["kind"] == "auto"
+             and round(float(key_values(m)["t"]) / 0.05) - 1 < 1790]
     assert len(autos) >= 5, "the arm never learned to switch by itself"
     for t in autos:  # the request was made at t - 0.05 s on a prediction above 0.3
         k = round(t / 0.05) - 1
