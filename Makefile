@@ -32,8 +32,8 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/bento bench
-	$(PY) -m bento_sim.bench
-	$(PY) -m bento_control.bag.bench
+	$(VENV)/bin/bento bench arm
+	$(VENV)/bin/bento bench bag
 	$(VENV)/bin/bento bench graph
 	$(VENV)/bin/bento bench floor
 

@@ -43,14 +43,14 @@ setup(
     zip_safe=False,
     entry_points={
         "console_scripts": [
-            "bento = bento_control.cli:main",
-            "bento-arm-sim = bento_sim.node:main",
-            "bento-input = bento_control.input_node:main",
-            "bento-controller = bento_control.controller_node:main",
-            "bento-learner = bento_learning.learner_node:main",
-            "bento-predictor = bento_learning.predictor_node:main",
-            "bento-haptic = bento_control.haptic_node:main",
-            "bento-recorder = bento_control.recorder_node:main",
+            "bento = bento_control.cli.main:main",
+            "bento-arm-sim = bento_control.ros.arm_node:main",
+            "bento-input = bento_control.ros.input_node:main",
+            "bento-controller = bento_control.ros.controller_node:main",
+            "bento-learner = bento_control.ros.learner_node:main",
+            "bento-predictor = bento_control.ros.predictor_node:main",
+            "bento-haptic = bento_control.ros.haptic_node:main",
+            "bento-recorder = bento_control.bag.ros.recorder_node:main",
         ],
     },
 )

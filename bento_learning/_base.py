@@ -6,7 +6,7 @@ import mmap
 
 import numpy as np
 
-from . import _kernels
+from bento_learning import _kernels
 
 
 def lazy_zeros(shape: int | tuple[int, ...], dtype=np.float64) -> np.ndarray:

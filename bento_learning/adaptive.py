@@ -20,8 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import state as st
-from .td import TDLambda
+from bento_learning import state as st
+from bento_learning.td import TDLambda
+from bento_sim.joints import MOVE_THRESHOLD
 
 
 @dataclass
@@ -35,7 +36,7 @@ class AdaptiveSwitching:
     """The switching-list learner: a shared-trace 5-head TD(lambda) over the 11-input state."""
 
     def __init__(self, alpha: float = 0.0025, lam: float = 0.99, gamma: float = 0.9,
-                 move_threshold: Sequence[float] = (0.05, 0.05, 0.05, 0.05, 0.01),
+                 move_threshold: Sequence[float] = MOVE_THRESHOLD,
                  trace_threshold: float = 1e-6, tiles: dict | None = None) -> None:
         self.coder = st.coder(False, **(tiles or {}))
         self.td = TDLambda(self.coder.memory, alpha, lam, n_heads=len(st.JOINTS),

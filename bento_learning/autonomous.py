@@ -3,7 +3,7 @@
 Online, from what the predictor node sees at step i — the joint velocities of S_i (from
 joint_states), the two motion envelopes, and the switches the controller made in step i
 (from /bento/switching/state) — :class:`SwitchQuestion` computes, with the shared
-:class:`~bento_control.sequences.SequenceTracker`:
+:class:`~bento_learning.sequences.SequenceTracker`:
 
 1. motion: "the selected joint moved" = |velocity of the selected joint| at S_i above its
    ``move_threshold`` (the controller's rule); this may end the open sequence;
@@ -40,12 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bento_control.sequences import Sequence as SwitchSequence
-from bento_control.sequences import SequenceTracker
+from bento_learning.sequences import Sequence as SwitchSequence
+from bento_learning.sequences import SequenceTracker
 
-from . import state as st
-from .confidence import UDE
-from .gtd import GTDLambda
+from bento_learning import state as st
+from bento_learning.confidence import UDE
+from bento_learning.gtd import GTDLambda
+from bento_sim.joints import MOVE_THRESHOLD
 
 
 @dataclass
@@ -62,7 +63,7 @@ class SwitchQuestion:
     """Computes cumulant, gamma and rho of the autonomous-switching question from raw signals."""
 
     def __init__(self, joints: Sequence[str] = st.JOINTS,
-                 move_threshold: Sequence[float] = (0.05, 0.05, 0.05, 0.05, 0.01),
+                 move_threshold: Sequence[float] = MOVE_THRESHOLD,
                  selected: str | None = None) -> None:
         self.joints = tuple(joints)
         self.move_threshold = np.asarray(move_threshold, float)
@@ -124,7 +125,7 @@ class AutonomousSwitching:
     def __init__(self, alpha: float = 0.025, beta: float = 0.000025, lam: float = 1.0,
                  threshold: float = 0.3, threshold_mode: str = "fixed", ude_gain: float = 1.0,
                  ude_beta: float = 0.01,
-                 move_threshold: Sequence[float] = (0.05, 0.05, 0.05, 0.05, 0.01),
+                 move_threshold: Sequence[float] = MOVE_THRESHOLD,
                  trace_threshold: float = 1e-6, tiles: dict | None = None) -> None:
         if threshold_mode not in ("fixed", "confidence"):
             raise ValueError(f"threshold_mode must be 'fixed' or 'confidence', got {threshold_mode!r}")

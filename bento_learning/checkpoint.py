@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CheckpointError
-from .gtd import GTDLambda
-from .td import TDLambda
+from bento_learning.errors import CheckpointError
+from bento_learning.gtd import GTDLambda
+from bento_learning.td import TDLambda
 
 FORMAT = "bento_learning.checkpoint"
 VERSION = 1

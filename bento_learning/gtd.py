@@ -25,8 +25,8 @@ import math
 
 import numpy as np
 
-from . import _kernels
-from ._base import SparseLearner, lazy_zeros
+from bento_learning import _kernels
+from bento_learning._base import SparseLearner, lazy_zeros
 
 
 class GTDLambda(SparseLearner):

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from . import checkpoint
-from .errors import CheckpointError
+from bento_learning import checkpoint
+from bento_learning.errors import CheckpointError
 
 log = logging.getLogger(__name__)
 

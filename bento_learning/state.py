@@ -5,14 +5,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .tiles import TileCoder
+from bento_learning.tiles import TileCoder
+from bento_sim.joints import EFFORT_RANGE, JOINTS, POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT
 
-JOINTS = ("shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper")
-#: Input ranges (rad, rad/s, N): positions, velocities, gripper effort.
-POSITION_LOW = (-1.2, -0.05, -1.6, -1.0, 0.0)
-POSITION_HIGH = (1.2, 2.0, 1.6, 1.0, 0.075)
-VELOCITY_LIMIT = (4.7, 4.7, 6.6, 5.8, 0.29)
-EFFORT_RANGE = (0.0, 50.0)
+#: Input ranges (rad, rad/s, N) are the arm's: positions, velocities, gripper effort.
+__all__ = ["JOINTS", "POSITION_LOW", "POSITION_HIGH", "VELOCITY_LIMIT", "EFFORT_RANGE",
+           "NAMES_11", "NAMES_13", "ranges", "coder", "state_vector"]
 NAMES_11 = tuple(f"{j}_position" for j in JOINTS) + tuple(f"{j}_velocity" for j in JOINTS) + \
     ("gripper_effort",)
 NAMES_13 = NAMES_11 + ("flexor_envelope", "extensor_envelope")

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _kernels
-from ._base import SparseLearner, lazy_zeros
+from bento_learning import _kernels
+from bento_learning._base import SparseLearner, lazy_zeros
 
 
 class TDLambda(SparseLearner):

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _kernels
+from bento_learning import _kernels
 
 
 class TileCoder:

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ._quiet import connect
-from ._quiet import pybullet as p
+from bento_sim._quiet import connect
+from bento_sim._quiet import pybullet as p
+from bento_sim.joints import JOINTS
 
-JOINTS = ("shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper")
 URDF_DIR = Path(__file__).resolve().parent / "urdf"
 ARM_URDF = URDF_DIR / "bento_arm.urdf"
 WORKSPACE_URDF = URDF_DIR / "workspace.urdf"

@@ -1,22 +1,20 @@
-"""Benchmark of the simulated arm (not a test).
+"""Benchmark of the simulated arm alone, without ROS (not a test).
 
     python -m bento_sim.bench [--steps N] [--json]
 
 ``sim_x_realtime``: simulated seconds per wall second of ``ArmSim`` alone on a task like
 the paper's (shoulder sweeps end to end, the gripper opens and closes, closing on the
-block at each end). ``lockstep_x_realtime``: the arm node (its own process) in lockstep
-against a minimal controller in this process that answers each joint_states with a
-command (two processes, two hops per step).
+block at each end). ``bento bench arm`` prints this and the arm node's rate in lockstep
+(:mod:`bento_control.bench.arm`).
 """
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 
-from .arm import ArmSim
+from bento_sim.arm import ArmSim
 
 
 def task_command(k: int) -> dict[str, float]:
@@ -42,18 +40,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bento_sim.bench",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=2000, help="steps per measurement")
-    parser.add_argument("--domain-id", type=int, default=100 + os.getpid() % 100,
-                        help="private ROS_DOMAIN_ID for the lockstep run")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    from .bench_node import lockstep_x_realtime  # imports rclpy only when measuring it
-    result = {"sim_x_realtime": sim_x_realtime(args.steps),
-              "lockstep_x_realtime": lockstep_x_realtime(args.steps, args.domain_id)}
+    result = {"sim_x_realtime": sim_x_realtime(args.steps)}
     if args.json:
         print(json.dumps(result))
     else:
         print(f"ArmSim alone:           {result['sim_x_realtime']:7.1f}x real time (target >= 100x)")
-        print(f"arm node in lockstep:   {result['lockstep_x_realtime']:7.1f}x real time (target >= 50x)")
     return 0
 
 

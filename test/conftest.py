@@ -1,11 +1,11 @@
 """Test isolation: each pytest process gets its own ROS domain and log directory.
 
-The domain id is claimed with an exclusive lock file (bento_control.domains) and held until
+The domain id is claimed with an exclusive lock file (bento_control.launch.domains) and held until
 this process ends, so two pytest processes on one machine never share a domain."""
 import os
 import tempfile
 
-from bento_control import domains
+from bento_control.launch import domains
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 DOMAIN_CLAIM = domains.claim()  # held for the life of this process

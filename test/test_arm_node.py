@@ -6,11 +6,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from bento_control.node_common import STEP_QOS, stamp_ns
+from bento_control.ros.common import STEP_QOS, stamp_ns
 from bento_control.paths import config_file
 from bento_sim.arm import JOINTS
-from bento_sim.bench_node import command_msg
-from bento_sim.node import JOINT_STATES, VELOCITY_COMMAND
+from bento_control.bench.arm import command_msg
+from bento_control.ros.arm_node import JOINT_STATES, VELOCITY_COMMAND
 
 from .ros_helpers import DISCOVERY_S, RosHarness, node_process
 
@@ -66,7 +66,7 @@ def test_real_time_rate_fields_and_driving(ros, probe, tmp_path):
     """Timing is this test's subject: the rate is measured from the arm's own stamps (when it
     published, on the system clock) over 60 steps, so this process's receive latency does not
     enter; 19-21 Hz holds while the arm's timer is not starved for more than ~0.15 s."""
-    with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
+    with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
         ros.spin_until(lambda: len(probe.states) >= 5, DISCOVERY_S, "first joint_states")
         start = len(probe.states)
         ros.spin_until(lambda: len(probe.states) >= start + 61, 30.0, "60 more joint_states")
@@ -103,7 +103,7 @@ def test_watchdog_stops_the_arm_within_300_ms(ros, probe, tmp_path):
     stamp of the first still joint state (both the system clock, when sent and when the arm
     published), so only the arm's own timer enters: watchdog 0.25 s plus at most one 50 ms
     step, at least 0.25 s minus one step."""
-    with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
+    with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
         ros.spin_until(lambda: probe.states, DISCOVERY_S, "first joint_states")
 
         def moving() -> bool:
@@ -122,7 +122,7 @@ def test_watchdog_stops_the_arm_within_300_ms(ros, probe, tmp_path):
 
 
 def test_malformed_commands_are_logged_once_and_ignored(ros, probe, tmp_path):
-    with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
+    with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
         ros.spin_until(lambda: probe.states and probe.pub.get_subscription_count() >= 1,
                        DISCOVERY_S, "arm node")
         probe.send({"knee": 1.0})
@@ -142,7 +142,7 @@ def test_malformed_commands_are_logged_once_and_ignored(ros, probe, tmp_path):
 
 def test_lockstep_200_commands_advance_the_clock_by_exactly_10_s(ros, probe, tmp_path):
     sim_yaml = config_file("sim")  # lockstep: true comes from the installed parameter file
-    with node_process("bento_sim.node", {}, tmp_path, "arm", params_file=sim_yaml) as (proc, log):
+    with node_process("bento_control.ros.arm_node", {}, tmp_path, "arm", params_file=sim_yaml) as (proc, log):
         ros.spin_until(lambda: probe.states, DISCOVERY_S, "joint_states(0)")
         answered = 0
         while answered < 200:
@@ -176,7 +176,7 @@ def test_lockstep_200_commands_advance_the_clock_by_exactly_10_s(ros, probe, tmp
 
 
 def test_lockstep_rejects_commands_for_steps_not_yet_run(ros, probe, tmp_path):
-    with node_process("bento_sim.node", {"lockstep": True}, tmp_path, "arm") as (proc, log):
+    with node_process("bento_control.ros.arm_node", {"lockstep": True}, tmp_path, "arm") as (proc, log):
         ros.spin_until(lambda: probe.states, DISCOVERY_S, "joint_states(0)")
         future = command_msg(probe.states[0][1].header.stamp, {"elbow": 1.0})
         future.header.stamp.sec = 5
@@ -190,7 +190,7 @@ def test_lockstep_rejects_commands_for_steps_not_yet_run(ros, probe, tmp_path):
 
 def test_lockstep_fails_loudly_when_a_command_never_comes(ros, probe, tmp_path):
     params = {"lockstep": True, "lockstep_timeout": 1.0}
-    with node_process("bento_sim.node", params, tmp_path, "arm") as (proc, log):
+    with node_process("bento_control.ros.arm_node", params, tmp_path, "arm") as (proc, log):
         ros.spin_until(lambda: probe.states, DISCOVERY_S, "joint_states(0)")
         ros.spin_until(lambda: proc.poll() is not None, 10.0, "the arm node to give up")
         assert proc.returncode == 1

@@ -16,7 +16,7 @@ from bento_control.bag.qos import profile_dict
 from bento_control.bag.reader import open_bag
 from bento_control.bag.recover import recover
 from bento_control.bag.writer import BagWriter
-from bento_control.node_common import diagnostic_array, joint_array
+from bento_control.ros.common import diagnostic_array, joint_array
 
 QOS = [profile_dict("keep_last", 1000, "reliable", "transient_local")]
 TOPICS = {"/bento/arm/joint_states": "sensor_msgs/msg/JointState",
@@ -136,7 +136,7 @@ def test_bento_bag_cli(tmp_path):
     import subprocess
     import sys
     bag = write_bag(tmp_path / "c1", n=5)
-    run = lambda *a: subprocess.run([sys.executable, "-m", "bento_control.cli", "bag", *a],
+    run = lambda *a: subprocess.run([sys.executable, "-m", "bento_control.cli.main", "bag", *a],
                                     capture_output=True, text=True, timeout=120)
     out = run("info", str(bag))
     assert out.returncode == 0 and "Messages:          15" in out.stdout

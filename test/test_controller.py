@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from bento_control.controller import SwitchingController
+from bento_control.core.controller import SwitchingController
 
 STILL = [0.0] * 5
 RANK = ["gripper", "shoulder", "elbow", "wrist_rotation", "wrist_flexion"]

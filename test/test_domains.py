@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-from bento_control import domains
+from bento_control.launch import domains
 
 HOLD = """
 import sys

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from bento_control.emg import (Calibration, CommandEnvelope, EmgProcessor, EmgSettings, Envelope,
+from bento_control.core.emg import (Calibration, CommandEnvelope, EmgProcessor, EmgSettings, Envelope,
                                SwitchDetector, calibrate, proportional)
 
 
@@ -103,7 +103,7 @@ def test_processor_turns_flexor_activity_into_positive_proportional_and_pulses_i
 
 
 def test_synthetic_emg_goes_back_through_the_processing_to_the_intent():
-    from bento_sim.synthetic_emg import SyntheticEmg
+    from bento_control.devices.synthetic_emg import SyntheticEmg
     cal, settings = Calibration((0.02,) * 3, (0.8,) * 3), EmgSettings()
     synth, proc = SyntheticEmg(cal, settings, seed=2), EmgProcessor(cal, settings)
     for intent in (0.5, -0.8, 0.0):

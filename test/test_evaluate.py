@@ -8,15 +8,15 @@ import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Joy
 
-from bento_control import evaluate as ev
-from bento_control import topics
+from bento_control.evaluation import metrics as ev
+from bento_control.graph import topics
 from bento_control.bag.errors import BagError
 from bento_control.bag.qos import profile_dict
 from bento_control.bag.writer import BagWriter
-from bento_control.graph import summary
-from bento_control.node_common import diagnostic_array, joint_array
-from bento_control.stats import mean_interval
-from bento_control.switching import STATIC_ORDER
+from bento_control.graph.plan import summary
+from bento_control.ros.common import diagnostic_array, joint_array
+from bento_control.evaluation.stats import mean_interval
+from bento_control.core.switching import STATIC_ORDER
 
 QOS = [profile_dict("unknown", 0, "reliable", "transient_local")]
 DT = 50_000_000
@@ -145,7 +145,7 @@ def test_mean_interval_is_the_t_interval():
 
 
 def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "bento_control.cli", *args],
+    return subprocess.run([sys.executable, "-m", "bento_control.cli.main", *args],
                           capture_output=True, text=True, timeout=120)
 
 

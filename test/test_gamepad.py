@@ -4,7 +4,7 @@ import struct
 
 import pytest
 
-from bento_control.gamepad import (ABS_Y, BTN_B, EV_ABS, EV_KEY, EVENT, DeviceLost, GamepadReader,
+from bento_control.devices.gamepad import (ABS_Y, BTN_B, EV_ABS, EV_KEY, EVENT, DeviceLost, GamepadReader,
                                    event_bytes)
 
 

@@ -5,7 +5,8 @@ import sys
 
 import pytest
 
-from bento_control import graph, procs
+from bento_control.graph import plan as graph
+from bento_control.launch import procs
 
 
 def fifo_permitted() -> bool:

@@ -1,4 +1,4 @@
-"""bento topic/node (bento_control.graph_cli): the pure formatting parts in-process, the
+"""bento topic/node (bento_control.introspect.graph_cli): the pure formatting parts in-process, the
 verbs as real CLI processes against a real publisher process in this test's ROS domain."""
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from bento_control import graph_cli as g
-from bento_control.procs import ros_env, stop
+from bento_control.introspect import graph_cli as g
+from bento_control.launch.procs import ros_env, stop
 
 JOINTS_TOPIC = "/bento/test/joint_states"
 CHATTER_TOPIC = "/bento/test/chatter"
@@ -33,7 +33,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
-from bento_control.node_common import STEP_QOS
+from bento_control.ros.common import STEP_QOS
 
 rclpy.init()
 node = rclpy.create_node("graph_cli_talker", namespace="/bento_test")
@@ -72,7 +72,7 @@ def _env() -> dict[str, str]:
 
 
 def cli_command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "bento_control.graph_cli", *args]
+    return [sys.executable, "-m", "bento_control.introspect.graph_cli", *args]
 
 
 def run_cli(*args: str, timeout: float = PROCESS_TIMEOUT) -> subprocess.CompletedProcess:
@@ -304,8 +304,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from bento_control import topics
-from bento_control.launch_plan import PLAN_QOS
-from bento_control.node_common import diagnostic_array
+from bento_control.launch.announce import PLAN_QOS
+from bento_control.ros.common import diagnostic_array
 
 rclpy.init()
 node = rclpy.create_node(sys.argv[1])
@@ -326,8 +326,8 @@ def launch_graph(tmp_path: Path, plan_nodes: list[str], plan_topics: list[str]):
     """A fake launch graph in a domain of its own (no talker: a node that is not a launch
     graph's, discovered first, would let a list settle before it sees the launcher): the
     launcher with the given plan and a node named like the recorder. Yields the env."""
-    from bento_control import domains
-    from bento_control.launch_plan import LAUNCHER_NODE
+    from bento_control.launch import domains
+    from bento_control.launch.announce import LAUNCHER_NODE
     with domains.claim() as domain:
         env = ros_env(domain.domain_id, os.environ["ROS_LOG_DIR"])
         procs = []
@@ -354,7 +354,7 @@ def _lists(env: dict[str, str], *args: str) -> tuple[subprocess.CompletedProcess
 
 
 def test_lists_wait_for_a_launch_plan_and_end_once_it_is_complete(tmp_path):
-    from bento_control.topics import LAUNCH_PLAN
+    from bento_control.graph.topics import LAUNCH_PLAN
     with launch_graph(tmp_path, ["/bento_launch", "/recorder"], [LAUNCH_PLAN]) as env:
         nodes, topic_list = _lists(env, "--timeout", FOUND_TIMEOUT)
     # no warning: everything of the plan was seen before the deadline, whichever of the two
@@ -364,7 +364,7 @@ def test_lists_wait_for_a_launch_plan_and_end_once_it_is_complete(tmp_path):
 
 
 def test_what_the_launch_plan_has_and_the_graph_not_is_one_warning_line(tmp_path):
-    from bento_control.topics import LAUNCH_PLAN
+    from bento_control.graph.topics import LAUNCH_PLAN
     with launch_graph(tmp_path, ["/bento_launch", "/recorder", "/bento_test/absent"],
                       [LAUNCH_PLAN, "/bento/test/never"]) as env:
         nodes, topic_list = _lists(env, "--timeout", FOUND_TIMEOUT)
@@ -398,7 +398,7 @@ def test_yaml_of_a_joint_state():
 
 
 def test_yaml_strings_bytes_and_nested_sequences():
-    from bento_control.node_common import diagnostic_array
+    from bento_control.ros.common import diagnostic_array
     msg = diagnostic_array(0, "arm", {"mode": "lockstep", "ok": True}, message="x: y")
     assert g.to_yaml(g.message_to_plain(msg.status)) == (
         '- level: "\\0"\n  name: arm\n  message: \'x: y\'\n  hardware_id: \'\'\n'
@@ -465,7 +465,7 @@ def test_rate_stats_report_like_ros2_hz():
 
 
 def test_echo_qos_matches_the_publishers():
-    from bento_control.node_common import STEP_QOS
+    from bento_control.ros.common import STEP_QOS
     from rclpy.qos import (DurabilityPolicy as D, QoSProfile, ReliabilityPolicy as R)
     volatile_best_effort = QoSProfile(depth=1, reliability=R.BEST_EFFORT)
     qos = g.echo_qos([STEP_QOS])

@@ -8,11 +8,11 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState, Joy
 
-from bento_control import topics
-from bento_control.gamepad import ABS_Y, BTN_B, EV_ABS, EV_KEY, event_bytes
-from bento_control.input_node import joy
-from bento_control.lsl_input import pylsl  # sets LSLAPICFG to the host-local config first
-from bento_control.node_common import STEP_QOS, key_values, stamp_ns
+from bento_control.graph import topics
+from bento_control.devices.gamepad import ABS_Y, BTN_B, EV_ABS, EV_KEY, event_bytes
+from bento_control.ros.input_node import joy
+from bento_control.devices.lsl import pylsl  # sets LSLAPICFG to the host-local config first
+from bento_control.ros.common import STEP_QOS, key_values, stamp_ns
 from bento_control.paths import config_file
 
 from .ros_helpers import DISCOVERY_S, node_process
@@ -47,7 +47,7 @@ def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect
     def at_rest() -> bool:
         return commands.last().axes[0] == 0.0 and commands.last().buttons[0] == 0
 
-    with node_process("bento_control.input_node", params, tmp_path, "input",
+    with node_process("bento_control.ros.input_node", params, tmp_path, "input",
                       params_file=config_file("input")) as (proc, log):
         ros.spin_until(lambda: commands.items, DISCOVERY_S, "user commands")
         push(0.6, 0.02, 0.02, 1.5, lambda: commands.last().axes[0] > 0.5, "flexion > 0.5")
@@ -67,8 +67,8 @@ def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect
 
 
 def test_an_lsl_stream_at_the_wrong_rate_or_too_narrow_is_refused_not_crashed():
-    from bento_control.emg import Calibration, EmgProcessor
-    from bento_control.lsl_input import LslEmgSource, StreamLost
+    from bento_control.core.emg import Calibration, EmgProcessor
+    from bento_control.devices.lsl import LslEmgSource, StreamLost
     name = f"bento-test-{uuid.uuid4().hex[:8]}"
     outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "EMG", 4, 200, "float32", name))
     cal = Calibration((0.02,) * 3, (0.8,) * 3)
@@ -86,7 +86,7 @@ def test_gamepad_fifo_drives_the_command_and_unplugging_gives_zero(ros, collect,
     os.mkfifo(fifo)
     commands = collect(Joy, topics.USER_COMMAND)
     params = {"source": "gamepad", "gamepad.device": str(fifo), "reconnect_period": 0.2}
-    with node_process("bento_control.input_node", params, tmp_path, "input",
+    with node_process("bento_control.ros.input_node", params, tmp_path, "input",
                       params_file=config_file("input")) as (proc, log):
         ros.spin_until(lambda: commands.items, DISCOVERY_S, "user commands")
         fd = os.open(fifo, os.O_WRONLY)
@@ -134,8 +134,8 @@ def test_stale_user_command_stops_the_arm_and_nan_never_moves_it(ros, collect, t
         pub.publish(joy(sent[-1], [p], [0]))
         ros.spin_for(0.05)
     try:
-        with node_process("bento_sim.node", {"lockstep": False}, tmp_path, "arm"), \
-                node_process("bento_control.controller_node", {"lockstep": False}, tmp_path,
+        with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm"), \
+                node_process("bento_control.ros.controller_node", {"lockstep": False}, tmp_path,
                              "controller", params_file=config_file("controller")) as (proc, log):
             ros.spin_until(lambda: joints.items and pub.get_subscription_count() >= 1,
                            DISCOVERY_S, "arm and controller")
@@ -171,14 +171,14 @@ def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path, s
     events = collect(DiagnosticArray, topics.SWITCHING_EVENT)
     commands = collect(Joy, topics.USER_COMMAND)
     # everything else first; the arm (the clock) last, once our subscriptions are matched
-    with node_process("bento_control.input_node", {"seed": 4, "source": source}, tmp_path,
+    with node_process("bento_control.ros.input_node", {"seed": 4, "source": source}, tmp_path,
                       "input", params_file=config_file("input")), \
-            node_process("bento_control.controller_node", {}, tmp_path, "controller",
+            node_process("bento_control.ros.controller_node", {}, tmp_path, "controller",
                          params_file=config_file("controller")):
         ros.spin_until(lambda: all(c.sub.get_publisher_count() >= 1
                                    for c in (states, events, commands)), DISCOVERY_S,
                        "input and controller publishers")
-        with node_process("bento_sim.node", {"expected_subscribers": 3}, tmp_path, "arm",
+        with node_process("bento_control.ros.arm_node", {"expected_subscribers": 3}, tmp_path, "arm",
                           params_file=config_file("sim")):
             run_until_40_s(ros, joints, states, commands, events)
     check_closed_loop(joints, states, events, commands)

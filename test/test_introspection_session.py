@@ -17,14 +17,15 @@ from pathlib import Path
 
 import pytest
 
-from bento_control import launch, topics
-from bento_control.graph import ORDER, plan
-from bento_control.launch_plan import LAUNCH_NODES, NODE_NAMES
-from bento_control.procs import ros_env
+from bento_control.launch import session as launch
+from bento_control.graph import topics
+from bento_control.graph.plan import ORDER, plan
+from bento_control.launch.announce import LAUNCH_NODES, NODE_NAMES
+from bento_control.launch.procs import ros_env
 
 from .ros_helpers import alive, children
 
-BENTO = [sys.executable, "-m", "bento_control.cli"]
+BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 METHOD = "autonomous-feedback"
 #: longer than the module takes; the session is ended with SIGTERM
 DURATION_S = 600

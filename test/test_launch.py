@@ -15,10 +15,10 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from bento_control import evaluate as ev
-from bento_control import topics
+from bento_control.evaluation import metrics as ev
+from bento_control.graph import topics
 from bento_control.bag.reader import open_bag
-from bento_control.node_common import STEP_QOS
+from bento_control.ros.common import STEP_QOS
 from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 
@@ -26,7 +26,7 @@ from .ros_helpers import alive, child, learner_checkpoint_t_ns
 from .test_graph import fifo_permitted
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-BENTO = [sys.executable, "-m", "bento_control.cli"]
+BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 DOMAIN = os.environ["ROS_DOMAIN_ID"]
 GRAPH_TOPICS = {topics.JOINT_STATES, topics.VELOCITY_COMMAND, topics.USER_COMMAND,
                 topics.USER_TASK, topics.EMG_ENVELOPE, topics.SWITCHING_STATE,
@@ -108,16 +108,16 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     try:
         ros.spin_until(lambda: len(moving) > 60 and moving[-1], 60.0, "the arm moving")
         moved_ns = time.time_ns()  # the learner has had steps with a moving arm before this
-        controller = child(launcher.pid, "bento_control.controller_node")
+        controller = child(launcher.pid, "bento_control.ros.controller_node")
         os.kill(controller, signal.SIGKILL)
         killed_ns = time.time_ns()
         logs = next(tmp_path.glob("*.logs"))
         ckpt = logs / "checkpoints" / "switching_learner.npz"
         ros.spin_until(lambda: (learner_checkpoint_t_ns(ckpt) or 0) > moved_ns, 30.0,
                        "a learner checkpoint taken after the arm moved")
-        ros.spin_until(lambda: child(launcher.pid, "bento_control.controller_node") not in
+        ros.spin_until(lambda: child(launcher.pid, "bento_control.ros.controller_node") not in
                        (None, controller), 30.0, "the controller's restart")
-        learner = child(launcher.pid, "bento_learning.learner_node")
+        learner = child(launcher.pid, "bento_control.ros.learner_node")
         os.kill(learner, signal.SIGKILL)
         ros.spin_until(lambda: not alive(learner), 30.0, "the learner's death")
         # what the restarted learner will resume from (it writes its first checkpoint only a
@@ -180,10 +180,10 @@ def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, t
                                          "--json", "--domain-id", DOMAIN],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        ros.spin_until(lambda: child(launcher.pid, "bento_sim.node") is not None, 60.0,
+        ros.spin_until(lambda: child(launcher.pid, "bento_control.ros.arm_node") is not None, 60.0,
                        "the arm node")
-        children = [child(launcher.pid, m) for m in ("bento_sim.node", "bento_control.controller_node",
-                                                       "bento_control.recorder_node")]
+        children = [child(launcher.pid, m) for m in ("bento_control.ros.arm_node", "bento_control.ros.controller_node",
+                                                       "bento_control.bag.ros.recorder_node")]
         assert None not in children
         rec_log = next(tmp_path.glob("*.logs")) / "recorder.log"
         ros.spin_until(lambda: f"recording {topics.JOINT_STATES}" in rec_log.read_text(), 60.0,

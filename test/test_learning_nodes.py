@@ -7,13 +7,13 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState, Joy, JoyFeedback, JoyFeedbackArray
 
-from bento_control import topics
-from bento_control.haptic import HapticMapper, HapticSettings, parse_line, serial_line
-from bento_control.node_common import STEP_QOS, diagnostic_array, key_values, stamp_ns
+from bento_control.graph import topics
+from bento_control.core.haptic import HapticMapper, HapticSettings, parse_line, serial_line
+from bento_control.ros.common import STEP_QOS, diagnostic_array, key_values, stamp_ns
 from bento_control.paths import config_file
-from bento_control.switching import STATIC_ORDER
+from bento_control.core.switching import STATIC_ORDER
 from bento_learning.adaptive import AdaptiveSwitching
-from bento_learning.nodes import named_array
+from bento_control.ros.learning_nodes import named_array
 
 from .ros_helpers import DISCOVERY_S, learner_checkpoint_t_ns, node_process
 
@@ -52,7 +52,7 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
     params = {"lockstep": False, "serial_port": os.ttyname(slave), "stale_after": 30.0}  # not tested here
     lines = b""
     try:
-        with node_process("bento_control.haptic_node", params, tmp_path, "haptic",
+        with node_process("bento_control.ros.haptic_node", params, tmp_path, "haptic",
                           params_file=config_file("paper")) as (proc, log):
             ros.spin_until(lambda: pred.get_subscription_count() >= 1
                            and state.get_subscription_count() >= 1
@@ -131,7 +131,7 @@ def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tm
             ros.spin_for(0.01)  # pacing: 50 steps span > 2 checkpoint periods
             ros.spin_until(lambda: len(preds.items) > first + i, 20.0, f"prediction {first + i}")
     try:
-        with node_process("bento_learning.learner_node", params, tmp_path, "learner1",
+        with node_process("bento_control.ros.learner_node", params, tmp_path, "learner1",
                           params_file=config_file("paper")) as (proc, _):
             ros.spin_until(lambda: pub.get_subscription_count() >= 1, DISCOVERY_S, "learner")
             feed(stream[:100], 0)
@@ -153,7 +153,7 @@ def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tm
         unresumed = [fresh.step(m.position, m.velocity, m.effort).predictions
                      for m in stream[c + 1: c + 41]]
         preds.items.clear()
-        with node_process("bento_learning.learner_node", params | {"resume": True}, tmp_path, "learner2",
+        with node_process("bento_control.ros.learner_node", params | {"resume": True}, tmp_path, "learner2",
                           params_file=config_file("paper")) as (proc, log):
             ros.spin_until(lambda: "resumed from" in log.read_text(), DISCOVERY_S, "resume")
             for msg in stream[c + 1: c + 41]:
@@ -172,7 +172,7 @@ def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tm
 
 def test_predictor_without_input_is_stale_and_requests_nothing(ros, collect, tmp_path):
     requests = collect(Joy, topics.AUTONOMOUS_SWITCH)
-    with node_process("bento_learning.predictor_node", {"lockstep": False}, tmp_path, "predictor",
+    with node_process("bento_control.ros.predictor_node", {"lockstep": False}, tmp_path, "predictor",
                       params_file=config_file("paper")):
         ros.spin_until(lambda: len(requests.items) >= 5, DISCOVERY_S, "stale outputs")
     assert all(m.buttons[0] == 0 and m.buttons[1] == 1 for _, m in requests.items)
@@ -188,17 +188,17 @@ def test_the_whole_loop_learns_to_switch_and_the_vibration_comes_first(ros, coll
     events = collect(DiagnosticArray, topics.SWITCHING_EVENT)
     paper = config_file("paper")
     # everything else first; the arm (the clock) last, once our subscriptions are matched
-    with node_process("bento_control.input_node", {"task": "experiment1", "feedback": True},
+    with node_process("bento_control.ros.input_node", {"task": "experiment1", "feedback": True},
                       tmp_path, "input", params_file=config_file("input")), \
-            node_process("bento_control.controller_node", {"method": "autonomous"}, tmp_path,
+            node_process("bento_control.ros.controller_node", {"method": "autonomous"}, tmp_path,
                          "controller", params_file=config_file("controller")), \
-            node_process("bento_learning.learner_node", {}, tmp_path, "learner", params_file=paper), \
-            node_process("bento_learning.predictor_node", {}, tmp_path, "predictor", params_file=paper), \
-            node_process("bento_control.haptic_node", {}, tmp_path, "haptic", params_file=paper):
+            node_process("bento_control.ros.learner_node", {}, tmp_path, "learner", params_file=paper), \
+            node_process("bento_control.ros.predictor_node", {}, tmp_path, "predictor", params_file=paper), \
+            node_process("bento_control.ros.haptic_node", {}, tmp_path, "haptic", params_file=paper):
         ros.spin_until(lambda: all(c.sub.get_publisher_count() >= 1
                                    for c in (ranking, prediction, vibration, haptic, events)),
                        DISCOVERY_S, "every node's publishers")
-        with node_process("bento_sim.node", {"expected_subscribers": 5}, tmp_path, "arm",
+        with node_process("bento_control.ros.arm_node", {"expected_subscribers": 5}, tmp_path, "arm",
                           params_file=config_file("sim")):
             ros.spin_until(lambda: joints.items and stamp_ns(joints.last().header.stamp) >= 90e9,
                            240.0, "90 s of simulated time")

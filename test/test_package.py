@@ -1,4 +1,4 @@
-"""Package layout, install, the pure-core rule, and the command-line entry points."""
+"""Package install and the command-line entry points (the layout rules: test_layout)."""
 import json
 import re
 import subprocess
@@ -12,11 +12,6 @@ import pytest
 from bento_control.paths import config_file, share_dir
 
 ROOT = Path(__file__).resolve().parents[1]
-CORE = ["bento_learning", "bento_learning.tiles", "bento_learning.td", "bento_learning.gtd",
-        "bento_learning.checkpoint", "bento_learning.reference", "bento_learning.synthetic",
-        "bento_learning.bench", "bento_learning.demo", "bento_sim", "bento_control",
-        "bento_control.cli", "bento_control.paths", "bento_control.procs", "bento_sim.arm",
-        "bento_sim.bench"]
 
 
 def test_package_xml():
@@ -51,24 +46,6 @@ def test_wheel_installs_ament_marker_package_xml_and_config(tmp_path):
             data + "bento_switching/urdf/bento_arm.urdf"} <= names
 
 
-def test_core_modules_do_not_import_rclpy():
-    script = (f"import importlib, sys\nfor m in {CORE!r}: importlib.import_module(m)\n"
-              "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))")
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         check=True).stdout
-    assert out.strip() == "[]"
-
-
-def test_only_node_modules_mention_rclpy():
-    pattern = re.compile(r"^\s*(import|from)\s+rclpy", re.M)
-    offenders = [p.relative_to(ROOT).as_posix()
-                 for pkg in ("bento_learning", "bento_sim", "bento_control")
-                 for p in (ROOT / pkg).rglob("*.py")
-                 if pattern.search(p.read_text())
-                 and not re.search(r"(node|nodes|cli|launch)[^/]*\.py$", p.name)]
-    assert offenders == []
-
-
 def bento(*args, timeout=300):
     exe = Path(sys.executable).with_name("bento")
     return subprocess.run([str(exe), *args], capture_output=True, text=True, timeout=timeout)
@@ -101,22 +78,21 @@ def test_bento_cli_usage(args, code, text):
     assert text in r.stdout + r.stderr
 
 
-def test_sim_bench_json(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "bento_sim.bench", "--steps", "100", "--json"],
-                       capture_output=True, text=True, timeout=300)
+def test_arm_bench_json(tmp_path):
+    r = bento("bench", "arm", "--steps", "100", "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert out["sim_x_realtime"] > 1 and out["lockstep_x_realtime"] > 1
 
 
 def test_node_processes_get_a_host_local_environment():
-    from bento_control.procs import node_command, ros_env
+    from bento_control.launch.procs import node_command, ros_env
     env = ros_env(7, "/tmp/x", base={"PATH": "/bin", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert env["ROS_DOMAIN_ID"] == "7" and env["ROS_LOG_DIR"] == "/tmp/x"
     with pytest.raises(ValueError, match="0..232"):
         ros_env(233)
-    argv = node_command("bento_sim.node", {"lockstep": True, "dt": 0.05}, "p.yaml")
+    argv = node_command("bento_control.ros.arm_node", {"lockstep": True, "dt": 0.05}, "p.yaml")
     assert argv[0] == sys.executable and "-S" not in argv
     assert argv[3:] == ["--ros-args", "--params-file", "p.yaml", "-p", "lockstep:=true",
                         "-p", "dt:=0.05"]

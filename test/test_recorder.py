@@ -18,20 +18,21 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Joy
 from std_msgs.msg import String
 
-from bento_control import domains, topics
+from bento_control.launch import domains
+from bento_control.graph import topics
 from bento_control.bag.errors import BagError
 from bento_control.bag.qos import profile_dict
 from bento_control.bag.reader import open_bag
 from bento_control.bag.record import SessionRecorder, new_bag_path, wanted
 from bento_control.bag.recover import recover
 from bento_control.bag.writer import BagWriter
-from bento_control.node_common import STEP_QOS, diagnostic_array, joint_array, stamp_ns
-from bento_sim.bench_node import StepController
+from bento_control.ros.common import STEP_QOS, diagnostic_array, joint_array, stamp_ns
+from bento_control.bench.arm import StepController
 
 from .ros_helpers import DISCOVERY_S, node_process
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-BENTO = [sys.executable, "-m", "bento_control.cli"]
+BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 
 
 # -- the ROS-free core ----------------------------------------------------------------------
@@ -76,7 +77,7 @@ def test_losses_are_counted_and_written_into_the_metadata(tmp_path):
 
 # -- the recorder node ------------------------------------------------------------------------
 def recorder(tmp_path, name="bag", **params):
-    return node_process("bento_control.recorder_node", {"path": str(tmp_path / name), **params},
+    return node_process("bento_control.bag.ros.recorder_node", {"path": str(tmp_path / name), **params},
                         tmp_path, f"recorder-{name}")
 
 
@@ -219,7 +220,7 @@ def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, 
         with recorder(tmp_path, "sim", use_sim_time=True, progress_period=0.05) as (rec, rec_log):
             ros.spin_until(lambda: ctl.pub.get_subscription_count() >= 1, DISCOVERY_S,
                            "the recorder's command subscription")
-            with node_process("bento_sim.node", {"lockstep": True, "expected_subscribers": 2,
+            with node_process("bento_control.ros.arm_node", {"lockstep": True, "expected_subscribers": 2,
                                                  "recorder_lag_steps": lag}, tmp_path, "arm"):
                 ros.spin_until(lambda: len(ctl.stamps) >= 100, 60.0, "100 lockstep steps")
                 rec.send_signal(signal.SIGSTOP)
@@ -347,7 +348,7 @@ def test_play_of_a_missing_bag_is_a_one_line_error(tmp_path):
 
 def test_bag_bench_reports_its_keys():
     with domains.claim() as second_domain:  # its own publishers, in a domain nobody else uses
-        r = subprocess.run([sys.executable, "-m", "bento_control.bag.bench", "--json", "--rates",
+        r = subprocess.run([sys.executable, "-m", "bento_control.bench.bag", "--json", "--rates",
                             "500", "--duration", "1", "--normal-duration", "2", "--publishers",
                             "2", "--domain-id", str(second_domain.domain_id)],
                            capture_output=True, text=True, timeout=180)

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from bento_sim.session import learn_and_unlearn, run
+from bento_control.engine.loop import learn_and_unlearn, run
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,7 @@ def test_feedback_off_means_no_vibration():
 
 def test_bento_session_command(tmp_path):
     png = tmp_path / "p.png"
-    out = subprocess.run([sys.executable, "-m", "bento_control.cli", "session", "--task",
+    out = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "session", "--task",
                           "experiment2", "--method", "adaptive", "--seconds", "20", "--seeds",
                           "1-2", "--json", "--plot", str(png)], capture_output=True, text=True,
                          timeout=300)

@@ -1,8 +1,8 @@
 """Switching list presentation, events, and sequence segmentation (paper II.E)."""
 import pytest
 
-from bento_control.sequences import SequenceTracker
-from bento_control.switching import STATIC_ORDER, SwitchingList
+from bento_learning.sequences import SequenceTracker
+from bento_control.core.switching import STATIC_ORDER, SwitchingList
 
 
 def test_static_list_needs_four_presses_from_shoulder_to_gripper_and_wraps():
@@ -110,7 +110,7 @@ def test_static_order_is_the_papers():
 
 
 def test_step_inputs_wait_for_current_and_previous_and_can_start_later():
-    from bento_control.lockstep import StepInputs
+    from bento_control.graph.lockstep import StepInputs
     s = StepInputs(["joints"], ["state"], dt_ns=10)
     s.put("joints", 0, "j0")
     assert s.pop_ready() == (0, {"joints": "j0", "state": None})  # first step: no previous
@@ -126,7 +126,7 @@ def test_step_inputs_wait_for_current_and_previous_and_can_start_later():
 
 
 def test_step_inputs_feed_returns_completed_steps_and_stall_names_what_is_missing():
-    from bento_control.lockstep import StepInputs
+    from bento_control.graph.lockstep import StepInputs
     s = StepInputs(["joints"], ["state"], dt_ns=10)
     assert s.stall(0.0) is None  # nothing started yet
     assert s.feed("joints", 0, "j0") == [(0, {"joints": "j0", "state": None})]

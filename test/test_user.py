@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from bento_sim.arm import JOINTS
-from bento_sim.session import run
+from bento_control.engine.loop import run
 from bento_sim.user import Perception, SimUser, UserParams
 
 NO_ERRORS = replace(UserParams(), extra_press_p=0.0)

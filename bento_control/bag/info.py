@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import datetime as dt
 
-from .reader import Bag
+from bento_control.bag.reader import Bag
 
 
 def _size(n: int) -> str:

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 
-from .errors import BagError
-from .reader import Bag
+from bento_control.bag.errors import BagError
+from bento_control.bag.reader import Bag
 
 NS_PER_S = 1_000_000_000
 

@@ -17,8 +17,8 @@ import yaml
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from . import qos
-from .errors import BagError
+from bento_control.bag import qos
+from bento_control.bag.errors import BagError
 
 
 @dataclass

@@ -16,8 +16,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from .errors import BagError
-from .writer import BagWriter
+from bento_control.bag.errors import BagError
+from bento_control.bag.writer import BagWriter
 
 _LABEL = re.compile(r"^[A-Za-z0-9_.-]+$")
 

@@ -18,9 +18,9 @@ from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from . import qos
-from .errors import BagError
-from .writer import BagWriter
+from bento_control.bag import qos
+from bento_control.bag.errors import BagError
+from bento_control.bag.writer import BagWriter
 
 
 def recover(path: str | os.PathLike, compression: str = "zstd") -> tuple[Path, int]:

@@ -17,8 +17,8 @@ from typing import Any
 
 from mcap.writer import CompressionType, Writer
 
-from . import msgdef, qos
-from .errors import BagError
+from bento_control.bag import msgdef, qos
+from bento_control.bag.errors import BagError
 
 LIBRARY = "bento_switching bag writer (rosbag2_storage_mcap layout)"
 VERSION = 9

@@ -1,0 +1,256 @@
+"""Recorder node ``recorder``: every ``/bento`` topic and ``/diagnostics`` into a session bag.
+
+Topics:
+    (every /bento/... topic, /diagnostics)  in   raw CDR, whatever the type; topics that
+                                                 appear later are picked up (discovery every
+                                                 ``discovery_period`` s)
+    /clock                                  in   sim time for the log times (not recorded)
+    /bento/recorder/progress                out  rosgraph_msgs/Clock: the sim time the
+                                                 recorder has caught up with (lockstep only)
+
+Parameters: ``bag_dir`` (root, default ``bags``), ``label`` (bag name suffix), ``path``
+(an exact bag directory instead), ``compression`` (zstd|lz4|none), ``prefixes``,
+``topics`` (more exact names), ``exclude``, ``depth`` (subscription history),
+``discovery_period`` (s), ``flush_period`` (s), ``metadata`` (``key=value`` strings for
+the bag's custom_data), ``use_sim_time``.
+
+No message is deserialised: subscriptions are ``raw``; log time is the receive time on the
+node's clock (the last /clock in sim time), publish time the publisher's source timestamp.
+A lockstep arm can wait for ``/bento/recorder/progress`` (its ``recorder_lag_steps``), so a
+fast simulated session slows down rather than lose messages.
+"""
+from __future__ import annotations
+
+import functools
+import time
+
+import rclpy
+import rclpy.logging
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from bento_control.bag import qos as bag_qos
+from bento_control.bag.errors import BagError
+from bento_control.bag.msgdef import message_class, schema_text
+from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS,
+                                       SessionRecorder, new_bag_path, wanted)
+from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, set_stamp
+from bento_control.graph.topics import RECORDER_PROGRESS
+
+
+def offered_profile(q) -> dict:
+    """An endpoint's rclpy QoS profile in rosbag2's v9 form."""
+    return bag_qos.profile_dict(
+        q.history.name.lower(), q.depth, q.reliability.name.lower(), q.durability.name.lower(),
+        q.deadline.nanoseconds, q.lifespan.nanoseconds, q.liveliness.name.lower(),
+        q.liveliness_lease_duration.nanoseconds, q.avoid_ros_namespace_conventions)
+
+
+def subscription_qos(offered: list, depth: int) -> QoSProfile:
+    """Reliable unless every publisher is best effort; transient-local if every one is."""
+    best_effort = all(q.reliability == ReliabilityPolicy.BEST_EFFORT for q in offered)
+    latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.BEST_EFFORT if best_effort
+                      else ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+class RecorderNode(Node):
+    """Thin adapter: raw subscriptions -> :class:`SessionRecorder`."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder")
+        p = {name: self.declare_parameter(name, default).value for name, default in (
+            ("bag_dir", "bags"), ("label", "session"), ("path", ""), ("compression", "zstd"),
+            ("prefixes", DEFAULT_PREFIXES), ("topics", DEFAULT_TOPICS),
+            ("exclude", DEFAULT_EXCLUDE),
+            ("depth", 10000), ("discovery_period", 0.2), ("flush_period", 1.0),
+            ("progress_period", 0.25), ("metadata", [""]))}
+        self.p = p
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        custom = dict(kv.split("=", 1) for kv in p["metadata"] if "=" in kv)
+        try:
+            path = p["path"] or new_bag_path(p["bag_dir"], p["label"])
+            self.recorder = SessionRecorder(path, "sim_time" if self.sim_time else "system_time",
+                                            p["compression"], p["flush_period"], custom)
+        except BagError as err:
+            raise NodeFailure(str(err)) from err
+        self.subs: dict[str, object] = {}
+        self.skipped: set[str] = set()
+        self.clock_ns = 0
+        self.clock_sub = (self.create_subscription(Clock, "/clock", self.on_clock, STEP_QOS)
+                          if self.sim_time else None)
+        self.progress_pub = (self.create_publisher(Clock, RECORDER_PROGRESS, STEP_QOS)
+                             if self.sim_time else None)
+        self._progress_ns = -1
+        self.pump = _RecorderPump(self)
+        self.get_logger().info(f"recording to {self.recorder.path}")
+        self.discover()
+
+    def discover(self) -> None:
+        """Subscribe every wanted topic that has a publisher and is not subscribed yet."""
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs:
+                if self.subs[topic].get_publisher_count() > 1:
+                    self.recorder.untrack_sequence(topic)
+                continue
+            if topic in self.skipped or not wanted(topic, self.p["prefixes"], self.p["topics"],
+                                                   self.p["exclude"]):
+                continue
+            offered = [e.qos_profile for e in self.get_publishers_info_by_topic(topic)]
+            if not offered:
+                continue  # only subscribers so far: the QoS to record with is not known yet
+            try:
+                if len(types) > 1:
+                    raise BagError(f"several types {types}")
+                cls = message_class(types[0])
+                schema_text(types[0])
+            except BagError as err:
+                self.skipped.add(topic)
+                self.get_logger().error(f"not recording {topic}: {err}")
+                continue
+            self.recorder.add_topic(topic, types[0], [offered_profile(q) for q in offered])
+            callbacks = SubscriptionEventCallbacks(
+                message_lost=lambda info, t=topic: self.recorder.message_lost(t, info.total_count_change))
+            self.subs[topic] = self.create_subscription(
+                cls, topic, functools.partial(self.on_message, topic), subscription_qos(offered, self.p["depth"]),
+                raw=True, event_callbacks=callbacks)
+            if len(offered) > 1:
+                self.recorder.untrack_sequence(topic)
+            self.get_logger().info(f"recording {topic} [{types[0]}]")
+            self.pump.changed = True
+
+    def on_clock(self, msg: Clock) -> None:
+        self.clock_ns = msg.clock.sec * NS_PER_S + msg.clock.nanosec
+
+    def on_message(self, topic: str, data: bytes, info: dict) -> None:
+        log_ns = self.clock_ns if self.sim_time else time.time_ns()
+        self.recorder.write(topic, data, log_ns, info["source_timestamp"],
+                            info.get("publication_sequence_number"))
+
+    def publish_progress(self) -> None:
+        """Tell a lockstep arm how far the bag has caught up (every ``progress_period`` s)."""
+        if self.sim_time and self.clock_ns - self._progress_ns >= self.p["progress_period"] * NS_PER_S:
+            msg = Clock()
+            set_stamp(msg.clock, self.clock_ns)
+            self.progress_pub.publish(msg)
+            self._progress_ns = self.clock_ns
+
+    def destroy_node(self) -> None:
+        path = self.recorder.close()
+        log = rclpy.logging.get_logger("recorder")  # not the node's: rosout may be gone
+        log.info(f"bag closed: {self.recorder.summary()}")
+        if self.recorder.lost:
+            log.error(f"{path}: {self.recorder.lost} messages lost")
+        super().destroy_node()
+
+
+class _RecorderPump:
+    """The recorder's loop: wait on every subscription, take raw messages round-robin (so the
+    sim-time clock advances with the recorded topics), flush, discover, run the executor
+    (whatever path takes a message, the subscription's own callback writes it)."""
+
+    def __init__(self, node: RecorderNode) -> None:
+        self.node, self.changed, self._wait_set = node, True, None
+        self.stop_requested = False
+
+    def _entities(self) -> list:
+        clock = [self.node.clock_sub] if self.node.clock_sub is not None else []
+        return clock + list(self.node.subs.values())
+
+    def pump(self, timeout_s: float) -> int:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        node = self.node
+        if self.changed:
+            self.entities = self._entities()
+            self._wait_set = _rclpy.WaitSet(len(self.entities), 0, 0, 0, 0, 0, node.context.handle)
+            self.changed = False
+        if not self.entities:  # nothing discovered yet: an empty wait set is an error
+            time.sleep(timeout_s)
+            return 0
+        ws = self._wait_set
+        ws.clear_entities()
+        for sub in self.entities:
+            ws.add_subscription(sub.handle)
+        ws.wait(int(timeout_s * NS_PER_S))
+        ready_ptrs = ws.get_ready_entities("subscription")
+        ready = [s for s in self.entities if s.handle.pointer in ready_ptrs]
+        taken, rounds = 0, 0
+        while ready and rounds < 200:  # one message per subscription per round, /clock first;
+            rounds += 1                # at most 200 rounds, so flushing is never starved
+            still = []
+            for sub in ready:
+                got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is None:
+                    continue
+                still.append(sub)
+                taken += 1
+                if sub is node.clock_sub:
+                    sub.callback(got[0])
+                else:
+                    sub.callback(*got)
+            ready = still
+        return taken
+
+    def spin(self, executor, housekeeping_period_s: float = 0.05) -> None:
+        node = self.node
+        next_discovery = 0.0
+        while node.context.ok():
+            if self.stop_requested:
+                # SIGINT/SIGTERM: take what is still queued, then close (nothing lost); at
+                # most 5 s, in case publishers go on publishing
+                deadline = time.monotonic() + 5.0
+                while self.pump(0.1) and time.monotonic() < deadline:
+                    pass
+                return
+            self.pump(housekeeping_period_s)
+            node.publish_progress()
+            now = time.monotonic()
+            node.recorder.maybe_flush(now)
+            if now >= next_discovery:
+                node.discover()
+                executor.spin_once(timeout_sec=0.0)  # lost-message events, parameters
+                next_discovery = now + node.p["discovery_period"]
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point: like the other nodes, but SIGINT/SIGTERM let the recorder drain its
+    subscriptions before it closes the bag (rclpy's own handlers would end it at once)."""
+    import signal
+    import sys
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=sys.argv if args is None else args,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+
+    def request_stop(signum, frame):
+        if node is not None:
+            node.pump.stop_requested = True
+        else:
+            raise KeyboardInterrupt
+    signal.signal(signal.SIGINT, request_stop)
+    signal.signal(signal.SIGTERM, request_stop)
+    try:
+        node = RecorderNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.pump.spin(executor)
+    except KeyboardInterrupt:
+        pass
+    except NodeFailure as err:
+        (node.get_logger() if node else rclpy.logging.get_logger("recorder")).fatal(str(err))
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+if __name__ == "__main__":
+    main()

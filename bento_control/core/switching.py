@@ -1,0 +1,92 @@
+"""The switching list: which joint the single proportional channel drives (ROS-free).
+
+Presentation rule: the first press after motion, or after an automatic switch, freezes an
+order — the joints other than the selected one, in ranking order (without a ranking: the
+static order starting after the selected joint, wrapping), followed by the selected joint
+itself — and later presses walk that frozen order, wrapping, until the selected joint moves.
+So from ``shoulder`` the static list needs 4 presses to reach ``gripper``, and with a
+ranking, correcting an automatic switch back to the previous joint normally costs one press.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence as Seq
+from dataclasses import dataclass
+
+from bento_learning.sequences import SequenceTracker
+from bento_sim.joints import JOINTS
+
+STATIC_ORDER = JOINTS
+
+
+@dataclass(frozen=True)
+class SwitchEvent:
+    """One switch; ``kind`` is 'manual' or 'auto'; ``t`` in s. Each one is an audible cue."""
+
+    kind: str
+    from_joint: str
+    to_joint: str
+    t: float
+
+
+class SwitchingList:
+    """Selected joint, presentation order, events and switching sequences."""
+
+    def __init__(self, joints: Seq[str] = STATIC_ORDER, selected: str | None = None) -> None:
+        self.joints = tuple(joints)
+        if len(set(self.joints)) != len(self.joints) or len(self.joints) < 2:
+            raise ValueError(f"SwitchingList: need >= 2 distinct joints, got {joints}")
+        self.selected = selected if selected is not None else self.joints[0]
+        self._check(self.selected)
+        self.ranking: tuple[str, ...] | None = None
+        self._presentation: tuple[str, ...] | None = None  # frozen until motion / auto switch
+        self._cursor = 0
+        self.events: list[SwitchEvent] = []
+        self.sequences = SequenceTracker()
+
+    def _check(self, joint: str) -> None:
+        if joint not in self.joints:
+            raise ValueError(f"SwitchingList: unknown joint {joint!r} (joints: {', '.join(self.joints)})")
+
+    def set_order(self, ranked: Seq[str]) -> None:
+        """The learner's latest ranking of all joints, descending; used at the next freeze."""
+        ranked = tuple(ranked)
+        if sorted(ranked) != sorted(self.joints):
+            raise ValueError(f"SwitchingList: a ranking must name every joint once, got {ranked}")
+        self.ranking = ranked
+
+    def presentation(self) -> tuple[str, ...]:
+        """The order the next presses would walk (frozen if already frozen)."""
+        if self._presentation is not None:
+            return self._presentation
+        if self.ranking is not None:
+            others = tuple(j for j in self.ranking if j != self.selected)
+        else:
+            i = self.joints.index(self.selected)
+            others = self.joints[i + 1:] + self.joints[:i]
+        return others + (self.selected,)
+
+    def press(self, now: float) -> str:
+        """A manual switch at ``now`` (s); returns the newly selected joint."""
+        if self._presentation is None:
+            self._presentation, self._cursor = self.presentation(), 0
+        target = self._presentation[self._cursor % len(self._presentation)]
+        self._cursor += 1
+        return self._switch("manual", target, now)
+
+    def auto_switch(self, target: str, now: float) -> str:
+        """An automatic switch to ``target``; the next press freezes a new presentation."""
+        self._check(target)
+        self._presentation = None
+        return self._switch("auto", target, now)
+
+    def moved(self, now: float) -> None:
+        """The selected joint is moving: unfreeze; may end the open switching sequence."""
+        self._presentation = None
+        self.sequences.motion(self.selected, True, now)
+
+    def _switch(self, kind: str, target: str, now: float) -> str:
+        event = SwitchEvent(kind, self.selected, target, now)
+        self.events.append(event)
+        self.sequences.switch(kind, self.selected, target, now)
+        self.selected = target
+        return target

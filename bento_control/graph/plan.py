@@ -1,0 +1,198 @@
+"""What a session's graph is (ROS-free): nodes, their parameters, and the session summary.
+
+:func:`plan` turns the ``bento launch`` choices (method, input, clock, seed, duration) into
+:class:`NodeSpec` s: which module runs, with which parameter files and overrides, which
+topics it publishes (the launcher waits for them) and in which order nodes start and stop.
+:func:`summary` computes the session metrics from the controller's counters; ``bento
+evaluate`` computes the same keys from a bag, with the same function.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from bento_control.graph import topics
+from bento_control.paths import config_file
+from bento_sim.joints import MOVE_THRESHOLD
+
+METHODS = ("static", "adaptive", "autonomous", "autonomous-feedback")
+INPUTS = ("sim_user", "gamepad", "emg_lsl", "emg_synthetic")
+SIMULATED_INPUTS = ("sim_user", "emg_synthetic")
+#: start order; stop order is the reverse but with the recorder last
+ORDER = ("recorder", "learner", "predictor", "haptic", "controller", "input", "arm")
+#: nodes off the control path (input -> controller -> arm), started with this niceness
+OFF_CONTROL_PATH, OFF_PATH_NICE = ("recorder", "learner", "predictor", "haptic"), 10
+#: in real time the control path runs under SCHED_FIFO at this priority where permitted
+RT_PRIORITY = 10
+SUMMARY_KEYS = ("manual_switches", "autonomous_switches", "sequences",
+                "manual_switches_per_sequence", "seconds_per_sequence", "time_switching_s",
+                "task_completions", "duration_s")
+
+
+class PlanError(ValueError):
+    """A launch choice that cannot make a graph (one line, for the command line)."""
+
+
+@dataclass
+class NodeSpec:
+    """One node process of the graph."""
+
+    name: str  #: short name (``--nodes``), e.g. ``controller``
+    module: str  #: ``python -m`` module
+    params_files: list[Path]
+    params: dict[str, object]
+    publishes: tuple[str, ...]  #: topics the launcher waits for before the session starts
+    resume_on_restart: bool = False  #: a restart resumes from the node's checkpoint
+    #: niceness added to the process: nodes off the control path (input -> controller ->
+    #: arm) yield the CPU to it, which keeps the command latency low on a busy machine
+    nice: int = 0
+    #: SCHED_FIFO priority of a control-path node in a real-time session (0: normal)
+    rt_priority: int = 0
+
+    def restart_params(self, restarts: int) -> dict[str, object]:
+        """Parameters of the ``restarts``-th restart: learners resume from their checkpoint;
+        a restarted recorder writes a new bag beside the first (``<bag>-part<n+1>``)."""
+        out = self.params | ({"resume": True} if self.resume_on_restart else {})
+        if self.name == "recorder":
+            out["path"] = f"{self.params['path']}-part{restarts + 1}"
+        return out
+
+
+@dataclass
+class Plan:
+    method: str
+    input: str
+    sim_time: bool
+    seed: int
+    duration_s: float
+    nodes: list[NodeSpec] = field(default_factory=list)
+
+    def stop_order(self) -> list[NodeSpec]:
+        """Sources first (arm, input), then the rest; the recorder last, to keep everything."""
+        rest = [n for n in reversed(self.nodes) if n.name != "recorder"]
+        return rest + [n for n in self.nodes if n.name == "recorder"]
+
+
+def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time: bool | None = None,
+         seed: int = 0, duration_s: float = 180.0, bag_path: Path | None = None,
+         record: bool = True, config: Sequence[Path] = (), only: Sequence[str] | None = None,
+         checkpoint_dir: Path | None = None, task: str = "experiment2",
+         recorder_lag_steps: int = 40) -> Plan:
+    """The graph of one session; :class:`PlanError` for an impossible choice."""
+    if method not in METHODS:
+        raise PlanError(f"unknown method {method!r} (methods: {', '.join(METHODS)})")
+    if input not in INPUTS:
+        raise PlanError(f"unknown input {input!r} (inputs: {', '.join(INPUTS)})")
+    sim_time = input in SIMULATED_INPUTS if sim_time is None else sim_time
+    if sim_time and input not in SIMULATED_INPUTS:
+        raise PlanError(f"input {input} is hardware: it runs in real time (--real-time)")
+    if not (duration_s > 0 and math.isfinite(duration_s)):
+        raise PlanError(f"duration must be a finite number of s > 0, got {duration_s}")
+    if seed < 0:
+        raise PlanError(f"seed must be >= 0, got {seed}")
+    if record and bag_path is None:
+        raise PlanError("recording needs a bag path")
+    for f in config:
+        if not Path(f).is_file():
+            raise PlanError(f"config file {f} does not exist")
+    feedback = method == "autonomous-feedback"
+    controller_method = "autonomous" if feedback else method
+    extra = [Path(f) for f in config]
+    clock = {"lockstep": sim_time, "use_sim_time": sim_time}
+    paper = config_file("paper")
+    ckpt = {"checkpoint_dir": str(checkpoint_dir)} if checkpoint_dir else {}
+    lockstep_subscribers = 1  # the controller
+    nodes: list[NodeSpec] = []
+    if record:
+        # the parameters evaluation needs, as the nodes will have them (files in order)
+        move = effective_param([config_file("controller"), *extra], "switching_controller",
+                               "move_threshold", list(MOVE_THRESHOLD))
+        threshold = effective_param([paper, *extra], "switch_predictor", "threshold", 0.3)
+        nodes.append(NodeSpec("recorder", "bento_control.bag.ros.recorder_node", extra, {
+            "path": str(bag_path), "use_sim_time": sim_time,
+            "metadata": [f"method={method}", f"input={input}", f"seed={seed}", f"task={task}",
+                         f"duration_s={duration_s:g}",
+                         f"move_threshold={','.join(str(float(v)) for v in move)}",
+                         f"switch_threshold={float(threshold)}"]}, ()))
+        lockstep_subscribers += 1
+    if method != "static":
+        nodes.append(NodeSpec("learner", "bento_control.ros.learner_node", [paper, *extra],
+                              clock | ckpt, (topics.JOINT_PREDICTIONS, topics.RANKING), True))
+        lockstep_subscribers += 1
+    if controller_method == "autonomous":
+        nodes.append(NodeSpec("predictor", "bento_control.ros.predictor_node", [paper, *extra],
+                              clock | ckpt, (topics.SWITCH_PREDICTION, topics.AUTONOMOUS_SWITCH),
+                              True))
+        lockstep_subscribers += 1
+    if feedback:
+        nodes.append(NodeSpec("haptic", "bento_control.ros.haptic_node", [paper, *extra], clock,
+                              (topics.HAPTIC, topics.VIBRATION)))
+    nodes.append(NodeSpec("controller", "bento_control.ros.controller_node",
+                          [config_file("controller"), *extra],
+                          clock | {"method": controller_method},
+                          (topics.VELOCITY_COMMAND, topics.SWITCHING_STATE, topics.SWITCHING_EVENT)))
+    user = {"source": input, "seed": seed, "task": task, "feedback": feedback} | clock
+    nodes.append(NodeSpec("input", "bento_control.ros.input_node", [config_file("input"), *extra],
+                          user, (topics.USER_COMMAND, topics.EMG_ENVELOPE)))
+    if input in SIMULATED_INPUTS:
+        lockstep_subscribers += 1
+    arm = {"lockstep": sim_time, "seed": seed, "expected_subscribers": lockstep_subscribers}
+    if sim_time:
+        arm |= {"stop_after": float(duration_s),
+                "recorder_lag_steps": recorder_lag_steps if record else 0}
+    nodes.append(NodeSpec("arm", "bento_control.ros.arm_node", [config_file("sim"), *extra], arm,
+                          (topics.JOINT_STATES,)))
+    for n in nodes:
+        n.nice = OFF_PATH_NICE if n.name in OFF_CONTROL_PATH else 0
+        n.rt_priority = 0 if sim_time or n.name in OFF_CONTROL_PATH else RT_PRIORITY
+    if only is not None:
+        names = {n.name for n in nodes}
+        unknown = sorted(set(only) - names)
+        if unknown:
+            raise PlanError(f"--nodes: {', '.join(unknown)} not in this graph "
+                            f"(it has {', '.join(n.name for n in nodes)})")
+        nodes = [n for n in nodes if n.name in only]
+    nodes.sort(key=lambda n: ORDER.index(n.name))
+    return Plan(method, input, sim_time, seed, duration_s, nodes)
+
+
+def effective_param(files: Sequence[Path], node: str, name: str, default):
+    """The value a node gets for ``name`` from ROS parameter files applied in order."""
+    import yaml
+    value = default
+    for f in files:
+        try:
+            data = yaml.safe_load(Path(f).read_text()) or {}
+        except (OSError, yaml.YAMLError) as err:
+            raise PlanError(f"{f}: cannot read the parameter file: {err}") from err
+        params = (data.get(node) or {}).get("ros__parameters") or {} if isinstance(data, dict) else {}
+        value = params.get(name, value)
+    return value
+
+
+def _ratio(a: float, b: float) -> float | None:
+    return a / b if b else None
+
+
+def summary(state: Mapping[str, str], task: Mapping[str, str] | None, duration_s: float) -> dict:
+    """Session metrics (the JSON keys of ``bento launch`` and ``bento evaluate``).
+
+    ``state``: the controller's switching-state key/values of the last step (counters);
+    ``task``: the simulated user's last task report (None without one); s of session time.
+    """
+    manual = int(float(state.get("manual_switches", 0)))
+    auto = int(float(state.get("autonomous_switches", 0)))
+    sequences = int(float(state.get("sequences", 0)))
+    switching = float(state.get("time_switching_s", 0.0))
+    completions = int(task["completions"]) if task and "completions" in task else None
+    out = {"manual_switches": manual, "autonomous_switches": auto, "sequences": sequences,
+           "manual_switches_per_sequence": _ratio(manual, sequences),
+           "seconds_per_sequence": _ratio(switching, sequences),
+           "time_switching_s": round(switching, 3), "task_completions": completions,
+           "duration_s": round(duration_s, 3)}
+    for k in ("manual_switches_per_sequence", "seconds_per_sequence"):
+        if out[k] is not None and math.isfinite(out[k]):
+            out[k] = round(out[k], 4)
+    return out

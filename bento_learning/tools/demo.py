@@ -1,0 +1,73 @@
+"""A short demonstration of both GVF sets learning a scripted switching task.
+
+    python -m bento_learning.tools.demo [--seed S] [--ticks N] [--threshold P]
+
+The stream is :mod:`bento_learning.tools.synthetic` (gripper and shoulder alternating, 20 Hz).
+At the first still step of every switching span it prints what the learners say there:
+the adaptive-switching ranking (the joint predicted to move next) against the joint the
+user really moved next, and the autonomous-switching prediction of the span's start-joint
+GVF against the threshold. Both should improve within a few repetitions.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from bento_learning.tools.bench import GAMMA_TD, paper_learners
+from bento_learning.tools.synthetic import ScriptedTask, questions
+from bento_sim.joints import JOINTS
+
+
+def run(seed: int = 0, n_ticks: int = 3600, threshold: float = 0.3) -> list[dict]:
+    """Learn over the stream; one record per switching span (at its first still step)."""
+    (c11, c13), td, gtd = paper_learners(seed)
+    ticks = list(ScriptedTask(seed).ticks(n_ticks))
+    spans: list[dict] = []
+    prev = ticks[0]
+    x11, x13 = c11.indices(prev.state11), c13.indices(prev.state13)
+    for k, tick in enumerate(ticks[1:], start=1):
+        n11, n13 = c11.indices(tick.state11), c13.indices(tick.state13)
+        z_td, z_gtd, g, rho = questions(prev, tick)
+        td.update(x11, z_td, GAMMA_TD, n11)
+        gtd.update(x13, z_gtd, g, n13, rho)
+        x11, x13 = n11, n13
+        if tick.switching and not prev.switching:
+            joint_pred = td.predict(x11)
+            joint_pred[tick.start_joint] = -np.inf  # the selected joint is not offered first
+            spans.append({"t_s": k * 0.05, "from": JOINTS[tick.start_joint],
+                          "predicted_next": JOINTS[int(np.argmax(joint_pred))],
+                          "switch_prediction": float(gtd.predict(x13)[tick.start_joint])})
+        elif prev.switching and not tick.switching and spans:
+            spans[-1]["actual_next"] = JOINTS[tick.moving]
+        prev = tick
+    for span in spans:
+        span["would_switch"] = span["switch_prediction"] > threshold
+    return [s for s in spans if "actual_next" in s]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="bento demo",
+                                     description=__doc__.split("\n")[0])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--ticks", type=int, default=3600, help="20 Hz steps (default 3600 = 3 min)")
+    parser.add_argument("--threshold", type=float, default=0.3)
+    args = parser.parse_args(argv)
+    spans = run(args.seed, args.ticks, args.threshold)
+    print(f"{'t (s)':>7}  {'from':<9} {'ranked first':<13} {'moved next':<11} "
+          f"{'switch pred':>11}  auto-switch?")
+    for s in spans:
+        mark = "yes" if s["would_switch"] else "no"
+        print(f"{s['t_s']:7.2f}  {s['from']:<9} {s['predicted_next']:<13} {s['actual_next']:<11} "
+              f"{s['switch_prediction']:11.3f}  {mark}")
+    later = spans[len(spans) // 2:]
+    right = sum(s["predicted_next"] == s["actual_next"] for s in later)
+    auto = sum(s["would_switch"] for s in later)
+    print(f"second half of the session ({len(later)} switching spans): ranking right in "
+          f"{right}, switch prediction above {args.threshold} in {auto}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

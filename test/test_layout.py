@@ -1,0 +1,122 @@
+"""The layout's rules: every module imports, rclpy only where a live graph is talked to, the
+three packages import each other without a cycle, modules stay small."""
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("bento_sim", "bento_learning", "bento_control")
+#: The packages from the bottom up: each imports only those before it.
+ORDER = PACKAGES
+#: Folders whose modules may import rclpy (they talk to a live graph); the CLI entry is cli/.
+RCLPY_FOLDERS = {"ros", "launch", "introspect", "bench", "cli"}
+MAX_LINES = 400
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def modules() -> list[Path]:
+    return sorted(p for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")
+                  if p.name != "__main__.py" and "urdf" not in p.parts)
+
+
+def may_import_rclpy(path: Path) -> bool:
+    return bool(RCLPY_FOLDERS & set(path.relative_to(ROOT).parts[1:-1]))
+
+
+def imported(path: Path) -> set[str]:
+    """Every module name an import statement of ``path`` names (absolute imports only)."""
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"{path}: relative import (the layout uses absolute ones)"
+            names.add(node.module)
+    return names
+
+
+def run(script: str) -> str:
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       timeout=300, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+def test_every_module_imports():
+    names = [module_name(p) for p in modules()]
+    assert len(names) > 60
+    out = run("import importlib, json, sys\n"
+              f"failed = {{}}\nfor m in {names!r}:\n"
+              "    try:\n        importlib.import_module(m)\n"
+              "    except Exception as e:\n        failed[m] = repr(e)\n"
+              "print(json.dumps(failed))")
+    assert json.loads(out) == {}
+
+
+def test_rclpy_is_imported_only_where_a_live_graph_is_talked_to():
+    """Import every module outside ros/, launch/, introspect/, bench/, cli/: rclpy is not
+    loaded. (The inverse check, by the source text, names the offending module.)"""
+    pure = [p for p in modules() if not may_import_rclpy(p)]
+    assert {"bento_control.core.controller", "bento_control.graph.plan", "bento_control.bag.writer",
+            "bento_control.evaluation.metrics", "bento_learning.gtd", "bento_sim.arm"} <= \
+        {module_name(p) for p in pure}
+    offenders = [module_name(p) for p in pure
+                 if any(n.split(".")[0] == "rclpy" for n in imported(p))]
+    assert offenders == []
+    out = run("import importlib, sys\n"
+              f"for m in {[module_name(p) for p in pure]!r}: importlib.import_module(m)\n"
+              "print(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy'))")
+    assert out.strip() == "[]"
+
+
+def package_imports() -> dict[str, set[str]]:
+    """package -> the other packages of the three that its modules import."""
+    edges = {pkg: set() for pkg in PACKAGES}
+    for p in modules():
+        pkg = p.relative_to(ROOT).parts[0]
+        edges[pkg] |= {n.split(".")[0] for n in imported(p)} & set(PACKAGES) - {pkg}
+    return edges
+
+
+def test_the_three_packages_import_each_other_without_a_cycle():
+    edges = package_imports()
+    for pkg, deps in edges.items():
+        assert deps <= set(ORDER[:ORDER.index(pkg)]), \
+            f"{pkg} imports {sorted(deps)}: only packages below it ({ORDER}) may be imported"
+    assert edges["bento_sim"] == set()
+
+
+def test_modules_are_small_and_the_top_level_is_a_handful():
+    long = {module_name(p): n for p in modules()
+            if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert long == {}
+    top = [p.name for p in (ROOT / "bento_control").glob("*.py") if p.name != "__init__.py"]
+    assert len(top) <= 6, top
+
+
+@pytest.mark.parametrize("deleted", ["bento_learning/learner_node.py",
+                                     "bento_learning/predictor_node.py",
+                                     "bento_control/graph_cli.py"])
+def test_old_flat_modules_are_gone(deleted):
+    assert not (ROOT / deleted).exists()
+
+
+def test_one_joint_tuple_and_one_move_threshold():
+    from bento_control.core.switching import STATIC_ORDER
+    from bento_learning import state
+    from bento_sim import arm, joints
+    assert STATIC_ORDER is joints.JOINTS and state.JOINTS is joints.JOINTS
+    assert arm.JOINTS is joints.JOINTS
+    literal = repr(joints.JOINTS)[1:-1]
+    threshold = repr(joints.MOVE_THRESHOLD)[1:-1]
+    found = {module_name(p) for p in modules()
+             if literal in p.read_text() or threshold in p.read_text()}
+    assert found == {"bento_sim.joints"}
