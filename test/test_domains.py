@@ -8,7 +8,7 @@ from bento_control.launch import domains
 
 HOLD = """
 import sys
-from bento_control import domains
+from bento_control.launch import domains
 c = domains.claim(sys.argv[1], range(5, 8))
 print(c.domain_id, flush=True)
 sys.stdin.read()  # held until the parent closes our stdin

@@ -1,4 +1,4 @@
-"""bento topic/node (bento_control.introspect.graph_cli): the pure formatting parts in-process, the
+"""bento topic/node (bento_control.introspect): the pure formatting parts in-process, the
 verbs as real CLI processes against a real publisher process in this test's ROS domain."""
 from __future__ import annotations
 
@@ -13,11 +13,17 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
-from bento_control.introspect import graph_cli as g
+from bento_control.introspect import (cli, graph_state, live_graph, names, rates, render,
+                                      verbs)
 from bento_control.launch.procs import ros_env, stop
+
+#: The introspection modules' public names as one namespace (they were one module).
+g = SimpleNamespace(**{k: v for m in (names, render, rates, graph_state, live_graph, verbs, cli)
+                       for k, v in vars(m).items() if not k.startswith("_")})
 
 JOINTS_TOPIC = "/bento/test/joint_states"
 CHATTER_TOPIC = "/bento/test/chatter"
@@ -72,7 +78,7 @@ def _env() -> dict[str, str]:
 
 
 def cli_command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "bento_control.introspect.graph_cli", *args]
+    return [sys.executable, "-m", "bento_control.introspect.cli", *args]
 
 
 def run_cli(*args: str, timeout: float = PROCESS_TIMEOUT) -> subprocess.CompletedProcess:
@@ -303,7 +309,7 @@ import sys, time
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
-from bento_control import topics
+from bento_control.graph import topics
 from bento_control.launch.announce import PLAN_QOS
 from bento_control.ros.common import diagnostic_array
 

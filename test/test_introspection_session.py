@@ -17,10 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from bento_control.launch import session as launch
 from bento_control.graph import topics
 from bento_control.graph.plan import ORDER, plan
-from bento_control.launch.announce import LAUNCH_NODES, NODE_NAMES
+from bento_control.launch.announce import LAUNCH_NODES, NODE_NAMES, plan_contents
 from bento_control.launch.procs import ros_env
 
 from .ros_helpers import alive, children
@@ -42,7 +41,7 @@ def _env() -> dict[str, str]:
 
 def expected() -> dict[str, list[str]]:
     """What the launcher announces for this session (from the plan, as it does)."""
-    return launch.plan_contents(plan(METHOD, sim_time=False, duration_s=DURATION_S,
+    return plan_contents(plan(METHOD, sim_time=False, duration_s=DURATION_S,
                                      bag_path=Path("unused")))
 
 

@@ -15,11 +15,11 @@ import tempfile
 import time
 
 from bento_control.cli.args import OneLineParser, print_result
-from bento_control.launch.session import end_sessions_on_termination, session
+from bento_control.launch.cli import end_sessions_on_termination, run_session
 
 
 def _run(argv: list[str]) -> dict:
-    return session(argv + ["--json"])
+    return run_session(argv + ["--json"])
 
 
 def main(argv: list[str] | None = None) -> int:

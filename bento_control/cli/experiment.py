@@ -18,7 +18,8 @@ import numpy as np
 from bento_control.cli.args import OneLineParser, print_result
 from bento_control.bag.errors import BagError
 from bento_control.graph.plan import METHODS, PlanError
-from bento_control.launch.session import LaunchError, end_sessions_on_termination, session
+from bento_control.launch.cli import end_sessions_on_termination, run_session
+from bento_control.launch.session import LaunchError
 from bento_control.evaluation.stats import Progress, mean_interval
 
 COMPARE_KEYS = ("manual_switches_per_sequence", "autonomous_switches", "seconds_per_sequence",
@@ -32,7 +33,7 @@ def _session(bag_dir: str, domain_id: int | None, **kw) -> dict:
         argv += ["--domain-id", str(domain_id)]
     for k, v in kw.items():
         argv += [f"--{k.replace('_', '-')}", str(v)]
-    return session(argv)
+    return run_session(argv)
 
 
 def trial_orders(trials: int, seed: int) -> list[list[str]]:

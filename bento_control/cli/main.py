@@ -4,10 +4,10 @@
     bento demo ...              show the learners on a scripted task (bento_learning.tools.demo)
     bento session ...           a whole simulated session without ROS (bento_control.cli.session)
     bento bag info|play|recover rosbag2-compatible MCAP bags (bento_control.bag)
-    bento launch ...            the whole graph, recorded and summarised (bento_control.launch.session)
+    bento launch ...            the whole graph, recorded and summarised (bento_control.launch.cli)
     bento evaluate BAG...       metrics and figures from bags (bento_control.cli.evaluate)
     bento experiment ...        the paper's Experiments 1 and 2 (bento_control.cli.experiment)
-    bento topic|node ...        ros2-style introspection of the live graph (bento_control.introspect.graph_cli)
+    bento topic|node ...        ros2-style introspection of the live graph (bento_control.introspect.cli)
     bento bench graph|floor|bag|arm  the graph, its messaging floor, the recorder, the arm
 
 Verbs are imported only when used, so ``bento --help`` is fast and ROS-free.
@@ -24,11 +24,11 @@ VERBS = {
     "bench": ("bento_learning.tools.bench", "time one full learning tick against a dense reference"),
     "demo": ("bento_learning.tools.demo", "show both GVF sets learning a scripted switching task"),
     "bag": ("bento_control.cli.bag", "bag info / play / recover (rosbag2-compatible MCAP)"),
-    "launch": ("bento_control.launch.session", "start, supervise and record the whole graph; print a summary"),
+    "launch": ("bento_control.launch.cli", "start, supervise and record the whole graph; print a summary"),
     "evaluate": ("bento_control.cli.evaluate", "metrics, figures and a re-learning counterfactual from bags"),
     "experiment": ("bento_control.cli.experiment", "the paper's Experiments 1 (unlearning) and 2 (compare), from bags"),
-    "topic": ("bento_control.introspect.graph_cli", "topic list|info|echo|hz on the live graph (like ros2 topic)"),
-    "node": ("bento_control.introspect.graph_cli", "node list|info on the live graph (like ros2 node)"),
+    "topic": ("bento_control.introspect.cli", "topic list|info|echo|hz on the live graph (like ros2 topic)"),
+    "node": ("bento_control.introspect.cli", "node list|info on the live graph (like ros2 node)"),
     "session": ("bento_control.cli.session", "a whole simulated session without ROS (quick studies, figures)"),
 }
 #: ``bento bench WHAT``: the other benchmarks
@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     if ns.verb == "bench" and rest[:1] and rest[0] in BENCHES:  # bento bench graph|floor|bag
         return int(importlib.import_module(BENCHES[rest[0]]).main(rest[1:]) or 0)
     module = importlib.import_module(VERBS[ns.verb][0])
-    run = getattr(module, f"{ns.verb}_main", module.main)  # graph_cli: topic_main, node_main
+    run = getattr(module, f"{ns.verb}_main", module.main)  # introspect.cli: topic_main, node_main
     return int(run(rest) or 0)
 
 

@@ -10,6 +10,9 @@ from dataclasses import dataclass
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from bento_control.graph import topics
+from bento_control.graph.plan import Plan
+
 #: The launcher's own node; it publishes the plan.
 LAUNCHER_NODE = "bento_launch"
 #: The ROS node name of each plan node (each node module names its own node).
@@ -44,3 +47,11 @@ class LaunchPlan:
 
     def __or__(self, other: LaunchPlan) -> LaunchPlan:
         return LaunchPlan(self.nodes | other.nodes, self.topics | other.topics)
+
+
+def plan_contents(graph: Plan) -> dict[str, list[str]]:
+    """What the launcher announces on /bento/launch/plan: the fully qualified names of the
+    plan's nodes and its own, and the topics they publish (``nodes``, ``topics``)."""
+    return {"nodes": sorted({NODE_NAMES[s.name] for s in graph.nodes} | {"/" + LAUNCHER_NODE}),
+            "topics": sorted({t for s in graph.nodes for t in s.publishes}
+                             | {topics.LAUNCH_EVENT, topics.LAUNCH_PLAN})}

@@ -1,0 +1,130 @@
+"""``bento launch``: start the whole graph, supervise it, record it, summarise it.
+
+    bento launch [--config FILE] [--method static|adaptive|autonomous|autonomous-feedback]
+                 [--input sim_user|gamepad|emg_lsl|emg_synthetic] [--duration S]
+                 [--sim-time|--real-time] [--seed N] [--bag-dir DIR] [--label L]
+                 [--no-record] [--domain-id N] [--nodes a,b,...] [--network] [--json]
+
+Plans the session (:mod:`bento_control.graph.plan`), runs it
+(:class:`~bento_control.launch.session.LaunchedSession`), and prints the bag path and a
+summary computed from the controller's live counters.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from pathlib import Path
+
+from bento_control.bag.errors import BagError
+from bento_control.bag.record import new_bag_path
+from bento_control.cli.args import OneLineParser
+from bento_control.graph.plan import INPUTS, METHODS, PlanError, plan
+from bento_control.launch.session import LaunchedSession, LaunchError
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt  # SIGTERM/SIGHUP end a session like Ctrl-C: nodes stopped, bag closed
+
+
+def format_summary(s: dict) -> str:
+    """One screen of the launch summary."""
+    def num(v, fmt):
+        return "-" if v is None else format(v, fmt)
+    lines = [f"session: method {s['method']}, input {s['input']}, seed {s['seed']}, "
+             f"{s['clock'].replace('_', ' ')}, {s['duration_s']:.1f} s",
+             f"  switches:        {s['manual_switches']} manual, {s['autonomous_switches']} automatic",
+             f"  sequences:       {s['sequences']} "
+             f"({num(s['manual_switches_per_sequence'], '.2f')} manual switches and "
+             f"{num(s['seconds_per_sequence'], '.2f')} s each)",
+             f"  time switching:  {s['time_switching_s']:.1f} s",
+             f"  task completions: {num(s['task_completions'], 'd')}"]
+    for topic, values in s["final_predictions"].items():
+        lines.append(f"  final {topic.rsplit('/', 1)[-1]}: " +
+                     ", ".join(f"{k} {v:.3f}" for k, v in values.items()))
+    if s["restarts"]:
+        lines.append(f"  node restarts:   {s['restarts']}")
+    if s["x_realtime"]:
+        lines.append(f"  speed:           {s['x_realtime']:.1f}x real time "
+                     f"({s['wall_s']:.1f} s wall, start-up excluded), graph {s['graph_rss_mb']:.0f} MB")
+    lines.append(f"  bag:             {s['bag'] or '(not recorded)'}")
+    return "\n".join(lines)
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = OneLineParser(prog="bento launch", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", action="append", default=[], metavar="FILE",
+                    help="a ROS parameter file applied after config/*.yaml (repeatable)")
+    ap.add_argument("--method", default="autonomous-feedback", choices=METHODS)
+    ap.add_argument("--input", default="sim_user", choices=INPUTS)
+    ap.add_argument("--task", default="experiment2", choices=("experiment1", "experiment2"),
+                    help="the simulated user's task")
+    ap.add_argument("--duration", type=float, default=180.0, metavar="S",
+                    help="s of session (simulated s in a simulated session); default 180")
+    clock = ap.add_mutually_exclusive_group()
+    clock.add_argument("--sim-time", dest="sim_time", action="store_true", default=None,
+                       help="lockstep on simulated time (default for simulated inputs)")
+    clock.add_argument("--real-time", dest="sim_time", action="store_false",
+                       help="wall clock, 20 Hz (default for hardware inputs)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--bag-dir", default="bags", metavar="DIR")
+    ap.add_argument("--label", default=None, help="bag name suffix (default: the method)")
+    ap.add_argument("--no-record", action="store_true")
+    ap.add_argument("--domain-id", type=int, default=None, metavar="N",
+                    help="ROS_DOMAIN_ID 0..232 (default: inherited)")
+    ap.add_argument("--nodes", default=None, metavar="a,b,...",
+                    help="start only these nodes (recorder, learner, predictor, haptic, "
+                         "controller, input, arm): one graph over two machines")
+    ap.add_argument("--network", action="store_true",
+                    help="let DDS discovery leave this host (two-machine graphs)")
+    ap.add_argument("--json", action="store_true", help="print the summary as one JSON line")
+    return ap
+
+
+def launch(args: argparse.Namespace) -> dict:
+    """Plan and run one session from parsed arguments; returns the summary dict."""
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise PlanError(f"--domain-id must be in 0..232, got {args.domain_id}")
+    label = args.label or args.method
+    session_dir = new_bag_path(args.bag_dir, label)
+    record = not args.no_record
+    only = args.nodes.split(",") if args.nodes else None
+    graph = plan(args.method, args.input, args.sim_time, args.seed, args.duration,
+                 session_dir if record else None, record, [Path(c) for c in args.config], only,
+                 checkpoint_dir=session_dir.with_name(session_dir.name + ".logs") / "checkpoints",
+                 task=args.task)
+    session = LaunchedSession(graph, session_dir, session_dir if record else None,
+                              args.domain_id, args.network, quiet=args.json)
+    return session.run()
+
+
+def end_sessions_on_termination() -> None:
+    """SIGTERM and SIGHUP (a closed terminal, `kill`) end a session like Ctrl-C does."""
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, _interrupt)
+
+
+def run_session(argv: list[str]) -> dict:
+    """Run ``bento launch ARGV --json``-style in this process (for experiments and benches);
+    Ctrl-C stops the session and is re-raised, so no further sessions start."""
+    result = launch(parser().parse_args(argv))
+    if result["interrupted"]:
+        raise KeyboardInterrupt
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    end_sessions_on_termination()
+    try:
+        result = launch(args)
+    except (PlanError, LaunchError, BagError, OSError) as err:
+        print(f"bento launch: {err}", file=sys.stderr)
+        return 1
+    print(json.dumps(result) if args.json else format_summary(result))
+    return 130 if result["interrupted"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

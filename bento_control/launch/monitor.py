@@ -1,0 +1,138 @@
+"""The launcher's own node: it announces the plan, publishes launch events, and watches the
+session.
+
+It announces the plan (the nodes' names and the topics they publish) once on
+/bento/launch/plan, transient local, so that ``bento node list`` and ``bento topic list``
+can wait until all of it is discovered. It keeps the controller's switching state, the
+simulated user's task and the last predictions as raw bytes (the stamp read from them) and
+deserialises them only when read, so that watching a session costs the graph little CPU.
+"""
+from __future__ import annotations
+
+import functools
+import time
+from collections.abc import Iterable, Mapping
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+
+from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, wanted
+from bento_control.graph import topics
+from bento_control.graph.plan import NodeSpec, Plan
+from bento_control.launch.announce import LAUNCHER_NODE, PLAN_QOS, LaunchPlan, plan_contents
+from bento_control.ros.common import (STEP_QOS, SubscriptionPump, cdr_stamp_ns,
+                                      diagnostic_array, key_values)
+
+#: controller counters that the summary adds up over the controller's lifetimes
+COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
+
+
+class Monitor:
+    """The launcher's node in the session's ROS domain (``env["ROS_DOMAIN_ID"]``)."""
+
+    def __init__(self, graph: Plan, env: Mapping[str, str]) -> None:
+        self.state_ns = -1  #: stamp (ns) of the last switching state
+        self.task: dict[str, str] | None = None  #: the simulated user's last task report
+        self.first_state: tuple[float, int] | None = None  #: (monotonic s, stamp ns)
+        self._raw_state: bytes | None = None
+        self._raw_predictions: dict[str, bytes] = {}
+        self._counter_offset: dict[str, float] = {}
+        self.context = rclpy.Context()
+        domain = int(env["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in env else None
+        rclpy.init(args=[], context=self.context,
+                   **({"domain_id": domain} if domain is not None else {}))
+        node = rclpy.create_node(LAUNCHER_NODE, context=self.context)
+        self.node = node
+        self.event_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_EVENT, STEP_QOS)
+        contents = plan_contents(graph)
+        self.plan_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_PLAN, PLAN_QOS)
+        self.plan_pub.publish(diagnostic_array(
+            time.time_ns(), "launch plan",
+            LaunchPlan(frozenset(contents["nodes"]), frozenset(contents["topics"])).key_values()))
+        subs = [node.create_subscription(DiagnosticArray, topics.SWITCHING_STATE,
+                                         self._on_state, STEP_QOS, raw=True),
+                node.create_subscription(DiagnosticArray, topics.USER_TASK, self._on_task,
+                                         STEP_QOS, raw=True)]
+        for topic in (topics.JOINT_PREDICTIONS, topics.SWITCH_PREDICTION):
+            subs.append(node.create_subscription(
+                JointState, topic, functools.partial(self._on_prediction, topic), STEP_QOS,
+                raw=True))
+        self.pump = SubscriptionPump(node, subs)
+
+    def close(self) -> None:
+        """Take what is left (the last steps' counters), then leave the graph."""
+        for _ in range(5):
+            self.pump.pump(0.01)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def event(self, values: Mapping[str, str]) -> None:
+        """Publish a launch event (a node died, restarted) on /bento/launch/event."""
+        self.event_pub.publish(diagnostic_array(time.time_ns(), "launch", dict(values), level=1))
+
+    # -- what the session's nodes publish -------------------------------------------------
+    def _on_state(self, data: bytes) -> None:
+        t = cdr_stamp_ns(data)
+        if self.first_state is None:
+            self.first_state = (time.monotonic(), t)
+        if t >= self.state_ns:
+            self.state_ns, self._raw_state = t, data
+
+    def _on_prediction(self, topic: str, data: bytes) -> None:
+        old = self._raw_predictions.get(topic)
+        if old is None or cdr_stamp_ns(data) >= cdr_stamp_ns(old):
+            self._raw_predictions[topic] = data
+
+    def _on_task(self, data: bytes) -> None:
+        self.task = key_values(deserialize_message(data, DiagnosticArray))
+
+    @property
+    def state(self) -> dict[str, str]:
+        """The controller's last switching state (its live counters)."""
+        if self._raw_state is None:
+            return {}
+        return key_values(deserialize_message(self._raw_state, DiagnosticArray))
+
+    def controller_died(self) -> str:
+        """Keep the dead controller's counters (a restarted one counts from 0); returns the
+        joint it had selected."""
+        state = self.state
+        for k, v in state.items():
+            if k in COUNTERS:
+                self._counter_offset[k] = self._counter_offset.get(k, 0.0) + float(v)
+        self._raw_state = None
+        return state.get("selected", "")
+
+    def counters(self) -> dict[str, str]:
+        """The controller's counters, added up over its lifetimes (real-time restarts)."""
+        out = dict(self.state)
+        for k, v in self._counter_offset.items():
+            out[k] = str(float(out.get(k, 0)) + v)
+        return out
+
+    @property
+    def predictions(self) -> dict[str, dict[str, float]]:
+        """The last joint and switch predictions, by topic."""
+        out = {}
+        for topic, data in self._raw_predictions.items():
+            msg = deserialize_message(data, JointState)
+            out[topic] = {n: round(float(p), 4) for n, p in zip(msg.name, msg.position)}
+        return out
+
+    # -- the graph as this node sees it ---------------------------------------------------
+    def publishers_missing(self, specs: Iterable[NodeSpec]) -> list[str]:
+        """Topics the ``specs`` publish that have no publisher yet."""
+        return [t for s in specs for t in s.publishes if self.node.count_publishers(t) == 0]
+
+    def unrecorded(self, specs: Iterable[NodeSpec], recording: bool) -> list[str]:
+        """Topics the ``specs`` publish that the recorder records but has not subscribed yet.
+        A node stopped before the recorder matched its publisher would leave its topic out
+        of the bag, history and all."""
+        if not recording:
+            return []
+        return [t for s in specs for t in s.publishes
+                if wanted(t, DEFAULT_PREFIXES, DEFAULT_TOPICS, DEFAULT_EXCLUDE)
+                and not any(i.node_name == "recorder"
+                            for i in self.node.get_subscriptions_info_by_topic(t))]
