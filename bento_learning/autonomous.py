@@ -40,12 +40,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bento_learning.sequences import Sequence as SwitchSequence
-from bento_learning.sequences import SequenceTracker
-
 from bento_learning import state as st
 from bento_learning.confidence import UDE
 from bento_learning.gtd import GTDLambda
+from bento_learning.sequences import Sequence as SwitchSequence
+from bento_learning.sequences import SequenceTracker
 from bento_sim.joints import MOVE_THRESHOLD
 
 
@@ -142,7 +141,6 @@ class AutonomousSwitching:
         self._requested = False
         self.skipped = 0
         self.touched: set[int] = set()
-        self.requests = 0
 
     def step(self, k: int, t_prev: float, switches_prev, position, velocity, effort,
              envelopes, selected_prev: str | None = None) -> Decision:
@@ -183,7 +181,6 @@ class AutonomousSwitching:
                    and not self._requested)
         if request:
             self._requested = True
-            self.requests += 1
         return Decision(p, self.ude.value, thresholds, head, float(p[j]), request)
 
     def thresholds(self) -> np.ndarray:

@@ -31,7 +31,6 @@ class CheckpointWriter:
                  on_error: Callable[[str], None] | None = None) -> None:
         self.path, self.features_config, self.period_s = Path(path), dict(features_config), period_s
         self.on_error = on_error or log.error
-        self.written = 0
         self._pending: tuple[checkpoint.Snapshot, dict] | None = None
         self._cv = threading.Condition()
         self._stop = False
@@ -66,7 +65,6 @@ class CheckpointWriter:
     def _write(self, snap, extra) -> None:
         try:
             checkpoint.save(self.path, snap, self.features_config, extra)
-            self.written += 1
         except CheckpointError as err:
             self.on_error(f"checkpoint not written: {err}")
 

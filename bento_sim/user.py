@@ -5,7 +5,8 @@ cue of a switch (the joint that got selected, and that it happened), and, only w
 is on, the vibration level (0..1). Never the predictions. Produces intent: a proportional
 command in [-1, 1] for the selected joint and momentary switch presses.
 
-Model (parameters in ``config/user.yaml``, fixed before any experiment is measured):
+Model (parameters under ``user`` in ``config/input.yaml``, fixed before any experiment is
+measured):
 
 * A task is a list of subgoals ``(joint, action)``: drive a joint to its +/- position limit,
   close the gripper until it grips (load >= ``grasp_force``) or is closed, open it fully.

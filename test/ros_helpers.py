@@ -9,8 +9,8 @@ from pathlib import Path
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
-from bento_control.ros.common import STEP_QOS
 from bento_control.launch.procs import ros_env, start_node, stop
+from bento_control.ros.common import STEP_QOS
 
 #: How long a test waits for discovery or a node's start-up (s): both take up to ~3 s here and
 #: several times that with a second test batch on the same 2 cores; a pass is never slower.

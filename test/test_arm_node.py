@@ -6,11 +6,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from bento_control.ros.common import STEP_QOS, stamp_ns
-from bento_control.paths import config_file
-from bento_sim.arm import JOINTS
 from bento_control.bench.arm import command_msg
+from bento_control.paths import config_file
 from bento_control.ros.arm_node import JOINT_STATES, VELOCITY_COMMAND
+from bento_control.ros.common import STEP_QOS, stamp_ns
+from bento_sim.arm import JOINTS
 
 from .ros_helpers import DISCOVERY_S, RosHarness, node_process
 

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from bento_control.core.emg import (Calibration, CommandEnvelope, EmgProcessor, EmgSettings, Envelope,
-                               SwitchDetector, calibrate, proportional)
+from bento_control.core.emg import (Calibration, CommandEnvelope, EmgProcessor, EmgSettings,
+                                    Envelope, SwitchDetector, calibrate, proportional)
 
 
 def test_envelope_of_a_sine_is_its_mean_absolute_value():

@@ -8,15 +8,15 @@ import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Joy
 
-from bento_control.evaluation import metrics as ev
-from bento_control.graph import topics
 from bento_control.bag.errors import BagError
 from bento_control.bag.qos import profile_dict
 from bento_control.bag.writer import BagWriter
+from bento_control.core.switching import STATIC_ORDER
+from bento_control.evaluation import metrics, recording, relearn
+from bento_control.evaluation.stats import mean_interval
+from bento_control.graph import topics
 from bento_control.graph.plan import summary
 from bento_control.ros.common import diagnostic_array, joint_array
-from bento_control.evaluation.stats import mean_interval
-from bento_control.core.switching import STATIC_ORDER
 
 QOS = [profile_dict("unknown", 0, "reliable", "transient_local")]
 DT = 50_000_000
@@ -64,11 +64,11 @@ def hand_built(path, method="autonomous", switch_offset_ns=0, custom=None):
 
 
 def test_metrics_of_a_hand_built_bag_are_the_hand_computed_ones(tmp_path):
-    s = ev.load(hand_built(tmp_path / "hb"))
-    seqs = ev.sequences(s)
+    s = recording.load(hand_built(tmp_path / "hb"))
+    seqs = metrics.sequences(s)
     assert [(q.start_t, q.end_t, q.manual, q.auto, q.start_joint, q.end_joint) for q in seqs] == [
         (0.15, 0.35, 2, 0, "shoulder", "wrist_rotation"), (0.4, 0.45, 0, 1, "wrist_rotation", "gripper")]
-    m = ev.metrics(s)
+    m = metrics.metrics(s)
     assert m["manual_switches"] == 2 and m["autonomous_switches"] == 1 and m["sequences"] == 2
     assert m["manual_switches_per_sequence"] == 1.0
     assert m["time_switching_s"] == pytest.approx(0.25)
@@ -79,8 +79,8 @@ def test_metrics_of_a_hand_built_bag_are_the_hand_computed_ones(tmp_path):
 
 
 def test_real_time_switches_between_joint_states_are_still_counted(tmp_path):
-    s = ev.load(hand_built(tmp_path / "rt", switch_offset_ns=20_000_000))  # 20 ms after
-    seqs = ev.sequences(s)
+    s = recording.load(hand_built(tmp_path / "rt", switch_offset_ns=20_000_000))  # 20 ms after
+    seqs = metrics.sequences(s)
     assert [(q.start_t, q.end_t, q.manual, q.auto) for q in seqs] == [
         (0.17, 0.35, 2, 0), (0.42, 0.45, 0, 1)]
 
@@ -88,10 +88,10 @@ def test_real_time_switches_between_joint_states_are_still_counted(tmp_path):
 def test_the_thresholds_the_session_ran_with_are_used(tmp_path):
     """A session launched with other motion thresholds (recorded in custom_data by the
     launcher) is segmented with those: at 2 rad/s nothing here counts as motion."""
-    s = ev.load(hand_built(tmp_path / "t", custom={"move_threshold": "2,2,2,2,2",
+    s = recording.load(hand_built(tmp_path / "t", custom={"move_threshold": "2,2,2,2,2",
                                                    "switch_threshold": "0.5"}))
     assert list(s.move_threshold) == [2.0] * 5 and s.switch_threshold == 0.5
-    assert ev.sequences(s) == [] and ev.metrics(s)["sequences"] == 0
+    assert metrics.sequences(s) == [] and metrics.metrics(s)["sequences"] == 0
 
 
 def test_summary_of_the_controller_counters_uses_the_same_keys():
@@ -104,17 +104,17 @@ def test_summary_of_the_controller_counters_uses_the_same_keys():
 
 
 def test_presses_follow_the_presentation_rule():
-    assert ev.presses(["shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper"],
+    assert relearn.presses(["shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper"],
                       "shoulder", "gripper") == 4
-    assert ev.presses(["gripper", "elbow", "shoulder", "wrist_rotation", "wrist_flexion"],
+    assert relearn.presses(["gripper", "elbow", "shoulder", "wrist_rotation", "wrist_flexion"],
                       "shoulder", "gripper") == 1
-    assert ev.presses(list(STATIC_ORDER), "elbow", "elbow") == 0
-    assert ev.static_order_from("gripper") == list(STATIC_ORDER[:4])
+    assert relearn.presses(list(STATIC_ORDER), "elbow", "elbow") == 0
+    assert relearn.static_order_from("gripper") == list(STATIC_ORDER[:4])
 
 
 def test_relearn_reports_every_sequence(tmp_path):
-    s = ev.load(hand_built(tmp_path / "hb"))
-    out = ev.relearn(s, {"alpha": 0.1})
+    s = recording.load(hand_built(tmp_path / "hb"))
+    out = relearn.relearn(s, {"alpha": 0.1})
     rows = out["sequences"]
     assert [(r["from"], r["to"], r["made"], r["static"]) for r in rows] == [
         ("shoulder", "wrist_rotation", 2, 2), ("wrist_rotation", "gripper", 1, 2)]
@@ -124,16 +124,16 @@ def test_relearn_reports_every_sequence(tmp_path):
 
 def test_visits_and_unlearning_from_positions(tmp_path):
     """The shoulder rests at the right end (-1.2 rad) twice, then the left end once."""
-    s = ev.load(hand_built(tmp_path / "hb"))
+    s = recording.load(hand_built(tmp_path / "hb"))
     s.position[:, 0] = [-1.2, -1.2, -1.2, 0.0, -1.2, -1.2, 0.0, 1.2, 1.2, 1.2]
     s.velocity[:] = 0.0
     s.switches = [(0.05, "manual", "shoulder", "elbow")]
-    vs = ev.visits(s)
+    vs = metrics.visits(s)
     assert [(v.side, v.start_t, v.end_t) for v in vs] == [
         ("right", 0.0, 0.1), ("right", 0.2, 0.25), ("left", 0.35, 0.45)]
     assert vs[0].prediction == pytest.approx(0.0)  # before the visit's switch at 0.05
     assert vs[1].prediction == pytest.approx(0.5) and vs[2].prediction == pytest.approx(0.9)
-    out = ev.unlearning(s)
+    out = metrics.unlearning(s)
     assert out["visits_to_learn_by_side"] == {"left": 0, "right": 1}
     assert out["visits_to_learn"] == 1 and out["first_auto_switch_s"] is None
 
@@ -175,4 +175,4 @@ def test_evaluate_bad_input_is_one_line(tmp_path):
         assert r.returncode == 1 and message in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
     with pytest.raises(BagError, match="not a switching session"):
-        ev.load(tmp_path / "other")
+        recording.load(tmp_path / "other")

@@ -4,8 +4,8 @@ import struct
 
 import pytest
 
-from bento_control.devices.gamepad import (ABS_Y, BTN_B, EV_ABS, EV_KEY, EVENT, DeviceLost, GamepadReader,
-                                   event_bytes)
+from bento_control.devices.gamepad import (ABS_Y, BTN_B, EV_ABS, EV_KEY, EVENT, DeviceLost,
+                                           GamepadReader, event_bytes)
 
 
 def test_input_event_is_the_24_byte_linux_record():

@@ -17,8 +17,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from bento_control.introspect import (cli, graph_state, live_graph, names, rates, render,
-                                      verbs)
+from bento_control.introspect import cli, graph_state, live_graph, names, rates, render, verbs
 from bento_control.launch.procs import ros_env, stop
 
 #: The introspection modules' public names as one namespace (they were one module).
@@ -415,8 +414,8 @@ def test_yaml_strings_bytes_and_nested_sequences():
 
 
 def test_yaml_fixed_arrays_and_truncation():
-    from std_msgs.msg import Float64MultiArray, UInt8MultiArray
     from geometry_msgs.msg import PoseWithCovariance  # float64[36] (a numpy array)
+    from std_msgs.msg import Float64MultiArray, UInt8MultiArray
     cov = g.message_to_plain(PoseWithCovariance())["covariance"]
     assert cov == [0.0] * 36 and all(type(v) is float for v in cov)
     long = g.message_to_plain(Float64MultiArray(data=list(range(200))), truncate_length=128)
@@ -471,8 +470,11 @@ def test_rate_stats_report_like_ros2_hz():
 
 
 def test_echo_qos_matches_the_publishers():
+    from rclpy.qos import DurabilityPolicy as D
+    from rclpy.qos import QoSProfile
+    from rclpy.qos import ReliabilityPolicy as R
+
     from bento_control.ros.common import STEP_QOS
-    from rclpy.qos import (DurabilityPolicy as D, QoSProfile, ReliabilityPolicy as R)
     volatile_best_effort = QoSProfile(depth=1, reliability=R.BEST_EFFORT)
     qos = g.echo_qos([STEP_QOS])
     assert (qos.reliability, qos.durability) == (R.RELIABLE, D.TRANSIENT_LOCAL)
@@ -490,8 +492,8 @@ def test_the_cli_node_is_hidden():
     assert g.split_node_name("/node") == ("node", "/")
 
 
-class _FakeGraph(g.Graph):
-    """Graph.wait_for on a fake clock that each poll (spin_once) moves on by POLL_S; no
+class _FakeGraph(g.LiveGraph):
+    """LiveGraph.wait_for on a fake clock that each poll (spin_once) moves on by POLL_S; no
     rclpy. ``answers``: (from time s, answer) in time order, the answer until the next."""
 
     def __init__(self, answers):

@@ -8,17 +8,14 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState, Joy
 
-from bento_control.graph import topics
 from bento_control.devices.gamepad import ABS_Y, BTN_B, EV_ABS, EV_KEY, event_bytes
-from bento_control.ros.input_node import joy
 from bento_control.devices.lsl import pylsl  # sets LSLAPICFG to the host-local config first
-from bento_control.ros.common import STEP_QOS, key_values, stamp_ns
+from bento_control.graph import topics
 from bento_control.paths import config_file
+from bento_control.ros.common import STEP_QOS, key_values, stamp_ns
+from bento_control.ros.input_node import joy
 
 from .ros_helpers import DISCOVERY_S, node_process
-
-
-
 
 
 def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect, tmp_path):

@@ -15,9 +15,10 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from bento_control.evaluation import metrics as ev
-from bento_control.graph import topics
 from bento_control.bag.reader import open_bag
+from bento_control.evaluation import metrics as evaluation_metrics
+from bento_control.evaluation import recording
+from bento_control.graph import topics
 from bento_control.ros.common import STEP_QOS
 from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
@@ -64,7 +65,7 @@ def test_a_launched_session_is_recorded_and_evaluates_as_it_summarised(two_sessi
     steps = 30 * 20 + 1
     for topic in (topics.JOINT_STATES, topics.SWITCHING_STATE, topics.VIBRATION):
         assert bag.topics[topic].count == steps, topic  # every step, nothing lost
-    metrics = ev.metrics(ev.load(summary["bag"]))
+    metrics = evaluation_metrics.metrics(recording.load(summary["bag"]))
     for key in ("manual_switches", "autonomous_switches", "sequences", "task_completions",
                 "manual_switches_per_sequence", "seconds_per_sequence", "duration_s"):
         assert metrics[key] == pytest.approx(summary[key], abs=1e-3), key
@@ -72,8 +73,8 @@ def test_a_launched_session_is_recorded_and_evaluates_as_it_summarised(two_sessi
     assert summary["manual_switches"] > 5 and summary["task_completions"] >= 1
     assert summary["duration_s"] == 30.0 and summary["restarts"] == 0
     # the controller's own sequence events agree with the sequences rebuilt from the bag
-    s = ev.load(summary["bag"])
-    assert len(s.recorded_sequences) == len(ev.sequences(s))
+    s = recording.load(summary["bag"])
+    assert len(s.recorded_sequences) == len(evaluation_metrics.sequences(s))
 
 
 def test_every_recorded_message_decodes_in_rosbags_and_mcap_ros2(two_sessions):
@@ -88,7 +89,7 @@ def test_every_recorded_message_decodes_in_rosbags_and_mcap_ros2(two_sessions):
 def test_the_same_seed_gives_the_same_session(two_sessions):
     a, b = ({k: v for k, v in s.items() if k not in MACHINE} for s in two_sessions)
     assert a == b
-    sa, sb = (ev.load(s["bag"]) for s in two_sessions)
+    sa, sb = (recording.load(s["bag"]) for s in two_sessions)
     assert sa.switches == sb.switches and len(sa.switches) > 5
     assert (sa.position == sb.position).all()
 
@@ -133,11 +134,11 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     assert summary["restarts"] == 2
     # the control path ran under SCHED_FIFO where this machine permits it, and says so
     assert summary["realtime_scheduling"] is fifo_permitted()
-    s = ev.load(summary["bag"])
+    s = recording.load(summary["bag"])
     restarted = [e for e in s.launch_events if e["event"] == "restarted"]
     assert [e["node"] for e in restarted] == ["controller", "learner"]
     # the summary adds up both controller lifetimes' counters, as the bag does
-    assert abs(summary["manual_switches"] - ev.metrics(s)["manual_switches"]) <= 1
+    assert abs(summary["manual_switches"] - evaluation_metrics.metrics(s)["manual_switches"]) <= 1
     # from the bag: joint_states (stamped when the arm published them) after the watchdog
     # ran out and before the restarted controller's first command was stamped (its stamp is
     # the user command's, earlier than the arm's receipt; the recorder's log time can be
@@ -155,7 +156,7 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
              if any(abs(x) >= 0.005 for x in v)]
     assert not moved, f"the arm kept moving (s after the kill, velocities): {moved[:5]}"
     # the restarted controller goes on with the joint the user had selected
-    states = [(m.header.stamp.sec * 1e9 + m.header.stamp.nanosec, ev.key_values(m)["selected"])
+    states = [(m.header.stamp.sec * 1e9 + m.header.stamp.nanosec, recording.key_values(m)["selected"])
               for _, m, _ in bag.decoded([topics.SWITCHING_STATE])]
     before = [sel for t, sel in states if t < killed_ns][-1]
     after = [sel for t, sel in states if t > killed_ns][0]
@@ -167,7 +168,7 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     assert f"(step at {extra['t_ns']} ns)" in (logs / "learner.log").read_text()
     assert np.abs(resumed.weights).max() > 0
     learner_back = max(log for _, m, log in bag.decoded([topics.LAUNCH_EVENT])
-                       if ev.key_values(m).get("event") == "restarted")
+                       if recording.key_values(m).get("event") == "restarted")
     assert any(log > learner_back for _, _, log in bag.decoded([topics.JOINT_PREDICTIONS]))
 
 

@@ -7,13 +7,13 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState, Joy, JoyFeedback, JoyFeedbackArray
 
-from bento_control.graph import topics
 from bento_control.core.haptic import HapticMapper, HapticSettings, parse_line, serial_line
-from bento_control.ros.common import STEP_QOS, diagnostic_array, key_values, stamp_ns
-from bento_control.paths import config_file
 from bento_control.core.switching import STATIC_ORDER
-from bento_learning.adaptive import AdaptiveSwitching
+from bento_control.graph import topics
+from bento_control.paths import config_file
+from bento_control.ros.common import STEP_QOS, diagnostic_array, key_values, stamp_ns
 from bento_control.ros.learning_nodes import named_array
+from bento_learning.adaptive import AdaptiveSwitching
 
 from .ros_helpers import DISCOVERY_S, learner_checkpoint_t_ns, node_process
 

@@ -18,16 +18,16 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, Joy
 from std_msgs.msg import String
 
-from bento_control.launch import domains
-from bento_control.graph import topics
 from bento_control.bag.errors import BagError
 from bento_control.bag.qos import profile_dict
 from bento_control.bag.reader import open_bag
-from bento_control.bag.record import SessionRecorder, new_bag_path, wanted
+from bento_control.bag.record import Recorder, new_bag_path, wanted
 from bento_control.bag.recover import recover
 from bento_control.bag.writer import BagWriter
-from bento_control.ros.common import STEP_QOS, diagnostic_array, joint_array, stamp_ns
 from bento_control.bench.arm import StepController
+from bento_control.graph import topics
+from bento_control.launch import domains
+from bento_control.ros.common import STEP_QOS, diagnostic_array, joint_array, stamp_ns
 
 from .ros_helpers import DISCOVERY_S, node_process
 
@@ -55,7 +55,7 @@ def test_which_topics_are_recorded():
 
 def test_losses_are_counted_and_written_into_the_metadata(tmp_path):
     qos = [profile_dict("keep_last", 10, "reliable", "volatile")]
-    with SessionRecorder(tmp_path / "b", "system_time", flush_period_s=1.0) as rec:
+    with Recorder(tmp_path / "b", "system_time", flush_period_s=1.0) as rec:
         rec.add_topic("/a", "std_msgs/msg/String", qos)
         rec.add_topic("/b", "std_msgs/msg/String", qos)
         data = serialize_message(String(data="x"))
@@ -72,7 +72,7 @@ def test_losses_are_counted_and_written_into_the_metadata(tmp_path):
     assert bag.custom_data["messages_lost"] == "5" and bag.custom_data["clock"] == "system_time"
     assert bag.custom_data["messages_lost_by_topic"] == "/a=2,/b=3"
     with pytest.raises(BagError, match="clock"):
-        SessionRecorder(tmp_path / "c", "wall")
+        Recorder(tmp_path / "c", "wall")
 
 
 # -- the recorder node ------------------------------------------------------------------------

@@ -1,8 +1,8 @@
 """Switching list presentation, events, and sequence segmentation (paper II.E)."""
 import pytest
 
-from bento_learning.sequences import SequenceTracker
 from bento_control.core.switching import STATIC_ORDER, SwitchingList
+from bento_learning.sequences import SequenceTracker
 
 
 def test_static_list_needs_four_presses_from_shoulder_to_gripper_and_wraps():

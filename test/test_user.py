@@ -4,8 +4,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bento_sim.arm import JOINTS
 from bento_control.engine.loop import run
+from bento_sim.arm import JOINTS
 from bento_sim.user import Perception, SimUser, UserParams
 
 NO_ERRORS = replace(UserParams(), extra_press_p=0.0)

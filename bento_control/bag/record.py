@@ -1,6 +1,6 @@
 """Recording a session (ROS-free core of the recorder node): naming, flushing, loss counting.
 
-:class:`SessionRecorder` wraps a :class:`~.writer.BagWriter`: it registers topics as the
+:class:`Recorder` wraps a :class:`~.writer.BagWriter`: it registers topics as the
 recorder discovers them, writes raw CDR messages with their receive (log) and source
 (publish) times, flushes at least once a second so a killed recorder loses at most that,
 and counts every message it could not keep — gaps in a publisher's sequence numbers and
@@ -48,7 +48,7 @@ def wanted(topic: str, prefixes: Sequence[str], extra: Sequence[str],
     return topic in extra or any(topic.startswith(p) for p in prefixes)
 
 
-class SessionRecorder:
+class Recorder:
     """One session's bag. Use as a context manager.
 
     Args:
@@ -136,7 +136,7 @@ class SessionRecorder:
                     f"{t}={n}" for t, n in self.lost_by_topic().items())
         return self.writer.close()
 
-    def __enter__(self) -> SessionRecorder:
+    def __enter__(self) -> Recorder:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -18,9 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from bento_control.launch.procs import cpu_s, node_command, ros_env, stop
-
 from bento_control.bag.reader import open_bag
+from bento_control.launch.procs import cpu_s, node_command, ros_env, stop
 
 NORMAL_RATE = 12 * 20.0  # msg/s: the graph's per-step topics at 20 Hz
 

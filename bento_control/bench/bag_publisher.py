@@ -18,7 +18,6 @@ from bento_control.ros.common import STEP_QOS, joint_array
 from bento_sim.joints import JOINTS
 
 
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m bento_control.bench.bag_publisher")
     ap.add_argument("--name", default="p0")

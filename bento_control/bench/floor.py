@@ -21,10 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from bento_sim.joints import JOINTS
-
-from bento_control.graph import topics
 from bento_control.cli.args import OneLineParser, print_result
+from bento_control.graph import topics
+from bento_sim.joints import JOINTS
 
 DT_NS = 50_000_000
 # role: (current inputs, previous inputs, outputs); inputs and outputs are (topic, type)
@@ -84,6 +83,7 @@ def _types() -> dict[str, type]:
 def message(kind: str, t_ns: int):
     """A message of the shape the real node publishes (5 joints; 16 key/values), at t_ns."""
     from sensor_msgs.msg import JoyFeedback
+
     from bento_control.ros.common import diagnostic_array, joint_array, set_stamp
     m = _types()[kind]
     if kind == "JointState":

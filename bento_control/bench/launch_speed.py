@@ -35,13 +35,13 @@ def main(argv: list[str] | None = None) -> int:
         base = ["--bag-dir", tmp, *dom]
         rec = _run(base + ["--duration", str(args.duration), "--label", "bench"])
         t0 = time.perf_counter()
-        from bento_control.evaluation import metrics as ev
-        ev.metrics(ev.load(rec["bag"]))
+        from bento_control.evaluation import metrics, recording
+        metrics.metrics(recording.load(rec["bag"]))
         evaluate_s = time.perf_counter() - t0
         plain = _run(base + ["--duration", str(args.duration), "--no-record"])
         rt = _run(base + ["--duration", str(args.real_time_duration), "--real-time", "--label", "rt"])
-        diag = [kv for topic, msg, _ in ev.open_bag(rt["bag"]).decoded(["/diagnostics"])
-                for kv in [ev.key_values(msg)] if "latency_p99_ms" in kv]
+        diag = [kv for topic, msg, _ in recording.open_bag(rt["bag"]).decoded(["/diagnostics"])
+                for kv in [recording.key_values(msg)] if "latency_p99_ms" in kv]
     if not diag:
         print("bento bench graph: the real-time session reported no latency", file=sys.stderr)
         return 1

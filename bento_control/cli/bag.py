@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import sys
 
-from bento_control.cli.args import OneLineParser
 from bento_control.bag.errors import BagError
+from bento_control.cli.args import OneLineParser
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,8 +38,8 @@ def main(argv: list[str] | None = None) -> int:
             from bento_control.bag.reader import open_bag
             print(format_info(open_bag(args.path)))
         elif args.verb == "play":
-            from bento_control.bag.ros.play_node import play
             from bento_control.bag.reader import open_bag
+            from bento_control.bag.ros.play_node import play
             n = play(open_bag(args.path), args.topics, args.rate, args.start_offset, args.loop,
                      args.wait_for_subscribers, args.clock)
             print(f"{args.path}: published {n} messages")

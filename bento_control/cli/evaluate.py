@@ -13,8 +13,8 @@ import json
 import sys
 from pathlib import Path
 
-from bento_control.cli.args import OneLineParser
 from bento_control.bag.errors import BagError
+from bento_control.cli.args import OneLineParser
 from bento_control.evaluation.stats import Progress
 
 
@@ -42,11 +42,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--relearn", metavar="CONFIG",
                     help="switching_learner parameters (ROS parameter file) to re-learn with")
     args = ap.parse_args(argv)
-    from bento_control.evaluation import metrics as ev
     from mcap.exceptions import McapError
+
+    from bento_control.evaluation.relearn import relearn_params
     failed = 0
     try:
-        params = ev.relearn_params(args.relearn) if args.relearn else None
+        params = relearn_params(args.relearn) if args.relearn else None
     except BagError as err:
         print(f"bento evaluate: {err}", file=sys.stderr)
         return 1
@@ -54,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for path in args.bags:
         try:
-            rows.append(_evaluate(ev, path, params, args.plots))
+            rows.append(_evaluate(path, params, args.plots))
         except (BagError, McapError, OSError, ValueError, KeyError, TypeError) as err:
             failed += 1
             text = str(err) if isinstance(err, BagError) else f"{path}: {type(err).__name__}: {err}"
@@ -86,12 +87,13 @@ def main(argv: list[str] | None = None) -> int:
     return 1 if failed else 0
 
 
-def _evaluate(ev, path: str, params: dict | None, plots_dir: str | None) -> dict:
+def _evaluate(path: str, params: dict | None, plots_dir: str | None) -> dict:
     """One bag's row (and figures)."""
-    s = ev.load(path)
-    row = ev.metrics(s)
+    from bento_control.evaluation import metrics, recording, relearn
+    s = recording.load(path)
+    row = metrics.metrics(s)
     if params is not None:
-        row["relearn"] = ev.relearn(s, params)
+        row["relearn"] = relearn.relearn(s, params)
     if plots_dir:
         from bento_control.evaluation import plots
         out = Path(plots_dir)
@@ -99,7 +101,7 @@ def _evaluate(ev, path: str, params: dict | None, plots_dir: str | None) -> dict
         row["plots"] = [str(plots.sequence_costs(s, out / f"{name}-fig4-sequences.png"))]
         if len(s.decision):
             row["plots"].append(str(plots.predictions(s, out / f"{name}-fig2-predictions.png")))
-            row["plots"].append(str(plots.visit_predictions(ev.visits(s),
+            row["plots"].append(str(plots.visit_predictions(metrics.visits(s),
                                                             out / f"{name}-fig3-visits.png")))
     return row
 

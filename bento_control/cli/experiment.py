@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from bento_control.cli.args import OneLineParser, print_result
 from bento_control.bag.errors import BagError
+from bento_control.cli.args import OneLineParser, print_result
+from bento_control.evaluation.stats import Progress, mean_interval
 from bento_control.graph.plan import METHODS, PlanError
 from bento_control.launch.cli import end_sessions_on_termination, run_session
 from bento_control.launch.session import LaunchError
-from bento_control.evaluation.stats import Progress, mean_interval
 
 COMPARE_KEYS = ("manual_switches_per_sequence", "autonomous_switches", "seconds_per_sequence",
                 "time_switching_s", "task_completions", "duration_s")
@@ -45,24 +45,22 @@ def trial_orders(trials: int, seed: int) -> list[list[str]]:
 
 
 def unlearning(args) -> dict:
-    from bento_control.evaluation import metrics as ev
-    from bento_control.evaluation import plots
+    from bento_control.evaluation import metrics, plots, recording
     result = _session(args.bag_dir, args.domain_id, method=args.method, task="experiment1",
                       duration=args.max_duration, seed=args.seed,
                       label=f"unlearning-seed{args.seed}")
-    s = ev.load(result["bag"])
-    out = ev.unlearning(s)
+    s = recording.load(result["bag"])
+    out = metrics.unlearning(s)
     if args.out:
         d = Path(args.out)
         out["figures"] = [str(plots.predictions(s, d / f"fig2-predictions-seed{args.seed}.png")),
-                          str(plots.visit_predictions(ev.visits(s),
+                          str(plots.visit_predictions(metrics.visits(s),
                                                       d / f"fig3-visits-seed{args.seed}.png"))]
     return out
 
 
 def compare(args) -> dict:
-    from bento_control.evaluation import metrics as ev
-    from bento_control.evaluation import plots
+    from bento_control.evaluation import metrics, plots, recording
     seeds = [args.seed + i for i in range(args.seeds or 1)]
     plan = [(seed, trial, method) for seed in seeds
             for trial, order in enumerate(trial_orders(args.trials, seed)) for method in order]
@@ -72,7 +70,7 @@ def compare(args) -> dict:
         # trial i of every method sees the same simulated user (seed) and arm
         launched = _session(args.bag_dir, args.domain_id, method=method, duration=args.duration,
                             seed=seed * 1000 + trial, label=f"compare-{method}-s{seed}-t{trial}")
-        row = ev.metrics(ev.load(launched["bag"])) | {"seed_group": seed, "trial": trial}
+        row = metrics.metrics(recording.load(launched["bag"])) | {"seed_group": seed, "trial": trial}
         rows.append(row)
         progress.step(f"{method} seed {seed} trial {trial}")
     methods: dict[str, dict] = {}
@@ -94,7 +92,7 @@ def compare(args) -> dict:
         figs = [str(plots.method_means(rows, d / "fig5-method-means.png"))]
         first = {r["method"]: r for r in reversed(rows) if r["trial"] == 0 and r["seed_group"] == seeds[0]}
         for m, r in first.items():
-            figs.append(str(plots.sequence_costs(ev.load(r["bag"]), d / f"fig4-sequences-{m}.png")))
+            figs.append(str(plots.sequence_costs(recording.load(r["bag"]), d / f"fig4-sequences-{m}.png")))
         out["figures"] = figs
     return out
 

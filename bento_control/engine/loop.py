@@ -1,27 +1,30 @@
-"""A whole session without ROS: the node graph's computation in one loop, same timing.
+"""A whole simulated session without ROS: the graph's cores (arm, user, controller,
+learners, haptic mapping) called in one loop (``bento session``).
 
-Per step k, as in the lockstep graph: the arm's state S_k; the simulated user perceives it,
+Per step k, meant to follow the lockstep graph: the arm's state S_k; the simulated user perceives it,
 the cue of step k-1 and (with feedback) the vibration of k-1; the learners see S_k (the
 predictor also the envelopes of k and the switches of k-1); the haptic mapping turns the
 prediction of k into the vibration of k; the controller acts on the user's command of k and
 the learners' outputs of k-1; the arm steps. For tests, quick experiments and figures; the
-graph itself is what sessions are recorded from.
+graph itself is what sessions are recorded from. Not checked against the graph, and not the
+same configuration: the learners get their constructors' defaults, not ``config/paper.yaml``
+(whose predictor tile seed is 1, here 0), and the predictor is not given ``selected_prev``.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-
 from bento_control.core.controller import SwitchingController
 from bento_control.core.emg import CommandEnvelope
 from bento_control.core.haptic import HapticMapper, HapticSettings
-
 from bento_sim.arm import JOINTS, ArmSim
 from bento_sim.user import Perception, SimUser, UserParams
 
 
 @dataclass
-class SessionResult:
+class LoopResult:
+    """What one loop run leaves: the controller and user (their counters), states, trace."""
+
     controller: SwitchingController
     user: SimUser
     states: list = field(default_factory=list)  #: ArmState per step
@@ -30,7 +33,7 @@ class SessionResult:
 
 def run(task: str = "experiment2", seconds: float = 60.0, seed: int = 0,
         params: UserParams = UserParams(), method: str = "static", feedback: bool = False,
-        predictor_kw: dict | None = None, position_noise: float = 0.0) -> SessionResult:
+        predictor_kw: dict | None = None, position_noise: float = 0.0) -> LoopResult:
     """Run ``seconds`` of simulated time (or until the task is done).
 
     ``trace`` keys: ``t``, ``prediction`` (the deciding GVF's), ``head``, ``request``,
@@ -48,9 +51,9 @@ def run(task: str = "experiment2", seconds: float = 60.0, seed: int = 0,
         predictor = AutonomousSwitching(**(predictor_kw or {})) if method == "autonomous" else None
         haptic = HapticMapper(HapticSettings(enabled=feedback))
         envelope = CommandEnvelope(0.1, 1.0 / sim.dt)
-        result = SessionResult(controller, user, [sim.state()],
-                               {k: [] for k in ("t", "prediction", "head", "request",
-                                                "vibration", "selected", "auto")})
+        result = LoopResult(controller, user, [sim.state()],
+                            {k: [] for k in ("t", "prediction", "head", "request",
+                                             "vibration", "selected", "auto")})
         cue, vibration, ranking, request, switches, auto = None, 0.0, None, False, [], False
         for k in range(round(seconds / sim.dt)):
             t, state = k * sim.dt, result.states[-1]
@@ -84,7 +87,7 @@ def run(task: str = "experiment2", seconds: float = 60.0, seed: int = 0,
         sim.close()
 
 
-def learn_and_unlearn(result: SessionResult) -> tuple[int | None, int]:
+def learn_and_unlearn(result: LoopResult) -> tuple[int | None, int]:
     """Experiment 1 at the right end (shoulder at its lower limit, shoulder selected).
 
     Returns (the number of manual visits there before the first automatic switch, or None

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bento_control.evaluation.metrics import THRESHOLD, Session, Visit, sequences
+from bento_control.evaluation.metrics import Visit, sequences
+from bento_control.evaluation.recording import THRESHOLD, Recording
 
 METHOD_ORDER = ("static", "adaptive", "autonomous", "autonomous-feedback")
 SHORT = {"autonomous": "autonomous", "autonomous-feedback": "autonomous\n+ feedback"}
@@ -19,7 +20,7 @@ def _plt():
     return plt
 
 
-def predictions(s: Session, path: Path, threshold: float | None = None) -> Path:
+def predictions(s: Recording, path: Path, threshold: float | None = None) -> Path:
     """Fig 2: the deciding prediction against the threshold, with the switches."""
     threshold = s.switch_threshold if threshold is None else threshold
     plt = _plt()
@@ -56,7 +57,7 @@ def visit_predictions(vs: Sequence[Visit], path: Path, threshold: float = THRESH
     return _save(fig, path)
 
 
-def sequence_costs(s: Session, path: Path) -> Path:
+def sequence_costs(s: Recording, path: Path) -> Path:
     """Fig 4: manual switches and seconds per switching sequence over the session."""
     plt = _plt()
     seqs = sequences(s)

@@ -26,9 +26,6 @@ ORDER = ("recorder", "learner", "predictor", "haptic", "controller", "input", "a
 OFF_CONTROL_PATH, OFF_PATH_NICE = ("recorder", "learner", "predictor", "haptic"), 10
 #: in real time the control path runs under SCHED_FIFO at this priority where permitted
 RT_PRIORITY = 10
-SUMMARY_KEYS = ("manual_switches", "autonomous_switches", "sequences",
-                "manual_switches_per_sequence", "seconds_per_sequence", "time_switching_s",
-                "task_completions", "duration_s")
 
 
 class PlanError(ValueError):

@@ -42,12 +42,12 @@ from collections.abc import Sequence
 
 from rclpy.executors import ExternalShutdownException
 
-from bento_control.introspect.live_graph import Graph
+from bento_control.introspect.live_graph import LiveGraph
 from bento_control.introspect.names import GraphCliError, cli_node_name, expand_topic
 from bento_control.introspect.rates import DEFAULT_WINDOW
 from bento_control.introspect.render import DEFAULT_TRUNCATE_LENGTH
-from bento_control.introspect.verbs import (node_info, node_list, topic_echo, topic_hz,
-                                            topic_info, topic_list)
+from bento_control.introspect.verbs import (node_info, node_list, topic_echo, topic_hz, topic_info,
+                                            topic_list)
 
 #: How long a verb waits for what it was asked about (s), unless --timeout says otherwise:
 #: discovering all 8 participants of a real-time session took 2-3.5 s on a quiet 2-core
@@ -159,7 +159,7 @@ def _run(parser: argparse.ArgumentParser, argv: Sequence[str]) -> int:
     try:
         if hasattr(args, "topic"):
             args.topic = expand_topic(args.topic, cli_node_name())
-        graph = Graph(ros_args)
+        graph = LiveGraph(ros_args)
         return args.run(graph, args)
     except GraphCliError as err:
         print(f"{prog}: {err}", file=sys.stderr)

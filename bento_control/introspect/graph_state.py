@@ -7,8 +7,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from bento_control.launch.announce import LaunchPlan
 from bento_control.graph.topics import LAUNCH_PLAN
+from bento_control.launch.announce import LaunchPlan
 
 #: A graph answer counts as complete once it has not changed for this long (s), and for at
 #: least as long as the first answer took to come (see :func:`settle_window`).
@@ -47,7 +47,7 @@ def settle_window(settle_s: float, first_s: float, longest_gap_s: float,
     return min(cap_s, max(settle_s, first_s, GAP_FACTOR * longest_gap_s))
 
 
-#: :attr:`Graph.plan` while a node of a launch graph is seen but no plan has come yet.
+#: :attr:`LiveGraph.plan` while a node of a launch graph is seen but no plan has come yet.
 PLAN_PENDING = "pending"
 
 

@@ -11,12 +11,12 @@ from typing import Any, TypeVar
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-from bento_control.introspect.graph_state import (PLAN_PENDING, GraphState,
-                                                  endpoint_node_known, settle_window)
+from bento_control.graph.topics import LAUNCH_PLAN
+from bento_control.introspect.graph_state import (PLAN_PENDING, GraphState, endpoint_node_known,
+                                                  settle_window)
 from bento_control.introspect.names import GraphCliError, cli_node_name, full_node_name
 from bento_control.launch.announce import LAUNCH_NODES, PLAN_QOS, LaunchPlan
 from bento_control.ros.common import key_values
-from bento_control.graph.topics import LAUNCH_PLAN
 
 #: Poll period while waiting for the graph (s).
 POLL_S = 0.02
@@ -24,7 +24,7 @@ POLL_S = 0.02
 T = TypeVar("T")
 
 
-class Graph:
+class LiveGraph:
     """One rclpy context with the CLI's hidden node; polls the graph until a probe answers."""
 
     #: The clock of :meth:`wait_for` (s).
@@ -61,7 +61,7 @@ class Graph:
             self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
-    def __enter__(self) -> Graph:
+    def __enter__(self) -> LiveGraph:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -8,17 +8,16 @@ import time
 from collections.abc import Sequence
 
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile,
-                       ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile, ReliabilityPolicy
 
+from bento_control.graph.topics import LAUNCH_PLAN
 from bento_control.introspect.graph_state import PLAN_PENDING, SETTLE_S, GraphState, plan_missing
-from bento_control.introspect.live_graph import Graph
+from bento_control.introspect.live_graph import LiveGraph
 from bento_control.introspect.names import (GraphCliError, full_node_name, is_hidden_name,
                                             message_class, single_type, split_node_name)
 from bento_control.introspect.rates import RateStats
 from bento_control.introspect.render import (message_to_plain, parse_field_path, select_field,
                                              to_yaml)
-from bento_control.graph.topics import LAUNCH_PLAN
 
 
 def echo_qos(publishers_qos: Sequence[QoSProfile], reliability: str | None = None) -> QoSProfile:
@@ -47,7 +46,7 @@ HZ_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     durability=DurabilityPolicy.VOLATILE)
 
 
-def wait_for_list(graph: Graph, args: argparse.Namespace, topics: bool,
+def wait_for_list(graph: LiveGraph, args: argparse.Namespace, topics: bool,
                   hidden: bool = False) -> GraphState | None:
     """The graph settled for a list (see :mod:`bento_control.introspect.cli`'s doc): ready
     once a node ``node list`` would show is seen and every endpoint's node is known,
@@ -77,7 +76,7 @@ def wait_for_list(graph: Graph, args: argparse.Namespace, topics: bool,
     return found
 
 
-def topic_list(graph: Graph, args: argparse.Namespace) -> int:
+def topic_list(graph: LiveGraph, args: argparse.Namespace) -> int:
     found = wait_for_list(graph, args, topics=True)
     for topic, types in found.topics if found else ():
         if is_hidden_name(topic) and not args.include_hidden_topics:
@@ -86,7 +85,7 @@ def topic_list(graph: Graph, args: argparse.Namespace) -> int:
     return 0
 
 
-def topic_info(graph: Graph, args: argparse.Namespace) -> int:
+def topic_info(graph: LiveGraph, args: argparse.Namespace) -> int:
     types, publishers, subscriptions = graph.wait_for_topic(args.topic, args.timeout, SETTLE_S,
                                                             subscriptions=True)
     end = "\n\n" if args.verbose else "\n"
@@ -102,7 +101,7 @@ def topic_info(graph: Graph, args: argparse.Namespace) -> int:
     return 0
 
 
-def topic_echo(graph: Graph, args: argparse.Namespace) -> int:
+def topic_echo(graph: LiveGraph, args: argparse.Namespace) -> int:
     topic = args.topic
     field = parse_field_path(args.field) if args.field is not None else None
     # settled: the publishers' QoS decides the subscription's
@@ -145,7 +144,7 @@ def topic_echo(graph: Graph, args: argparse.Namespace) -> int:
     return 0
 
 
-def topic_hz(graph: Graph, args: argparse.Namespace) -> int:
+def topic_hz(graph: LiveGraph, args: argparse.Namespace) -> int:
     topic = args.topic
     cls = message_class(single_type(topic, graph.wait_for_topic(topic, args.timeout)[0]))
     stats = RateStats(args.window)
@@ -164,7 +163,7 @@ def topic_hz(graph: Graph, args: argparse.Namespace) -> int:
     return 0
 
 
-def node_list(graph: Graph, args: argparse.Namespace) -> int:
+def node_list(graph: LiveGraph, args: argparse.Namespace) -> int:
     found = wait_for_list(graph, args, topics=False, hidden=args.all)
     for name in found.nodes if found else ():
         print(name)
@@ -175,7 +174,7 @@ NODE_SECTIONS = ("Subscribers", "Publishers", "Service Servers", "Service Client
                  "Action Servers", "Action Clients")
 
 
-def node_info(graph: Graph, args: argparse.Namespace) -> int:
+def node_info(graph: LiveGraph, args: argparse.Namespace) -> int:
     name, namespace = split_node_name(args.node)
     # a node seen without any endpoint: its endpoints are still being discovered (every
     # rclpy and rclcpp node publishes /parameter_events unless told not to)

@@ -49,9 +49,9 @@ class LaunchPlan:
         return LaunchPlan(self.nodes | other.nodes, self.topics | other.topics)
 
 
-def plan_contents(graph: Plan) -> dict[str, list[str]]:
+def plan_contents(plan: Plan) -> dict[str, list[str]]:
     """What the launcher announces on /bento/launch/plan: the fully qualified names of the
     plan's nodes and its own, and the topics they publish (``nodes``, ``topics``)."""
-    return {"nodes": sorted({NODE_NAMES[s.name] for s in graph.nodes} | {"/" + LAUNCHER_NODE}),
-            "topics": sorted({t for s in graph.nodes for t in s.publishes}
+    return {"nodes": sorted({NODE_NAMES[s.name] for s in plan.nodes} | {"/" + LAUNCHER_NODE}),
+            "topics": sorted({t for s in plan.nodes for t in s.publishes}
                              | {topics.LAUNCH_EVENT, topics.LAUNCH_PLAN})}

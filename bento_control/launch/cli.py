@@ -90,11 +90,12 @@ def launch(args: argparse.Namespace) -> dict:
     session_dir = new_bag_path(args.bag_dir, label)
     record = not args.no_record
     only = args.nodes.split(",") if args.nodes else None
-    graph = plan(args.method, args.input, args.sim_time, args.seed, args.duration,
-                 session_dir if record else None, record, [Path(c) for c in args.config], only,
-                 checkpoint_dir=session_dir.with_name(session_dir.name + ".logs") / "checkpoints",
-                 task=args.task)
-    session = LaunchedSession(graph, session_dir, session_dir if record else None,
+    session_plan = plan(
+        args.method, args.input, args.sim_time, args.seed, args.duration,
+        session_dir if record else None, record, [Path(c) for c in args.config], only,
+        checkpoint_dir=session_dir.with_name(session_dir.name + ".logs") / "checkpoints",
+        task=args.task)
+    session = LaunchedSession(session_plan, session_dir, session_dir if record else None,
                               args.domain_id, args.network, quiet=args.json)
     return session.run()
 

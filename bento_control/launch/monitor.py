@@ -22,8 +22,8 @@ from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_
 from bento_control.graph import topics
 from bento_control.graph.plan import NodeSpec, Plan
 from bento_control.launch.announce import LAUNCHER_NODE, PLAN_QOS, LaunchPlan, plan_contents
-from bento_control.ros.common import (STEP_QOS, SubscriptionPump, cdr_stamp_ns,
-                                      diagnostic_array, key_values)
+from bento_control.ros.common import (STEP_QOS, SubscriptionPump, cdr_stamp_ns, diagnostic_array,
+                                      key_values)
 
 #: controller counters that the summary adds up over the controller's lifetimes
 COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
@@ -32,7 +32,7 @@ COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switchi
 class Monitor:
     """The launcher's node in the session's ROS domain (``env["ROS_DOMAIN_ID"]``)."""
 
-    def __init__(self, graph: Plan, env: Mapping[str, str]) -> None:
+    def __init__(self, plan: Plan, env: Mapping[str, str]) -> None:
         self.state_ns = -1  #: stamp (ns) of the last switching state
         self.task: dict[str, str] | None = None  #: the simulated user's last task report
         self.first_state: tuple[float, int] | None = None  #: (monotonic s, stamp ns)
@@ -46,7 +46,7 @@ class Monitor:
         node = rclpy.create_node(LAUNCHER_NODE, context=self.context)
         self.node = node
         self.event_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_EVENT, STEP_QOS)
-        contents = plan_contents(graph)
+        contents = plan_contents(plan)
         self.plan_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_PLAN, PLAN_QOS)
         self.plan_pub.publish(diagnostic_array(
             time.time_ns(), "launch plan",

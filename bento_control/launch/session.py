@@ -22,7 +22,8 @@ from pathlib import Path
 from bento_control.graph import topics
 from bento_control.graph.plan import NodeSpec, Plan, summary
 from bento_control.launch.monitor import Monitor
-from bento_control.launch.procs import cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb, start_node
+from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
+                                        start_node)
 from bento_control.ros.common import NS_PER_S
 
 MAX_RESTARTS = 5
@@ -55,10 +56,10 @@ class LaunchedSession:
     """One launched session: its node processes, supervised and stopped in order, the
     launcher's monitor node, the summary."""
 
-    def __init__(self, graph: Plan, session_dir: Path, bag: Path | None, domain_id: int | None,
+    def __init__(self, plan: Plan, session_dir: Path, bag: Path | None, domain_id: int | None,
                  network: bool = False, discovery_timeout_s: float = 30.0,
                  quiet: bool = False) -> None:
-        self.graph, self.bag = graph, bag
+        self.plan, self.bag = plan, bag
         self.logs = session_dir.with_name(session_dir.name + ".logs")
         self.logs.mkdir(parents=True, exist_ok=True)
         self.env = ros_env(domain_id, self.logs / "ros")
@@ -114,7 +115,7 @@ class LaunchedSession:
             code = r.proc.poll()
             if code is None:
                 continue
-            if self.graph.sim_time and r.spec.name in LOCKSTEP_FATAL:
+            if self.plan.sim_time and r.spec.name in LOCKSTEP_FATAL:
                 raise LaunchError(f"{r.spec.name} died (exit {code}) in a lockstep session, which "
                                   f"cannot go on deterministically without it; see {r.log}")
             if r.spec.name == "controller":  # its counters start again from 0
@@ -147,7 +148,7 @@ class LaunchedSession:
             signal.signal(signal.SIGINT, previous)
 
     def _stop_in_order(self) -> None:
-        for spec in self.graph.stop_order():
+        for spec in self.plan.stop_order():
             r = self.running.get(spec.name)
             if r is None or r.proc.poll() is not None:
                 continue
@@ -172,17 +173,17 @@ class LaunchedSession:
 
     # -- the session ----------------------------------------------------------------------
     def run(self) -> dict:
-        self.monitor = Monitor(self.graph, self.env)
+        self.monitor = Monitor(self.plan, self.env)
         try:
-            specs = {s.name: s for s in self.graph.nodes}
+            specs = {s.name: s for s in self.plan.nodes}
             if "recorder" in specs:
                 self._start(specs["recorder"])
                 self._spin_until(lambda: self.bag.exists(), self.discovery_timeout_s,
                                  "the recorder to create the bag")
-            for s in self.graph.nodes:
+            for s in self.plan.nodes:
                 if s.name not in ("recorder", "arm"):
                     self._start(s)
-            others = [s for s in self.graph.nodes if s.name != "arm"]
+            others = [s for s in self.plan.nodes if s.name != "arm"]
             self._spin_until(lambda: not self.monitor.publishers_missing(others),
                              self.discovery_timeout_s, lambda: "publishers of "
                              + ", ".join(self.monitor.publishers_missing(others)))
@@ -195,7 +196,7 @@ class LaunchedSession:
                     raise LaunchError("an arm already publishes /bento/arm/joint_states in this "
                                       "ROS domain (another session?): use another --domain-id")
                 self._start(specs["arm"])
-            self._spin_until(lambda: not self.monitor.publishers_missing(self.graph.nodes),
+            self._spin_until(lambda: not self.monitor.publishers_missing(self.plan.nodes),
                              self.discovery_timeout_s, "the arm's joint_states")
             self._check_scheduling()
             if not self.quiet:
@@ -225,12 +226,12 @@ class LaunchedSession:
 
     def _t(self) -> float:
         """Session time so far (s): sim time of the last state, or wall time."""
-        if self.graph.sim_time:
+        if self.plan.sim_time:
             return max(0, self.monitor.state_ns) / NS_PER_S
         return 0.0 if self.started_wall is None else time.monotonic() - self.started_wall
 
     def _wait_for_end(self) -> None:
-        end = self.graph.duration_s
+        end = self.plan.duration_s
         last_report = time.monotonic()
         next_supervise = 0.0
         progress = (self.monitor.state_ns, time.monotonic())
@@ -246,7 +247,7 @@ class LaunchedSession:
                 return
             if self.monitor.state_ns != progress[0]:
                 progress = (self.monitor.state_ns, time.monotonic())
-            elif self.graph.sim_time and time.monotonic() - progress[1] > self.stall_timeout_s:
+            elif self.plan.sim_time and time.monotonic() - progress[1] > self.stall_timeout_s:
                 raise LaunchError(f"the simulated session made no progress for "
                                   f"{self.stall_timeout_s:g} s at t = {t:.2f} s (a lockstep node "
                                   f"waits for an input that never comes; see {self.logs})")
@@ -264,7 +265,7 @@ class LaunchedSession:
         if self.monitor.first_state is not None:  # speed: from the first step the launcher saw
             wall, stamp = self.monitor.first_state
             span = time.monotonic() - wall
-            t0 = stamp / NS_PER_S if self.graph.sim_time else 0.0
+            t0 = stamp / NS_PER_S if self.plan.sim_time else 0.0
             self.x_realtime = round((self.end_t - t0) / span, 2) if span > 0 else None
         alive = [r for r in self.running.values() if r.proc.poll() is None]
         self.rss_mb = sum(pss_mb(r.proc.pid) for r in alive)
@@ -276,8 +277,8 @@ class LaunchedSession:
     def result(self) -> dict:
         t = self.end_t if self.end_t is not None else self._t()
         out = summary(self.monitor.counters(), self.monitor.task, t)
-        out |= {"method": self.graph.method, "input": self.graph.input, "seed": self.graph.seed,
-                "clock": "sim_time" if self.graph.sim_time else "system_time",
+        out |= {"method": self.plan.method, "input": self.plan.input, "seed": self.plan.seed,
+                "clock": "sim_time" if self.plan.sim_time else "system_time",
                 "restarts": sum(r.restarts for r in self.running.values()),
                 "events": self.events,
                 "final_predictions": self.monitor.predictions,

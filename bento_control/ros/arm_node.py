@@ -24,7 +24,7 @@ when joint_states has this many subscribers and the command topic a publisher),
 end), ``recorder_lag_steps`` (lockstep: 0, or hold a step while the recorder's progress is more
 than this many steps behind, so a fast session slows down instead of losing messages).
 
-Lockstep (see DESIGN.md): joint_states(k) is stamped t_k = k·dt (integer ns) and follows
+Lockstep (docs/architecture.md, "Lockstep"): joint_states(k) is stamped t_k = k·dt (integer ns) and follows
 /clock(t_k); the node steps to k+1 only when the command stamped t_k has arrived.
 """
 from __future__ import annotations
@@ -38,14 +38,11 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from bento_control.ros.common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
-                                       diagnostic_array, joint_array, main_for, set_stamp,
-                                       stamp_ns, steady_timer)
-
 from bento_control.graph.topics import JOINT_STATES, RECORDER_PROGRESS, VELOCITY_COMMAND
-
+from bento_control.ros.common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
+                                      diagnostic_array, joint_array, main_for, set_stamp, stamp_ns,
+                                      steady_timer)
 from bento_sim.arm import JOINTS, ArmSim, ArmState
-
 
 
 def parse_command(msg: JointState) -> dict[str, float]:

@@ -25,12 +25,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState, Joy
 
-from bento_control.graph import topics
 from bento_control.core.controller import SwitchingController
-from bento_control.graph.lockstep import StepInputs
-from bento_control.ros.common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, diagnostic_array,
-                          joint_array, main_for, stamp_ns, steady_timer)
 from bento_control.core.switching import STATIC_ORDER
+from bento_control.graph import topics
+from bento_control.graph.lockstep import StepInputs
+from bento_control.ros.common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
+                                      diagnostic_array, joint_array, main_for, stamp_ns,
+                                      steady_timer)
 from bento_sim.joints import MOVE_THRESHOLD
 
 

@@ -23,11 +23,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import Joy, JoyFeedback, JoyFeedbackArray
 
-from bento_control.graph import topics
 from bento_control.core.haptic import HapticMapper, HapticSettings, serial_line
+from bento_control.graph import topics
 from bento_control.graph.lockstep import StepInputs
-from bento_control.ros.common import (NS_PER_S, STEP_QOS, SubscriptionPump, key_values, main_for, set_stamp,
-                          stamp_ns, steady_timer)
+from bento_control.ros.common import (NS_PER_S, STEP_QOS, SubscriptionPump, key_values, main_for,
+                                      set_stamp, stamp_ns, steady_timer)
 
 
 class HapticNode(Node):

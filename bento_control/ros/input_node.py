@@ -32,12 +32,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState, Joy
 
-from bento_control.graph import topics
 from bento_control.core.emg import Calibration, CommandEnvelope, EmgProcessor, EmgSettings
-from bento_control.graph.lockstep import StepInputs
-from bento_control.ros.common import (NS_PER_S, STEP_QOS, SubscriptionPump, diagnostic_array, key_values,
-                          main_for, set_stamp, stamp_ns, steady_timer)
 from bento_control.core.switching import STATIC_ORDER
+from bento_control.graph import topics
+from bento_control.graph.lockstep import StepInputs
+from bento_control.ros.common import (NS_PER_S, STEP_QOS, SubscriptionPump, diagnostic_array,
+                                      key_values, main_for, set_stamp, stamp_ns, steady_timer)
 
 SOURCES = ("sim_user", "emg_synthetic", "gamepad", "emg_lsl")
 

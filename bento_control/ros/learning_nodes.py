@@ -79,7 +79,6 @@ class LearnerNode(Node):
         self.latest: dict = {}
         self.last_input = time.monotonic()
         self._bad_burst = False
-        self.bad_ticks = 0
 
     def learner_and_config(self):
         raise NotImplementedError
@@ -120,7 +119,6 @@ class LearnerNode(Node):
 
     def note_bad(self, bad: bool, what: str) -> None:
         if bad:
-            self.bad_ticks += 1
             if not self._bad_burst:
                 self.get_logger().warning(f"non-finite {what}: tick skipped")
         self._bad_burst = bad

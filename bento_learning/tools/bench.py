@@ -22,9 +22,9 @@ import numpy as np
 from bento_learning import _kernels
 from bento_learning.gtd import GTDLambda
 from bento_learning.reference import DenseGTD, DenseTD
-from bento_learning.tools.synthetic import HIGH_11, HIGH_13, LOW_11, LOW_13, ScriptedTask, questions
 from bento_learning.td import TDLambda
 from bento_learning.tiles import TileCoder
+from bento_learning.tools.synthetic import HIGH_11, HIGH_13, LOW_11, LOW_13, ScriptedTask, questions
 
 MEMORY = 2**20
 HEADS = 5

@@ -7,7 +7,6 @@ The URDFs are committed; a test checks they equal what this script writes.
 import math
 from pathlib import Path
 
-
 HERE = Path(__file__).resolve().parent
 
 

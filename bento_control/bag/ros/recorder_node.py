@@ -35,10 +35,10 @@ from rosgraph_msgs.msg import Clock
 from bento_control.bag import qos as bag_qos
 from bento_control.bag.errors import BagError
 from bento_control.bag.msgdef import message_class, schema_text
-from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS,
-                                       SessionRecorder, new_bag_path, wanted)
-from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, set_stamp
+from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, Recorder,
+                                      new_bag_path, wanted)
 from bento_control.graph.topics import RECORDER_PROGRESS
+from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, set_stamp
 
 
 def offered_profile(q) -> dict:
@@ -61,7 +61,7 @@ def subscription_qos(offered: list, depth: int) -> QoSProfile:
 
 
 class RecorderNode(Node):
-    """Thin adapter: raw subscriptions -> :class:`SessionRecorder`."""
+    """Thin adapter: raw subscriptions -> :class:`Recorder`."""
 
     def __init__(self) -> None:
         super().__init__("recorder")
@@ -76,7 +76,7 @@ class RecorderNode(Node):
         custom = dict(kv.split("=", 1) for kv in p["metadata"] if "=" in kv)
         try:
             path = p["path"] or new_bag_path(p["bag_dir"], p["label"])
-            self.recorder = SessionRecorder(path, "sim_time" if self.sim_time else "system_time",
+            self.recorder = Recorder(path, "sim_time" if self.sim_time else "system_time",
                                             p["compression"], p["flush_period"], custom)
         except BagError as err:
             raise NodeFailure(str(err)) from err
@@ -223,6 +223,7 @@ def main(args: list[str] | None = None) -> None:
     subscriptions before it closes the bag (rclpy's own handlers would end it at once)."""
     import signal
     import sys
+
     from rclpy.signals import SignalHandlerOptions
     rclpy.init(args=sys.argv if args is None else args,
                signal_handler_options=SignalHandlerOptions.NO)

@@ -1,0 +1,123 @@
+"""A recorded session, loaded from its bag into arrays (ROS-free: bags are decoded from
+their own schemas).
+
+:func:`load` reads what a session bag holds (:class:`Recording`): joint states, the
+controller's switching state, the learners' predictions, the simulated user's task.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from bento_control.bag.errors import BagError
+from bento_control.bag.reader import Bag, open_bag
+from bento_control.core.switching import STATIC_ORDER
+from bento_control.graph import topics
+from bento_control.paths import config_file
+
+NS = 1e9
+#: the autonomous-switch threshold of the paper (a bag's own is in its metadata)
+THRESHOLD = 0.3
+NEEDED = (topics.JOINT_STATES, topics.SWITCHING_STATE)
+
+
+@dataclass
+class Recording:
+    """A session's recorded signals; times in s (header stamps), joints in static order."""
+
+    path: Path
+    custom: dict[str, str]
+    t: np.ndarray  #: joint_states stamps
+    position: np.ndarray  #: (steps, 5) rad (gripper m)
+    velocity: np.ndarray
+    effort: np.ndarray
+    switches: list[tuple[float, str, str, str]]  #: (t, kind, from, to)
+    recorded_sequences: list[dict[str, str]]  #: the controller's own sequence events
+    decision_t: np.ndarray  #: autonomous_switch stamps
+    decision: np.ndarray  #: the deciding prediction (axes[0]); empty without a predictor
+    task: list[tuple[float, dict[str, str]]]  #: the simulated user's reports
+    launch_events: list[dict[str, str]] = field(default_factory=list)
+
+    @property
+    def method(self) -> str:
+        return self.custom.get("method", "?")
+
+    @property
+    def move_threshold(self) -> np.ndarray:
+        """The controller's motion thresholds the session ran with (recorded by the
+        launcher; else config/controller.yaml's)."""
+        text = self.custom.get("move_threshold")
+        return np.array([float(v) for v in text.split(",")]) if text else move_threshold()
+
+    @property
+    def switch_threshold(self) -> float:
+        """The autonomous-switch threshold the session ran with (else 0.3)."""
+        return float(self.custom.get("switch_threshold", THRESHOLD))
+
+    def phase_at(self, t: float) -> int | None:
+        """The simulated user's task phase at ``t`` (None without task reports)."""
+        phase = None
+        for tt, kv in self.task:
+            if tt > t + 1e-9:
+                break
+            phase = int(kv.get("phase", 0))
+        return phase
+
+
+def key_values(msg) -> dict[str, str]:
+    """The key/values of a decoded DiagnosticArray's first status (as node_common's, for
+    messages decoded without ROS)."""
+    return {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}
+
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec / NS
+
+
+def load(path: str | Path) -> Recording:
+    """Read one session bag; :class:`BagError` if it has no switching topics."""
+    bag: Bag = open_bag(path)
+    missing = [t for t in NEEDED if t not in bag.topics or not bag.topics[t].count]
+    if missing:
+        raise BagError(f"{bag.path}: not a switching session (no messages on {', '.join(missing)})")
+    t, pos, vel, eff, switches, seqs, dt_, dec, task, launch = [], [], [], [], [], [], [], [], [], []
+    wanted = [topics.JOINT_STATES, topics.SWITCHING_EVENT, topics.AUTONOMOUS_SWITCH,
+              topics.USER_TASK, topics.LAUNCH_EVENT]
+    for topic, msg, _ in bag.decoded([w for w in wanted if w in bag.topics]):
+        if topic == topics.JOINT_STATES:
+            if list(msg.name) != list(STATIC_ORDER):
+                raise BagError(f"{bag.path}: joint_states with joints {list(msg.name)}")
+            t.append(_stamp(msg))
+            pos.append(msg.position)
+            vel.append(msg.velocity)
+            eff.append(msg.effort)
+        elif topic == topics.SWITCHING_EVENT:
+            kv = key_values(msg)
+            if msg.status[0].name == "switch":
+                switches.append((float(kv["t"]), kv["kind"], kv["from"], kv["to"]))
+            elif msg.status[0].name == "sequence":
+                seqs.append(kv)
+        elif topic == topics.AUTONOMOUS_SWITCH:
+            dt_.append(_stamp(msg))
+            dec.append(msg.axes[0] if len(msg.axes) else math.nan)
+        elif topic == topics.USER_TASK:
+            task.append((_stamp(msg), key_values(msg)))
+        elif topic == topics.LAUNCH_EVENT:
+            launch.append(key_values(msg))
+    order = np.argsort(t, kind="stable")
+    arr = lambda rows: np.asarray(rows, float).reshape(-1, len(STATIC_ORDER))[order]
+    return Recording(bag.path, bag.custom_data, np.asarray(t)[order], arr(pos), arr(vel), arr(eff),
+                   sorted(switches, key=lambda s: s[0]), seqs, np.asarray(dt_), np.asarray(dec),
+                   sorted(task, key=lambda x: x[0]), launch)
+
+
+def move_threshold() -> np.ndarray:
+    """The controller's ``move_threshold`` from config/controller.yaml (rad/s, gripper m/s)."""
+    data = yaml.safe_load(config_file("controller").read_text())
+    return np.asarray(data["switching_controller"]["ros__parameters"]["move_threshold"], float)
+
+
