@@ -1,1 +1,2 @@
-"""Bento Arm simulation (PyBullet) and the simulated user (no ROS outside ``node.py``)."""
+"""The Bento Arm: its joints (``joints``), the PyBullet model (``arm``, ``urdf/``) and the
+simulated user (``user``). ROS-free; imports nothing of the other two packages."""

@@ -120,3 +120,36 @@ def test_one_joint_tuple_and_one_move_threshold():
     found = {module_name(p) for p in modules()
              if literal in p.read_text() or threshold in p.read_text()}
     assert found == {"bento_sim.joints"}
+
+
+def folder_of(module: str) -> str:
+    """``bento_control.launch.session`` -> ``bento_control.launch``; other packages whole."""
+    parts = module.split(".")
+    return ".".join(parts[:2]) if parts[0] == "bento_control" and len(parts) > 1 else parts[0]
+
+
+def test_the_folders_of_bento_control_import_each_other_without_a_cycle():
+    """Between the subpackages of bento_control too, imports only go one way (found by
+    walking the folder graph: a folder reached again on the current path is a cycle)."""
+    edges: dict[str, set[str]] = {}
+    for p in modules():
+        src = folder_of(module_name(p))
+        if not src.startswith("bento_control."):
+            continue
+        deps = {folder_of(n) for n in imported(p) if n.startswith("bento_control.")}
+        edges.setdefault(src, set()).update(deps - {src})
+    cycles = []
+
+    def visit(node: str, path: list[str]) -> None:
+        for nxt in sorted(edges.get(node, ())):
+            if nxt in path:
+                cycles.append(path[path.index(nxt):] + [nxt])
+            elif nxt not in done:
+                visit(nxt, path + [nxt])
+        done.add(node)
+
+    done: set[str] = set()
+    for start in sorted(edges):
+        if start not in done:
+            visit(start, [start])
+    assert len(edges) >= 10 and cycles == []

@@ -1,0 +1,1 @@
+"""Benchmarks (not tests): the arm, the recorder, the launched graph, the graph's messaging floor."""

@@ -1,4 +1,4 @@
-"""Recorder benchmark: ``python -m bento_control.bench.bag [--json]`` (prints numbers).
+"""Recorder benchmark: ``bento bench bag [--json]`` (prints numbers).
 
 ``max_msgs_per_s_no_drop``: publisher processes offer increasing total rates to a recorder
 process; for each rate the bag must hold every message sent (and the recorder count none
@@ -63,7 +63,7 @@ def run_load(rate: float, duration: float, publishers: int, domain_id: int, tmp:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m bento_control.bench.bag",
+    ap = argparse.ArgumentParser(prog="bento bench bag",
                                  description="recorder throughput without drops; CPU at the normal rate")
     ap.add_argument("--json", action="store_true", help="one JSON line")
     ap.add_argument("--rates", default="1000,2000,4000,6000,8000", help="total msg/s to offer")

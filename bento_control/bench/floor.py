@@ -172,7 +172,7 @@ def run_roles(argv: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from bento_control.ros.common import SubscriptionPump
-    ap = OneLineParser(prog="floor_node role")
+    ap = OneLineParser(prog="python -m bento_control.bench.floor")
     ap.add_argument("--role", choices=sorted(ROLES), action="append", required=True)
     ap.add_argument("--steps", type=int, default=3600)
     ap.add_argument("--result", type=Path)

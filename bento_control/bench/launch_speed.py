@@ -15,7 +15,7 @@ import tempfile
 import time
 
 from bento_control.cli.args import OneLineParser, print_result
-from bento_control.launch.cli import end_sessions_on_termination, run_session
+from bento_control.cli.launch import end_sessions_on_termination, run_session
 
 
 def _run(argv: list[str]) -> dict:

@@ -1,0 +1,1 @@
+"""The bento command and its verbs (bento launch, session, evaluate, experiment, bag)."""

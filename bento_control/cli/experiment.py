@@ -17,9 +17,9 @@ import numpy as np
 
 from bento_control.bag.errors import BagError
 from bento_control.cli.args import OneLineParser, print_result
+from bento_control.cli.launch import end_sessions_on_termination, run_session
 from bento_control.evaluation.stats import Progress, mean_interval
 from bento_control.graph.plan import METHODS, PlanError
-from bento_control.launch.cli import end_sessions_on_termination, run_session
 from bento_control.launch.session import LaunchError
 
 COMPARE_KEYS = ("manual_switches_per_sequence", "autonomous_switches", "seconds_per_sequence",

@@ -4,7 +4,7 @@
     bento demo ...              show the learners on a scripted task (bento_learning.tools.demo)
     bento session ...           a whole simulated session without ROS (bento_control.cli.session)
     bento bag info|play|recover rosbag2-compatible MCAP bags (bento_control.bag)
-    bento launch ...            the whole graph, recorded and summarised (bento_control.launch.cli)
+    bento launch ...            the whole graph, recorded and summarised (bento_control.cli.launch)
     bento evaluate BAG...       metrics and figures from bags (bento_control.cli.evaluate)
     bento experiment ...        the paper's Experiments 1 and 2 (bento_control.cli.experiment)
     bento topic|node ...        ros2-style introspection of the live graph (bento_control.introspect.cli)
@@ -24,7 +24,7 @@ VERBS = {
     "bench": ("bento_learning.tools.bench", "time one full learning tick against a dense reference"),
     "demo": ("bento_learning.tools.demo", "show both GVF sets learning a scripted switching task"),
     "bag": ("bento_control.cli.bag", "bag info / play / recover (rosbag2-compatible MCAP)"),
-    "launch": ("bento_control.launch.cli", "start, supervise and record the whole graph; print a summary"),
+    "launch": ("bento_control.cli.launch", "start, supervise and record the whole graph; print a summary"),
     "evaluate": ("bento_control.cli.evaluate", "metrics, figures and a re-learning counterfactual from bags"),
     "experiment": ("bento_control.cli.experiment", "the paper's Experiments 1 (unlearning) and 2 (compare), from bags"),
     "topic": ("bento_control.introspect.cli", "topic list|info|echo|hz on the live graph (like ros2 topic)"),

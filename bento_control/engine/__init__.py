@@ -1,0 +1,1 @@
+"""Running the system without ROS processes: the ROS-free session loop."""

@@ -1,0 +1,2 @@
+"""Offline evaluation of bags: loading a recording, metrics, the re-learning counterfactual,
+figures (ROS-free)."""

@@ -1,0 +1,2 @@
+"""What the node graph is: topic names, the launch plan (nodes, parameters), lockstep step
+gathering (ROS-free)."""

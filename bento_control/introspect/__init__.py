@@ -1,0 +1,1 @@
+"""ros2-style introspection of the live graph (bento topic, bento node)."""

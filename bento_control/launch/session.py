@@ -7,7 +7,7 @@ restarts a node that dies (with backoff; the event is logged and published on
 /bento/launch/event, so the bag has it), and at the end of ``--duration`` (s of simulated
 time in a simulated session), when the simulated user's task is done, or on Ctrl-C stops
 the nodes in order (the recorder last). The launcher's own node is
-:class:`~bento_control.launch.monitor.Monitor`; the command is :mod:`bento_control.launch.cli`.
+:class:`~bento_control.launch.monitor.Monitor`; the command is :mod:`bento_control.cli.launch`.
 """
 from __future__ import annotations
 

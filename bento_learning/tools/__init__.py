@@ -1,0 +1,1 @@
+"""Learning tools (not the core): the learning benchmark, the scripted demo and its synthetic task."""

@@ -1,0 +1,1 @@
+"""The bag nodes: the recorder and the player."""
