@@ -78,6 +78,13 @@ def test_bento_cli_usage(args, code, text):
     assert text in r.stdout + r.stderr
 
 
+def test_sim_bench_is_rosfree_and_measures_armsim_alone():
+    r = subprocess.run([sys.executable, "-m", "bento_sim.bench", "--steps", "100", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert set(json.loads(r.stdout)) == {"sim_x_realtime"}
+
+
 def test_arm_bench_json(tmp_path):
     r = bento("bench", "arm", "--steps", "100", "--json")
     assert r.returncode == 0, r.stderr

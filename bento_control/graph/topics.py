@@ -1,4 +1,4 @@
-"""Topic names of the graph (one place; see the README's topic table)."""
+"""Topic names of the graph (one place; see docs/topics.md)."""
 JOINT_STATES = "/bento/arm/joint_states"
 VELOCITY_COMMAND = "/bento/arm/velocity_command"
 USER_COMMAND = "/bento/user/command"

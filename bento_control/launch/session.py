@@ -222,7 +222,7 @@ class LaunchedSession:
         self.realtime_scheduling = all(fifo)
         if not self.realtime_scheduling:
             status("note: the control path (input, controller, arm) runs at normal priority: "
-                    "SCHED_FIFO is not permitted here (`ulimit -r` is 0; README: Priorities)")
+                    "SCHED_FIFO is not permitted here (`ulimit -r` is 0; docs/launch.md, Priorities)")
 
     def _t(self) -> float:
         """Session time so far (s): sim time of the last state, or wall time."""
