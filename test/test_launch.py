@@ -24,7 +24,7 @@ from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 
 from .ros_helpers import alive, child, learner_checkpoint_t_ns
-from .test_graph import fifo_permitted
+from .test_plan import fifo_permitted
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BENTO = [sys.executable, "-m", "bento_control.cli.main"]
