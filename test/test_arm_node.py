@@ -110,11 +110,25 @@ def test_watchdog_stops_the_arm_within_300_ms(ros, probe, tmp_path):
             probe.send({"shoulder": 0.5})
             ros.spin_for(0.05)  # pacing: one command per arm step
             return abs(probe.states[-1][1].velocity[0]) > 0.4
-        ros.spin_until(moving, 30.0, "the shoulder moving")
-        last_sent = max(probe.sent)  # stamp (ns) of the last command
-        ros.spin_until(lambda: abs(probe.states[-1][1].velocity[0]) < 0.02, 10.0, "the arm to stop")
-        stopped_at = next(stamp_ns(m.header.stamp) for _, m in probe.states
-                          if stamp_ns(m.header.stamp) > last_sent and abs(m.velocity[0]) < 0.02)
+
+        def drive_and_release() -> tuple[int, list[tuple[int, float]]]:
+            """Drive, stop sending, wait for the stop: the stamp (ns) of our last command and
+            (stamp ns, shoulder velocity) of every state stamped after it."""
+            ros.spin_until(moving, 30.0, "the shoulder moving")
+            last_sent = max(probe.sent)
+            ros.spin_until(lambda: abs(probe.states[-1][1].velocity[0]) < 0.02, 10.0,
+                           "the arm to stop")
+            return last_sent, [(stamp_ns(m.header.stamp), m.velocity[0]) for _, m in probe.states
+                               if stamp_ns(m.header.stamp) > last_sent]
+
+        # The stop is timed from our last command only if the arm was still driven by it
+        # (moving after its stamp): a test process starved for longer than the watchdog
+        # between two of its commands lets the arm stop before the last one; drive again.
+        for _ in range(5):
+            last_sent, after = drive_and_release()
+            if abs(after[0][1]) > 0.4:
+                break
+        stopped_at = next(t for t, v in after if abs(v) < 0.02)
         after_s = (stopped_at - last_sent) / 1e9
         assert 0.15 <= after_s <= 0.30, f"stopped {after_s:.3f} s after"
         ros.spin_until(lambda: probe.diagnostics and int(probe.diagnostics[-1]["watchdog_stops"]) >= 1,
