@@ -56,7 +56,8 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
                           params_file=config_file("paper")) as (proc, log):
             ros.spin_until(lambda: pred.get_subscription_count() >= 1
                            and state.get_subscription_count() >= 1
-                           and feedback.sub.get_publisher_count() >= 1, DISCOVERY_S, "haptic node")
+                           and feedback.sub.get_publisher_count() >= 1
+                           and rumble.sub.get_publisher_count() >= 1, DISCOVERY_S, "haptic node")
 
             def send(p, auto=False):  # one at a time, each answered before the next
                 if auto:  # real time: the LED lights at once, with the last vibration
@@ -82,6 +83,9 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
                     pass
                 return lines.count(b"\n") >= 4
             ros.spin_until(read_lines, 20.0, "four serial lines")
+            last = feedback.items[-1][1].array[0].intensity  # 0.8, once in the sequence
+            ros.spin_until(lambda: rumble.items and rumble.items[-1][1].intensity == last, 10.0,
+                           "the last vibration on /joy/set_feedback")
     finally:
         os.close(master)
         os.close(slave)
@@ -94,7 +98,12 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
     assert first[1].type == JoyFeedback.TYPE_LED and first[1].intensity == 0.0
     assert feedback.items[2][1].array[1].intensity == 1.0
     assert feedback.items[3][1].array[1].intensity == 1.0
-    assert rumble.items and rumble.items[0][1].intensity == pytest.approx(0.5)
+    # /joy/set_feedback is volatile (as the joy driver has it): what arrived is the vibration
+    # sequence from where the haptic node's publisher matched our subscription (a match it
+    # may make after ours, losing the first message, as seen under load)
+    vibrations = [f.array[0].intensity for _, f in feedback.items]
+    got = [r.intensity for _, r in rumble.items]
+    assert got and got == vibrations[len(vibrations) - len(got):]
 
 
 def scripted_joint_states(n):
