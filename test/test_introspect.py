@@ -309,7 +309,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.executors import ExternalShutdownException
 from bento_control.graph import topics
-from bento_control.launch.announce import PLAN_QOS
+from bento_control.ros.common import PLAN_QOS
 from bento_control.ros.common import diagnostic_array
 
 rclpy.init()
@@ -331,8 +331,8 @@ def launch_graph(tmp_path: Path, plan_nodes: list[str], plan_topics: list[str]):
     """A fake launch graph in a domain of its own (no talker: a node that is not a launch
     graph's, discovered first, would let a list settle before it sees the launcher): the
     launcher with the given plan and a node named like the recorder. Yields the env."""
+    from bento_control.graph.announce import LAUNCHER_NODE
     from bento_control.launch import domains
-    from bento_control.launch.announce import LAUNCHER_NODE
     with domains.claim() as domain:
         env = ros_env(domain.domain_id, os.environ["ROS_LOG_DIR"])
         procs = []

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 from bento_control.graph import topics
+from bento_control.graph.announce import LAUNCH_NODES, NODE_NAMES, plan_contents
 from bento_control.graph.plan import ORDER, plan
-from bento_control.launch.announce import LAUNCH_NODES, NODE_NAMES, plan_contents
 from bento_control.launch.procs import ros_env
 
 from .ros_helpers import alive, children

@@ -1,2 +1,2 @@
-"""What the node graph is: topic names, the launch plan (nodes, parameters), lockstep step
-gathering (ROS-free)."""
+"""What the node graph is: topic names, the launch plan (nodes, parameters) and what the
+launcher announces of it, lockstep step gathering (ROS-free)."""

@@ -7,8 +7,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from bento_control.graph.announce import LaunchPlan
 from bento_control.graph.topics import LAUNCH_PLAN
-from bento_control.launch.announce import LaunchPlan
 
 #: A graph answer counts as complete once it has not changed for this long (s), and for at
 #: least as long as the first answer took to come (see :func:`settle_window`).

@@ -11,12 +11,12 @@ from typing import Any, TypeVar
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+from bento_control.graph.announce import LAUNCH_NODES, LaunchPlan
 from bento_control.graph.topics import LAUNCH_PLAN
 from bento_control.introspect.graph_state import (PLAN_PENDING, GraphState, endpoint_node_known,
                                                   settle_window)
 from bento_control.introspect.names import GraphCliError, cli_node_name, full_node_name
-from bento_control.launch.announce import LAUNCH_NODES, PLAN_QOS, LaunchPlan
-from bento_control.ros.common import key_values
+from bento_control.ros.common import PLAN_QOS, key_values
 
 #: Poll period while waiting for the graph (s).
 POLL_S = 0.02

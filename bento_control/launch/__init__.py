@@ -1,2 +1,1 @@
-"""Launching a session: node processes, supervision, the launcher's monitor node, the announced
-plan, ROS domains."""
+"""Launching a session: node processes, supervision, the launcher's monitor node, ROS domains."""

@@ -20,10 +20,10 @@ from sensor_msgs.msg import JointState
 
 from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, wanted
 from bento_control.graph import topics
+from bento_control.graph.announce import LAUNCHER_NODE, LaunchPlan, plan_contents
 from bento_control.graph.plan import NodeSpec, Plan
-from bento_control.launch.announce import LAUNCHER_NODE, PLAN_QOS, LaunchPlan, plan_contents
-from bento_control.ros.common import (STEP_QOS, SubscriptionPump, cdr_stamp_ns, diagnostic_array,
-                                      key_values)
+from bento_control.ros.common import (PLAN_QOS, STEP_QOS, SubscriptionPump, cdr_stamp_ns,
+                                      diagnostic_array, key_values)
 
 #: controller counters that the summary adds up over the controller's lifetimes
 COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
@@ -126,12 +126,10 @@ class Monitor:
         """Topics the ``specs`` publish that have no publisher yet."""
         return [t for s in specs for t in s.publishes if self.node.count_publishers(t) == 0]
 
-    def unrecorded(self, specs: Iterable[NodeSpec], recording: bool) -> list[str]:
+    def unrecorded(self, specs: Iterable[NodeSpec]) -> list[str]:
         """Topics the ``specs`` publish that the recorder records but has not subscribed yet.
         A node stopped before the recorder matched its publisher would leave its topic out
         of the bag, history and all."""
-        if not recording:
-            return []
         return [t for s in specs for t in s.publishes
                 if wanted(t, DEFAULT_PREFIXES, DEFAULT_TOPICS, DEFAULT_EXCLUDE)
                 and not any(i.node_name == "recorder"

@@ -187,10 +187,10 @@ class LaunchedSession:
             self._spin_until(lambda: not self.monitor.publishers_missing(others),
                              self.discovery_timeout_s, lambda: "publishers of "
                              + ", ".join(self.monitor.publishers_missing(others)))
-            recording = "recorder" in specs
-            self._spin_until(lambda: not self.monitor.unrecorded(others, recording),
-                             self.discovery_timeout_s, lambda: "the recorder to subscribe "
-                             + ", ".join(self.monitor.unrecorded(others, recording)))
+            if "recorder" in specs:
+                self._spin_until(lambda: not self.monitor.unrecorded(others),
+                                 self.discovery_timeout_s, lambda: "the recorder to subscribe "
+                                 + ", ".join(self.monitor.unrecorded(others)))
             if "arm" in specs:
                 if self.monitor.node.count_publishers(topics.JOINT_STATES):
                     raise LaunchError("an arm already publishes /bento/arm/joint_states in this "

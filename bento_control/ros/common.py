@@ -22,6 +22,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 #: graph's nodes start in any order; a consumer drops stamps it can no longer use).
 STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                       depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The launch plan (/bento/launch/plan): published once; a late subscriber (``bento node
+#: list``) still gets it.
+PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 NS_PER_S = 1_000_000_000
 
 

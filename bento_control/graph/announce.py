@@ -1,14 +1,12 @@
 """The launch plan: what ``bento launch`` announces on /bento/launch/plan so that ``bento
 node list`` and ``bento topic list`` know what is still to be discovered.
 
-One definition for the launcher, which writes it, and the CLI, which reads it. Light on
-purpose (``rclpy.qos`` only): the CLI must not pay for importing the launcher.
+One definition for the launcher, which writes it, and the CLI, which reads it (ROS-free;
+the topic's QoS is :data:`bento_control.ros.common.PLAN_QOS`).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from bento_control.graph import topics
 from bento_control.graph.plan import Plan
@@ -21,10 +19,6 @@ NODE_NAMES = {"recorder": "/recorder", "learner": "/switching_learner",
               "controller": "/switching_controller", "input": "/input", "arm": "/arm_sim"}
 #: Every node a ``bento launch`` graph can have, fully qualified.
 LAUNCH_NODES = frozenset({"/" + LAUNCHER_NODE, *NODE_NAMES.values()})
-#: Published once; a late subscriber (``bento node list``) still gets it.
-PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                      reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 @dataclass(frozen=True)
