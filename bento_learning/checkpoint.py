@@ -187,11 +187,22 @@ def load_with_extra(path: str | os.PathLike,
         detail = "; ".join(f"{k}: checkpoint {stored.get(k)!r}, given {given.get(k)!r}"
                            for k in keys)
         raise CheckpointError(f"{path}: features configuration differs ({detail})")
-    cls = {"TDLambda": TDLambda, "GTDLambda": GTDLambda}.get(header["learner"])
+    learner = _build(path, header["learner"], header["params"], header["gamma"], arrays)
+    return learner, dict(header.get("extra") or {})
+
+
+def from_snapshot(snap: Snapshot) -> Learner:
+    """A learner in the state :func:`snapshot` copied (in memory, no file)."""
+    return _build("snapshot", snap.learner, snap.params, snap.gamma, snap.arrays)
+
+
+def _build(path, kind: str, params: Mapping[str, Any], gamma: float,
+           arrays: Mapping[str, np.ndarray]) -> Learner:
+    cls = {"TDLambda": TDLambda, "GTDLambda": GTDLambda}.get(kind)
     if cls is None:
-        raise CheckpointError(f"{path}: unknown learner {header['learner']!r}")
+        raise CheckpointError(f"{path}: unknown learner {kind!r}")
     try:
-        learner = cls(**header["params"])
+        learner = cls(**params)
         targets = {"w": learner._w, "e": learner._e}
         if isinstance(learner, GTDLambda):
             targets["h"] = learner._h
@@ -207,8 +218,8 @@ def load_with_extra(path: str | os.PathLike,
         _restore_active(learner, arrays["e_idx"])
     except (TypeError, ValueError, KeyError, IndexError) as err:
         raise CheckpointError(f"{path}: inconsistent checkpoint ({err})") from err
-    learner.gamma = float(header["gamma"])
-    return learner, dict(header.get("extra") or {})
+    learner.gamma = float(gamma)
+    return learner
 
 
 def _restore_active(learner: Learner, flat: np.ndarray) -> None:

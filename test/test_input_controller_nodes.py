@@ -12,10 +12,16 @@ from bento_control.devices.gamepad import ABS_Y, BTN_B, EV_ABS, EV_KEY, event_by
 from bento_control.devices.lsl import pylsl  # sets LSLAPICFG to the host-local config first
 from bento_control.graph import topics
 from bento_control.paths import config_file
-from bento_control.ros.common import STEP_QOS, key_values, stamp_ns
-from bento_control.ros.input_node import joy
+from bento_control.ros.common import STEP_QOS, key_values, set_stamp, stamp_ns
 
 from .ros_helpers import DISCOVERY_S, node_process
+
+
+def joy(t_ns: int, axes, buttons=()) -> Joy:
+    """A user command as another node (or a gamepad driver) would publish it."""
+    msg = Joy(axes=[float(a) for a in axes], buttons=[int(b) for b in buttons])
+    set_stamp(msg.header.stamp, t_ns)
+    return msg
 
 
 def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect, tmp_path):

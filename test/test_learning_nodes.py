@@ -12,7 +12,7 @@ from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import topics
 from bento_control.paths import config_file
 from bento_control.ros.common import STEP_QOS, diagnostic_array, key_values, stamp_ns
-from bento_control.ros.learning_nodes import named_array
+from bento_control.ros.common import joint_array
 from bento_learning.adaptive import AdaptiveSwitching
 
 from .ros_helpers import DISCOVERY_S, learner_checkpoint_t_ns, node_process
@@ -114,7 +114,7 @@ def scripted_joint_states(n):
         pos = np.array([np.sin(k / 15), 0.0, 0.0, 0.0, 0.03 * (1 + np.sin(k / 7))])
         vel = np.array([np.cos(k / 15) / 0.75 if phase < 2 else 0.0, 0, 0, 0,
                         0.03 / 0.35 * np.cos(k / 7) if phase >= 2 else 0.0])
-        out.append(named_array(k * DT, STATIC_ORDER, pos, vel, [0, 0, 0, 0, 10.0 * (phase == 3)]))
+        out.append(joint_array(k * DT, STATIC_ORDER, pos, vel, [0, 0, 0, 0, 10.0 * (phase == 3)]))
     return out
 
 

@@ -50,14 +50,16 @@ class Bag:
     def size_bytes(self) -> int:
         return sum(f.stat().st_size for f in self.files)
 
-    def messages(self, topics: Sequence[str] | None = None) -> Iterator[tuple[str, bytes, int, int]]:
-        """(topic, CDR bytes, log_time ns, publish_time ns) in log-time order."""
+    def messages(self, topics: Sequence[str] | None = None,
+                 log_time_order: bool = True) -> Iterator[tuple[str, bytes, int, int]]:
+        """(topic, CDR bytes, log_time ns, publish_time ns) in log-time order (or, with
+        ``log_time_order`` False, in the order they were written)."""
         wanted = set(topics) if topics else None
         for path in self.files:
             try:
                 with open(path, "rb") as fh:
                     for _, channel, message in make_reader(fh).iter_messages(
-                            topics=list(wanted) if wanted else None, log_time_order=True):
+                            topics=list(wanted) if wanted else None, log_time_order=log_time_order):
                         yield channel.topic, message.data, message.log_time, message.publish_time
             except (McapError, OSError, ValueError) as err:
                 raise BagError(f"{path}: cannot read messages: {err}") from err

@@ -24,15 +24,14 @@ from sensor_msgs.msg import JointState
 
 from bento_control.launch import domains
 from bento_control.launch.procs import ros_env, start_node, stop
-from bento_control.ros.arm_node import JOINT_STATES, VELOCITY_COMMAND
-from bento_control.ros.common import STEP_QOS, SubscriptionPump, stamp_ns
-from bento_control.ros.controller_node import velocity_msg
+from bento_control.graph.topics import JOINT_STATES, VELOCITY_COMMAND
+from bento_control.ros.common import STEP_QOS, SubscriptionPump, joint_array, stamp_ns
 from bento_sim.bench import sim_x_realtime
 
 
 def command_msg(stamp, velocities: dict[str, float]) -> JointState:
     """A velocity command for the arm node, stamped with (a copy of) ``stamp``."""
-    return velocity_msg(velocities, stamp_ns(stamp))
+    return joint_array(stamp_ns(stamp), list(velocities), velocity=list(velocities.values()))
 
 
 class StepController(Node):

@@ -3,11 +3,14 @@
     bento launch [--config FILE] [--method static|adaptive|autonomous|autonomous-feedback]
                  [--input sim_user|gamepad|emg_lsl|emg_synthetic] [--duration S]
                  [--sim-time|--real-time] [--seed N] [--bag-dir DIR] [--label L]
-                 [--no-record] [--domain-id N] [--nodes a,b,...] [--network] [--json]
+                 [--no-record] [--domain-id N] [--nodes a,b,...] [--network]
+                 [--engine graph|inproc] [--json]
 
-Plans the session (:mod:`bento_control.graph.plan`), runs it
-(:class:`~bento_control.launch.session.LaunchedSession`), and prints the bag path and a
-summary computed from the controller's live counters.
+Plans the session (:mod:`bento_control.graph.plan`), runs it — on the graph, one process per
+node (:class:`~bento_control.launch.session.LaunchedSession`, the default), or on the
+in-process engine (:class:`~bento_control.engine.engine.Engine`: the same roles, steps and
+bag, without processes; simulated inputs in simulated time only) — and prints the bag path
+and a summary computed from the controller's counters.
 """
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ from pathlib import Path
 from bento_control.bag.errors import BagError
 from bento_control.bag.record import new_bag_path
 from bento_control.cli.args import OneLineParser
-from bento_control.graph.plan import INPUTS, METHODS, PlanError, plan
+from bento_control.graph.plan import INPUTS, METHODS, SIMULATED_INPUTS, PlanError, plan
 from bento_control.launch.session import LaunchedSession, LaunchError
 
 
@@ -78,12 +81,17 @@ def parser() -> argparse.ArgumentParser:
                          "controller, input, arm): one graph over two machines")
     ap.add_argument("--network", action="store_true",
                     help="let DDS discovery leave this host (two-machine graphs)")
+    ap.add_argument("--engine", default="graph", choices=("graph", "inproc"),
+                    help="graph: one process per node (default); inproc: the same roles and "
+                         "steps in this process (simulated time, much faster)")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON line")
     return ap
 
 
 def launch(args: argparse.Namespace) -> dict:
     """Plan and run one session from parsed arguments; returns the summary dict."""
+    if args.engine == "inproc":
+        inproc_choices(args)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise PlanError(f"--domain-id must be in 0..232, got {args.domain_id}")
     label = args.label or args.method
@@ -95,9 +103,44 @@ def launch(args: argparse.Namespace) -> dict:
         session_dir if record else None, record, [Path(c) for c in args.config], only,
         checkpoint_dir=session_dir.with_name(session_dir.name + ".logs") / "checkpoints",
         task=args.task)
+    if args.engine == "inproc":
+        return run_inproc(session_plan, session_dir if record else None, quiet=args.json)
     session = LaunchedSession(session_plan, session_dir, session_dir if record else None,
                               args.domain_id, args.network, quiet=args.json)
     return session.run()
+
+
+def inproc_choices(args: argparse.Namespace) -> None:
+    """PlanError for a choice the in-process engine cannot honour."""
+    given = [flag for flag, on in (("--domain-id", args.domain_id is not None),
+                                   ("--nodes", bool(args.nodes)), ("--network", args.network))
+             if on]
+    if given:
+        raise PlanError(f"--engine inproc runs no ROS graph: {', '.join(given)} do not apply")
+    if args.input not in SIMULATED_INPUTS or args.sim_time is False:
+        raise PlanError("--engine inproc runs simulated inputs (sim_user, emg_synthetic) in "
+                        "simulated time; hardware and --real-time need --engine graph")
+
+
+def run_inproc(session_plan, bag: Path | None, quiet: bool = False) -> dict:
+    """One session on the in-process engine; the summary has the launch's keys."""
+    from bento_control.engine.engine import Engine, EngineError, session_summary, status
+    recorder = next((n for n in session_plan.nodes if n.name == "recorder"), None)
+    custom = dict(kv.split("=", 1) for kv in recorder.params["metadata"]) if recorder else None
+
+    def progress(t: float, state: dict) -> None:
+        if not quiet:
+            status(f"t = {t:.1f} / {session_plan.duration_s:g} s, "
+                   f"{state.get('manual_switches', 0)} manual / "
+                   f"{state.get('autonomous_switches', 0)} automatic switches")
+    try:
+        with Engine(session_plan) as engine:
+            if not quiet:
+                status("in-process engine up; session running (Ctrl-C ends it)")
+            result = engine.run(bag, custom, progress)
+    except EngineError as err:
+        raise PlanError(str(err)) from err
+    return session_summary(session_plan, result)
 
 
 def end_sessions_on_termination() -> None:

@@ -1,9 +1,11 @@
 """Gathering a lockstep step's inputs (ROS-free): step k runs when its inputs are complete.
 
 ``current`` inputs must carry stamp t_k, ``previous`` inputs t_{k-1} (the learners' and the
-controller's outputs of the step before; not required for the first step). Stamps are
-integer nanoseconds. The first step is the first ``current`` stamp seen, so a node that
-starts (or restarts) mid-session joins at the step in progress.
+controller's outputs of the step before; not required for the first step). Which inputs a
+role has is :mod:`bento_control.graph.step`'s (:meth:`StepInputs.of`). Stamps are integer
+nanoseconds. The first step is the first ``current`` stamp seen, so a node that starts (or
+restarts) mid-session joins at the step in progress; a role without current inputs (the
+arm) begins where :meth:`StepInputs.start_at` says.
 """
 from __future__ import annotations
 
@@ -11,19 +13,26 @@ import time
 from collections.abc import Iterable
 from typing import Any
 
+from bento_control.graph.step import RoleStep
+
 
 class StepInputs:
     """Collects stamped inputs by name; :meth:`pop_ready` yields complete steps in order."""
 
     def __init__(self, current: Iterable[str], previous: Iterable[str], dt_ns: int) -> None:
         self.current, self.previous = tuple(current), tuple(previous)
-        if not self.current:
-            raise ValueError("StepInputs: need at least one current input")
+        if not self.current and not self.previous:
+            raise ValueError("StepInputs: need at least one input")
         self.dt_ns = int(dt_ns)
         self._data: dict[str, dict[int, Any]] = {n: {} for n in self.current + self.previous}
         self.next_ns: int | None = None
         self._first = True
         self.last_progress = time.monotonic()  #: when a step last completed (monotonic s)
+
+    @classmethod
+    def of(cls, step: RoleStep, dt_ns: int) -> StepInputs:
+        """The inputs of one role's step (its ``current`` and ``previous`` topics)."""
+        return cls(step.current, step.previous, dt_ns)
 
     def start_at(self, stamp_ns: int) -> None:
         """Begin with the step at ``stamp_ns`` (e.g. after a checkpoint); older inputs are
@@ -63,6 +72,10 @@ class StepInputs:
     def feed(self, name: str, stamp_ns: int, value: Any) -> list[tuple[int, dict[str, Any]]]:
         """:meth:`put` one input; returns every step it completed, in order."""
         self.put(name, stamp_ns, value)
+        return self.ready()
+
+    def ready(self) -> list[tuple[int, dict[str, Any]]]:
+        """Every step that is complete now, in order (e.g. the first after :meth:`start_at`)."""
         ready = []
         while (step := self.pop_ready()) is not None:
             ready.append(step)

@@ -13,13 +13,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bento_control.graph import topics
+from bento_control.graph import step, topics
+from bento_control.graph.config import ConfigError, effective
 from bento_control.paths import config_file
 from bento_sim.joints import MOVE_THRESHOLD
 
 METHODS = ("static", "adaptive", "autonomous", "autonomous-feedback")
 INPUTS = ("sim_user", "gamepad", "emg_lsl", "emg_synthetic")
-SIMULATED_INPUTS = ("sim_user", "emg_synthetic")
+SIMULATED_INPUTS = step.SIMULATED_INPUTS
 #: start order; stop order is the reverse but with the recorder last
 ORDER = ("recorder", "learner", "predictor", "haptic", "controller", "input", "arm")
 #: nodes off the control path (input -> controller -> arm), started with this niceness
@@ -100,47 +101,45 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     clock = {"lockstep": sim_time, "use_sim_time": sim_time}
     paper = config_file("paper")
     ckpt = {"checkpoint_dir": str(checkpoint_dir)} if checkpoint_dir else {}
-    lockstep_subscribers = 1  # the controller
+    steps = step.spec(method, input, sim_time)
+    # the arm starts when every reader of joint_states (and the recorder) has matched
+    lockstep_subscribers = step.readers(steps.values(), topics.JOINT_STATES) + int(record)
     nodes: list[NodeSpec] = []
     if record:
         # the parameters evaluation needs, as the nodes will have them (files in order)
-        move = effective_param([config_file("controller"), *extra], "switching_controller",
-                               "move_threshold", list(MOVE_THRESHOLD))
-        threshold = effective_param([paper, *extra], "switch_predictor", "threshold", 0.3)
+        try:
+            move = effective([config_file("controller"), *extra], "switching_controller",
+                                    "move_threshold", list(MOVE_THRESHOLD))
+            threshold = effective([paper, *extra], "switch_predictor", "threshold", 0.3)
+        except ConfigError as err:
+            raise PlanError(str(err)) from err
         nodes.append(NodeSpec("recorder", "bento_control.bag.ros.recorder_node", extra, {
             "path": str(bag_path), "use_sim_time": sim_time,
             "metadata": [f"method={method}", f"input={input}", f"seed={seed}", f"task={task}",
                          f"duration_s={duration_s:g}",
                          f"move_threshold={','.join(str(float(v)) for v in move)}",
                          f"switch_threshold={float(threshold)}"]}, ()))
-        lockstep_subscribers += 1
     if method != "static":
         nodes.append(NodeSpec("learner", "bento_control.ros.learner_node", [paper, *extra],
-                              clock | ckpt, (topics.JOINT_PREDICTIONS, topics.RANKING), True))
-        lockstep_subscribers += 1
+                              clock | ckpt, steps["learner"].outputs, True))
     if controller_method == "autonomous":
         nodes.append(NodeSpec("predictor", "bento_control.ros.predictor_node", [paper, *extra],
-                              clock | ckpt, (topics.SWITCH_PREDICTION, topics.AUTONOMOUS_SWITCH),
-                              True))
-        lockstep_subscribers += 1
+                              clock | ckpt, steps["predictor"].outputs, True))
     if feedback:
         nodes.append(NodeSpec("haptic", "bento_control.ros.haptic_node", [paper, *extra], clock,
-                              (topics.HAPTIC, topics.VIBRATION)))
+                              steps["haptic"].outputs))
     nodes.append(NodeSpec("controller", "bento_control.ros.controller_node",
                           [config_file("controller"), *extra],
-                          clock | {"method": controller_method},
-                          (topics.VELOCITY_COMMAND, topics.SWITCHING_STATE, topics.SWITCHING_EVENT)))
+                          clock | {"method": controller_method}, steps["controller"].outputs))
     user = {"source": input, "seed": seed, "task": task, "feedback": feedback} | clock
     nodes.append(NodeSpec("input", "bento_control.ros.input_node", [config_file("input"), *extra],
-                          user, (topics.USER_COMMAND, topics.EMG_ENVELOPE)))
-    if input in SIMULATED_INPUTS:
-        lockstep_subscribers += 1
+                          user, steps["input"].outputs))
     arm = {"lockstep": sim_time, "seed": seed, "expected_subscribers": lockstep_subscribers}
     if sim_time:
         arm |= {"stop_after": float(duration_s),
                 "recorder_lag_steps": recorder_lag_steps if record else 0}
     nodes.append(NodeSpec("arm", "bento_control.ros.arm_node", [config_file("sim"), *extra], arm,
-                          (topics.JOINT_STATES,)))
+                          steps["arm"].outputs))
     for n in nodes:
         n.nice = OFF_PATH_NICE if n.name in OFF_CONTROL_PATH else 0
         n.rt_priority = 0 if sim_time or n.name in OFF_CONTROL_PATH else RT_PRIORITY
@@ -153,20 +152,6 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         nodes = [n for n in nodes if n.name in only]
     nodes.sort(key=lambda n: ORDER.index(n.name))
     return Plan(method, input, sim_time, seed, duration_s, nodes)
-
-
-def effective_param(files: Sequence[Path], node: str, name: str, default):
-    """The value a node gets for ``name`` from ROS parameter files applied in order."""
-    import yaml
-    value = default
-    for f in files:
-        try:
-            data = yaml.safe_load(Path(f).read_text()) or {}
-        except (OSError, yaml.YAMLError) as err:
-            raise PlanError(f"{f}: cannot read the parameter file: {err}") from err
-        params = (data.get(node) or {}).get("ros__parameters") or {} if isinstance(data, dict) else {}
-        value = params.get(name, value)
-    return value
 
 
 def _ratio(a: float, b: float) -> float | None:

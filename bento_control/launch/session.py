@@ -278,7 +278,7 @@ class LaunchedSession:
         t = self.end_t if self.end_t is not None else self._t()
         out = summary(self.monitor.counters(), self.monitor.task, t)
         out |= {"method": self.plan.method, "input": self.plan.input, "seed": self.plan.seed,
-                "clock": "sim_time" if self.plan.sim_time else "system_time",
+                "clock": "sim_time" if self.plan.sim_time else "system_time", "engine": "graph",
                 "restarts": sum(r.restarts for r in self.running.values()),
                 "events": self.events,
                 "final_predictions": self.monitor.predictions,

@@ -1,5 +1,9 @@
 """Arm node ``arm_sim``: the simulated Bento Arm on ROS topics (entry point ``bento-arm-sim``).
 
+The arm role (:mod:`bento_control.roles.arm`) under the generic driver
+(:mod:`bento_control.ros.driver`), with what only the node does: the clock, the start and
+end of a lockstep session, the real-time watchdog and the diagnostics.
+
 Topics:
     /bento/arm/joint_states      out  sensor_msgs/JointState: name, position (rad; gripper m),
                                       velocity (rad/s; m/s), effort (N·m; gripper N), at 20 Hz
@@ -34,147 +38,109 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 
-from bento_control.graph.topics import JOINT_STATES, RECORDER_PROGRESS, VELOCITY_COMMAND
+from bento_control.graph import codec, topics
+from bento_control.graph.values import Stamp
 from bento_control.ros.common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
-                                      diagnostic_array, joint_array, main_for, set_stamp, stamp_ns,
-                                      steady_timer)
-from bento_sim.arm import JOINTS, ArmSim, ArmState
+                                      diagnostic_array, main_for, stamp_ns, steady_timer)
+from bento_control.ros.driver import RoleNode
 
 
-def parse_command(msg: JointState) -> dict[str, float]:
-    """Joint -> velocity from a command message; ValueError says what is wrong with it."""
-    names, velocity = list(msg.name), list(msg.velocity)
-    if len(names) != len(velocity):
-        raise ValueError(f"{len(names)} names but {len(velocity)} velocities")
-    unknown = [n for n in names if n not in JOINTS]
-    if unknown:
-        raise ValueError(f"unknown joints {unknown} (joints: {', '.join(JOINTS)})")
-    if len(set(names)) != len(names):
-        raise ValueError(f"repeated joint names {names}")
-    return dict(zip(names, velocity))
+class ArmSimNode(RoleNode):
+    """The arm role; lockstep: the clock, started when the graph is up, held for the recorder."""
 
-
-class ArmSimNode(Node):
-    """Thin adapter: commands in -> :class:`ArmSim` steps -> joint states out."""
+    ROLE, NODE = "arm", "arm_sim"
+    AGE_PARAM = ("watchdog_timeout", 0.25)
+    DRIVER_PARAMS = {"lockstep": False, "dt": 0.05, "lockstep_timeout": 30.0,
+                     "expected_subscribers": 1, "diagnostics_period": 1.0,
+                     "recorder_lag_steps": 0, "stop_after": 0.0}
 
     def __init__(self) -> None:
-        super().__init__("arm_sim")
-        p = {name: self.declare_parameter(name, default).value for name, default in (
-            ("lockstep", False), ("dt", 0.05), ("substeps", 12), ("seed", 0),
-            ("watchdog_timeout", 0.25), ("lockstep_timeout", 30.0),
-            ("expected_subscribers", 1), ("diagnostics_period", 1.0),
-            ("recorder_lag_steps", 0), ("stop_after", 0.0))}
-        self.lockstep = bool(p["lockstep"])
-        self.dt_ns = round(p["dt"] * NS_PER_S)
-        self.watchdog_timeout, self.lockstep_timeout = p["watchdog_timeout"], p["lockstep_timeout"]
-        self.expected_subscribers = int(p["expected_subscribers"])
-        self.sim = ArmSim(seed=p["seed"], dt=p["dt"], substeps=p["substeps"])
-        self.state = self.sim.reset()
-        self.step_k = 0
+        super().__init__()
+        p = self.p
+        self.watchdog_timeout = p["watchdog_timeout"]
         self.stats = {"steps": 0, "missed_steps": 0, "rejected_commands": 0,
                       "stale_commands": 0, "watchdog_stops": 0}
-        self.js_pub = self.create_publisher(JointState, JOINT_STATES, STEP_QOS)
-        self.command_sub = self.create_subscription(JointState, VELOCITY_COMMAND,
-                                                    self.on_command, STEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.command: dict[str, float] = {}
         self.stop_after_ns = round(p["stop_after"] * NS_PER_S)
         self.recorder_lag_ns = int(p["recorder_lag_steps"]) * self.dt_ns
         self.recorder_ns = 0  # how far the recorder has caught up (sim ns)
-        self.held: dict[str, float] | None = None  # a command waiting for the recorder
+        self.held = None  # (t_ns, inputs) of a step waiting for the recorder
         #: real time: command receipt minus its header stamp (the user command it answers), ns
         self.latency_ns: collections.deque[int] = collections.deque(maxlen=2000)
-        self.born_ns = time.time_ns()  # real time: older commands were for no arm of ours
         self.first_command: float | None = None  # monotonic s
         self.last_command = -math.inf  # monotonic s
         self.last_tick = None
         self._diag_mark = (time.monotonic(), 0)
+        self.started = False
+        self.t_ns = 0  # stamp of the last joint states published
         if self.lockstep:
-            self.clock_pub = self.create_publisher(Clock, "/clock", STEP_QOS)
-            self.started = False
             self.waiting_since = time.monotonic()
-            self.lockstep_timer = steady_timer(self, 0.05, self.lockstep_check)
-            subs = [self.command_sub]
             self.progress_sub = None
             if self.recorder_lag_ns:
-                self.progress_sub = self.create_subscription(Clock, RECORDER_PROGRESS,
+                self.progress_sub = self.create_subscription(Clock, topics.RECORDER_PROGRESS,
                                                              self.on_recorder_progress, STEP_QOS)
-                subs.append(self.progress_sub)
-            self.pump = SubscriptionPump(self, subs)
-        else:
-            # commands are taken as they come (no executor wake-up per message); the step
-            # runs on time between them
-            self.pump = SubscriptionPump(self, [self.command_sub],
-                                         tick=(p["dt"], self.real_time_tick))
+                self.pump = SubscriptionPump(self, self.subs + [self.progress_sub])
         self.diag_timer = steady_timer(self, p["diagnostics_period"], self.publish_diagnostics)
         self.get_logger().info(f"arm_sim: {'lockstep (simulated time)' if self.lockstep else 'real time'}, "
                                f"dt {p['dt']} s, {p['substeps']} substeps")
 
     # -- messages ---------------------------------------------------------------------------
-    def on_command(self, msg: JointState) -> None:
-        try:
-            command = parse_command(msg)
-        except ValueError as err:
-            self.stats["rejected_commands"] += 1
-            self.get_logger().warning(f"rejected velocity command: {err}")
-            return
+    def reject(self, topic: str, err: Exception) -> None:
+        self.stats["rejected_commands"] += 1
+        self.get_logger().warning(f"rejected velocity command: {err}")
+
+    def on_input(self, topic: str, stamp: int, value) -> None:
         if not self.lockstep:
-            stamp = stamp_ns(msg.header.stamp)
             age_ns = time.time_ns() - stamp
-            if age_ns > self.watchdog_timeout * NS_PER_S or stamp < self.born_ns:
+            if age_ns > self.max_age_ns or stamp < self.born_ns:
                 self.stats["stale_commands"] += 1  # e.g. a publisher's history: never act on it
                 return
-            self.command, self.last_command = command, time.monotonic()
+            self.latest[topic], self.last_command = value, time.monotonic()
             self.first_command = self.first_command or self.last_command
             if self.last_command - self.first_command > 1.0:  # not the history at matching
                 self.latency_ns.append(age_ns)
             return
-        stamp = stamp_ns(msg.header.stamp)
-        expected = self.step_k * self.dt_ns
-        if not self.started or stamp < expected:
+        expected = self.inputs.next_ns - self.dt_ns if self.started else None
+        if expected is None or stamp < expected:
             self.stats["stale_commands"] += 1
             return
         if stamp > expected:
             self.stats["rejected_commands"] += 1
             self.get_logger().warning(f"rejected velocity command stamped {stamp} ns: "
-                                      f"step {self.step_k} (t = {expected} ns) has not run yet")
+                                      f"step {expected // self.dt_ns} (t = {expected} ns) has "
+                                      f"not run yet")
             return
-        if self.finished:
+        super().on_input(topic, stamp, value)
+
+    def run(self, t_ns: int, values) -> None:
+        if self.stop_after_ns and t_ns > self.stop_after_ns:
+            return  # lockstep with stop_after: the last step has run; the arm idles
+        if (self.lockstep and self.recorder_lag_ns and self.recorder_ns < t_ns - self.dt_ns
+                - self.recorder_lag_ns and self.progress_sub.get_publisher_count()):
+            self.held = (t_ns, values)  # the recorder is behind: wait for it, lose nothing
             return
-        if (self.recorder_lag_ns and self.recorder_ns < expected - self.recorder_lag_ns
-                and self.progress_sub.get_publisher_count()):
-            self.held = command  # the recorder is behind: wait for it rather than lose data
-            return
-        self.advance(command)
+        self.stats["steps"] += int(self.role.started)
+        self.waiting_since = time.monotonic()
+        self.t_ns = t_ns
+        super().run(t_ns, values)
 
     @property
     def finished(self) -> bool:
         """Lockstep with ``stop_after``: the last step has run; the arm idles."""
-        return bool(self.stop_after_ns) and self.step_k * self.dt_ns >= self.stop_after_ns
+        return bool(self.stop_after_ns) and self.t_ns >= self.stop_after_ns
+
+    def publish(self, t_ns: int, outputs) -> None:
+        if self.lockstep:
+            self.pubs[codec.CLOCK_TOPIC].publish(codec.encode(codec.CLOCK_TOPIC, t_ns, Stamp()))
+        super().publish(t_ns, outputs)
 
     def on_recorder_progress(self, msg: Clock) -> None:
         self.recorder_ns = stamp_ns(msg.clock)
-        if self.held is not None and self.recorder_ns >= self.step_k * self.dt_ns - self.recorder_lag_ns:
-            command, self.held = self.held, None
-            self.advance(command)
-
-    def advance(self, command: dict[str, float]) -> None:
-        self.state = self.sim.step(command)
-        self.step_k += 1
-        self.stats["steps"] += 1
-        self.waiting_since = time.monotonic()
-        self.publish_state(self.step_k * self.dt_ns)
-
-    def publish_state(self, t_ns: int) -> None:
-        if self.lockstep:
-            clock = Clock()
-            set_stamp(clock.clock, t_ns)
-            self.clock_pub.publish(clock)
-        self.js_pub.publish(joint_state(self.state, t_ns))
+        if self.held is not None and self.recorder_ns >= self.held[0] - self.dt_ns - self.recorder_lag_ns:
+            held, self.held = self.held, None
+            self.run(*held)
 
     # -- timers (wall clock) ---------------------------------------------------------------
     def real_time_tick(self) -> None:
@@ -184,46 +150,46 @@ class ArmSimNode(Node):
         self.last_tick = now
         # no joint moves on a command older than watchdog_timeout: a step that would end
         # past the deadline is not started with it
-        if self.command and now + self.dt_ns / NS_PER_S - self.last_command > self.watchdog_timeout:
-            self.command = {}
+        if self.latest and now + self.dt_ns / NS_PER_S - self.last_command > self.watchdog_timeout:
+            self.latest.clear()
             self.stats["watchdog_stops"] += 1
             self.get_logger().warning(f"no velocity command for {self.watchdog_timeout} s: stopping")
-        self.state = self.sim.step(self.command)
-        self.stats["steps"] += 1
-        self.publish_state(self.get_clock().now().nanoseconds)
+        self.run_real_time(self.get_clock().now().nanoseconds)
 
-    def lockstep_check(self) -> None:
+    def check_lockstep(self) -> None:
         now = time.monotonic()
         if not self.started:
-            if (self.js_pub.get_subscription_count() >= self.expected_subscribers
-                    and self.command_sub.get_publisher_count() >= 1):
+            if (self.pubs[topics.JOINT_STATES].get_subscription_count() >= self.p["expected_subscribers"]
+                    and self.subs[0].get_publisher_count() >= 1):
                 self.started = True
-                self.waiting_since = now
                 self.get_logger().info("lockstep: subscribers matched, starting at t = 0")
-                self.publish_state(0)
+                self.inputs.start_at(0)
+                for t_ns, values in self.inputs.ready():
+                    self.run(t_ns, values)
             return
         if self.held is not None and not self.progress_sub.get_publisher_count():
-            command, self.held = self.held, None  # the recorder is gone: do not wait for it
-            self.advance(command)
+            held, self.held = self.held, None  # the recorder is gone: do not wait for it
+            self.run(*held)
             return
-        if now - self.waiting_since > self.lockstep_timeout and not self.finished:
-            t = self.step_k * self.dt_ns / NS_PER_S
+        if now - self.waiting_since > self.p["lockstep_timeout"] and not self.finished:
+            k = self.inputs.next_ns // self.dt_ns - 1
+            t = k * self.dt_ns / NS_PER_S
             if self.held is not None:
-                raise NodeFailure(f"lockstep: step {self.step_k} (t = {t:.2f} s) waited for the "
+                raise NodeFailure(f"lockstep: step {k} (t = {t:.2f} s) waited for the "
                                   f"recorder to catch up (/bento/recorder/progress) for "
-                                  f"{self.lockstep_timeout} s")
-            raise NodeFailure(f"lockstep: no velocity command for step {self.step_k} "
-                              f"(t = {t:.2f} s) within {self.lockstep_timeout} s")
+                                  f"{self.p['lockstep_timeout']} s")
+            raise NodeFailure(f"lockstep: no velocity command for step {k} "
+                              f"(t = {t:.2f} s) within {self.p['lockstep_timeout']} s")
 
     def publish_diagnostics(self) -> None:
         now = time.monotonic()
         mark_t, mark_steps = self._diag_mark
         rate = (self.stats["steps"] - mark_steps) / max(now - mark_t, 1e-9)
         self._diag_mark = (now, self.stats["steps"])
+        sim = self.role.sim
         values = {"mode": "lockstep" if self.lockstep else "real_time", "rate_hz": f"{rate:.2f}",
-                  "sim_time_s": f"{self.step_k * self.dt_ns / NS_PER_S:.3f}" if self.lockstep
-                  else f"{self.sim.t:.3f}",
-                  "nonfinite_commands": str(self.sim.nonfinite_commands)}
+                  "sim_time_s": f"{self.t_ns / NS_PER_S:.3f}" if self.lockstep else f"{sim.t:.3f}",
+                  "nonfinite_commands": str(sim.nonfinite_commands)}
         values |= {k: str(v) for k, v in self.stats.items()}
         if self.latency_ns:
             lat = sorted(self.latency_ns)
@@ -235,15 +201,6 @@ class ArmSimNode(Node):
             self.get_clock().now().nanoseconds, "arm_sim: simulated Bento Arm", values,
             level=1 if bad else 0, hardware_id="pybullet",
             message="commands rejected or steps missed" if bad else "ok"))
-
-    def destroy_node(self) -> None:
-        self.sim.close()
-        super().destroy_node()
-
-
-def joint_state(state: ArmState, t_ns: int) -> JointState:
-    """A JointState message (all four fields) of ``state`` stamped ``t_ns``."""
-    return joint_array(t_ns, state.names, state.position, state.velocity, state.effort)
 
 
 main = main_for(ArmSimNode)

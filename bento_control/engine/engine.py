@@ -1,0 +1,205 @@
+"""The in-process engine: the graph's roles in one process, stepped in lockstep (ROS-free).
+
+The same roles as the ROS nodes (:mod:`bento_control.roles`), built from the same plan
+(:func:`bento_control.graph.plan.plan`: its parameter files, in order, then its overrides,
+read by :mod:`bento_control.graph.config`), with the same step
+(:mod:`bento_control.graph.step`, gathered by the same
+:class:`~bento_control.graph.lockstep.StepInputs`). Every output is encoded by the graph's
+codec, written to the bag as those bytes, and decoded again for its consumers, so each role
+receives exactly what it receives from a ROS subscription. Steps 0..N (N = duration / dt)
+run in :data:`~bento_control.graph.step.STEP_ORDER`; the bag is the rosbag2-compatible MCAP
+bag the recorder writes (same topics, types, schemas, stamps and QoS metadata; log and
+publish times are the step's simulated time).
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bento_control.bag import qos
+from bento_control.bag.record import Recorder
+from bento_control.graph import codec, step, topics
+from bento_control.graph.config import node_params
+from bento_control.graph.lockstep import StepInputs
+from bento_control.graph.plan import Plan, summary
+from bento_control.launch.procs import pss_mb, rss_mb
+from bento_control.roles import Role, make
+
+NS_PER_S = 1_000_000_000
+#: the QoS the graph's publishers offer on step topics, as the recorder stores it
+STEP_QOS_PROFILE = qos.profile_dict("unknown", 0, "reliable", "transient_local",
+                                    2**63 - 1, 2**63 - 1, "automatic", 2**63 - 1)
+Observer = Callable[[int, str, list], None]
+
+
+class EngineError(RuntimeError):
+    """The engine cannot run this plan, or a role did not get its inputs (a bug)."""
+
+
+@dataclass
+class EngineResult:
+    """What a run leaves: the roles (their final state), the last step's values, timing."""
+
+    roles: dict[str, Role]
+    steps: int  #: steps run (0..N -> N + 1)
+    end_ns: int  #: stamp of the last step
+    state: dict[str, str] = field(default_factory=dict)  #: the last switching state
+    task: dict[str, str] | None = None  #: the simulated user's last task report
+    predictions: dict[str, dict[str, float]] = field(default_factory=dict)
+    wall_s: float = 0.0  #: wall s of the steps (start-up excluded)
+    interrupted: bool = False
+    bag: Path | None = None
+
+
+def build_roles(plan: Plan, overrides: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Role]:
+    """The plan's roles (every node but the recorder) with the parameters its nodes get."""
+    if not plan.sim_time:
+        raise EngineError("the in-process engine runs simulated time only (lockstep): "
+                          "a real-time session needs the graph (--engine graph)")
+    roles = {}
+    try:
+        for spec in plan.nodes:
+            if spec.name == "recorder":
+                continue
+            params = node_params(spec.params_files, step.NODE_OF[spec.name]) | spec.params
+            roles[spec.name] = make(spec.name, params | dict((overrides or {}).get(spec.name, {})))
+    except BaseException:
+        for role in roles.values():
+            role.close()
+        raise
+    expected = step.spec(plan.method, plan.input, True)
+    if set(roles) != set(expected):
+        raise EngineError(f"the engine runs a whole graph: roles {sorted(roles)}, the plan "
+                          f"needs {sorted(expected)}")
+    for name, role in roles.items():
+        if role.step_spec != expected[name]:
+            raise EngineError(f"{name}: its parameters give the step {role.step_spec}, the plan "
+                              f"{expected[name]}")
+    return roles
+
+
+class Engine:
+    """Runs one planned session in this process; use as a context manager (closes roles)."""
+
+    def __init__(self, plan: Plan, overrides: Mapping[str, Mapping[str, Any]] | None = None,
+                 observer: Observer | None = None, dt_s: float = 0.05) -> None:
+        self.plan = plan
+        self.roles = build_roles(plan, overrides)
+        self.order = [r for r in step.STEP_ORDER if r in self.roles]
+        self.dt_ns = round(dt_s * NS_PER_S)
+        self.observer = observer
+        self.steps = {r: self.roles[r].step_spec for r in self.order}
+        self.consumers = {t: [r for r in self.order if t in self.steps[r].inputs]
+                          for r in self.order for t in self.steps[r].outputs}
+
+    def close(self) -> None:
+        for role in self.roles.values():
+            role.close()
+
+    def __enter__(self) -> Engine:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def run(self, bag: Path | None = None, custom_data: Mapping[str, str] | None = None,
+            progress: Callable[[float, dict], None] | None = None) -> EngineResult:
+        """Steps 0..N (or until the simulated user's task is done, or Ctrl-C)."""
+        last = round(self.plan.duration_s * NS_PER_S) // self.dt_ns
+        inputs = {r: StepInputs.of(self.steps[r], self.dt_ns) for r in self.order}
+        inputs["arm"].start_at(0)
+        result = EngineResult(self.roles, 0, 0, bag=bag)
+        recorder = None
+        if bag is not None:
+            recorder = Recorder(bag, "sim_time", custom_data=custom_data)
+            for t in step.step_topics(self.steps.values()):
+                recorder.add_topic(t, codec.TYPES[t], [STEP_QOS_PROFILE])
+        start = time.monotonic()
+        next_report = start + 5.0
+        try:
+            for k in range(last + 1):
+                t_ns = k * self.dt_ns
+                self._step(k, t_ns, inputs, recorder, result)
+                result.steps, result.end_ns = k + 1, t_ns
+                if recorder is not None:
+                    recorder.maybe_flush()
+                if progress is not None and time.monotonic() >= next_report:
+                    next_report += 5.0
+                    progress(t_ns / NS_PER_S, result.state)
+                if result.task is not None and result.task.get("done") == "true":
+                    break
+        except KeyboardInterrupt:
+            result.interrupted = True
+        finally:
+            result.wall_s = time.monotonic() - start
+            if recorder is not None:
+                recorder.close()
+        return result
+
+    def _step(self, k: int, t_ns: int, inputs: dict[str, StepInputs], recorder, result) -> None:
+        for name in self.order:
+            ready = inputs[name].ready()
+            if len(ready) != 1 or ready[0][0] != t_ns:
+                raise EngineError(f"step {k}: {name} is not ready at t = {t_ns} ns (it waits "
+                                  f"for {inputs[name].missing()}); a bug in the step order")
+            outputs = self.roles[name].step(t_ns, ready[0][1])
+            if self.observer is not None:
+                self.observer(t_ns, name, outputs)
+            recorded = self.steps[name].outputs
+            for topic, value in outputs:
+                if topic not in recorded:
+                    continue  # not a step topic (the gamepad's rumble): nobody here reads it
+                data = codec.encode(topic, t_ns, value)
+                if recorder is not None:
+                    recorder.write(topic, data, t_ns, t_ns)
+                users = self.consumers.get(topic)
+                watched = topic in WATCHED
+                if users or watched:
+                    decoded = codec.decode(topic, data)[1]
+                    for user in users or ():
+                        inputs[user].put(topic, t_ns, decoded)
+                    if watched:
+                        _watch(result, topic, decoded)
+
+
+#: what the summary reads, as the launcher's monitor does
+WATCHED = (topics.SWITCHING_STATE, topics.USER_TASK, topics.JOINT_PREDICTIONS,
+           topics.SWITCH_PREDICTION)
+
+
+def _watch(result: EngineResult, topic: str, value) -> None:
+    if topic == topics.SWITCHING_STATE:
+        result.state = dict(value.values)
+    elif topic == topics.USER_TASK:
+        result.task = dict(value.values)
+    else:
+        result.predictions[topic] = {n: round(float(p), 4)
+                                     for n, p in zip(value.names, value.position)}
+
+
+def session_summary(plan: Plan, result: EngineResult) -> dict:
+    """The ``bento launch --json`` keys, computed as the launcher computes them."""
+    t = result.end_ns / NS_PER_S
+    out = summary(result.state, result.task, t)
+    cpu = time.process_time()
+    out |= {"method": plan.method, "input": plan.input, "seed": plan.seed,
+            "clock": "sim_time", "engine": "inproc", "restarts": 0, "events": [],
+            "final_predictions": result.predictions,
+            "wall_s": round(result.wall_s, 3),
+            "x_realtime": round(t / result.wall_s, 2) if result.wall_s > 0 else None,
+            "realtime_scheduling": None, "interrupted": result.interrupted,
+            "graph_rss_mb": round(pss_mb(os.getpid()), 1),
+            "graph_rss_sum_mb": round(rss_mb(os.getpid()), 1),
+            "cpu_s": {"engine": round(cpu, 2)},
+            "bag": str(result.bag) if result.bag else None}
+    return out
+
+
+def status(msg: str) -> None:
+    """A progress line on stderr (as ``bento launch`` prints them)."""
+    print(f"bento launch: {msg}", file=sys.stderr, flush=True)

@@ -1,0 +1,57 @@
+"""Parameters from ROS parameter files, read one way for every driver (ROS-free).
+
+The ROS nodes get theirs from rclpy (``--params-file``, in the order the plan lists the
+files, then the plan's overrides); the in-process engine and ``bento evaluate --relearn``
+get theirs from :func:`node_params`, which reads the same files the same way: the node's
+``ros__parameters``, nested mappings flattened to dotted names (``user.reaction_median``),
+later files over earlier ones. A role fills what is not given with its own defaults
+(:attr:`bento_control.roles.base.Role.PARAMS`, which are also the ROS nodes' defaults).
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A parameter file that cannot be read (one line, naming the file)."""
+
+
+def flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{"user": {"speed": [...]}} -> {"user.speed": [...]} (ROS's nested parameter names)."""
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out |= flatten(value, name + ".")
+        else:
+            out[name] = value
+    return out
+
+
+def node_params(files: Sequence[str | Path], node: str) -> dict[str, Any]:
+    """The parameters ``node`` gets from ``files`` (applied in order), flattened."""
+    out: dict[str, Any] = {}
+    for f in files:
+        try:
+            data = yaml.safe_load(Path(f).read_text()) or {}
+        except (OSError, yaml.YAMLError) as err:
+            raise ConfigError(f"{f}: cannot read the parameter file: {err}") from err
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{f}: not a ROS parameter file (a mapping of node names)")
+        section = data.get(node) or data.get(f"/{node}") or {}
+        params = section.get("ros__parameters") if isinstance(section, Mapping) else None
+        if params is None:
+            continue
+        if not isinstance(params, Mapping):
+            raise ConfigError(f"{f}: {node}.ros__parameters is not a mapping")
+        out |= flatten(params)
+    return out
+
+
+def effective(files: Sequence[str | Path], node: str, name: str, default: Any) -> Any:
+    """The value ``node`` gets for parameter ``name`` from ``files`` (else ``default``)."""
+    return node_params(files, node).get(name, default)

@@ -1,0 +1,29 @@
+"""The graph's roles (ROS-free): each wraps one core behind one contract (:mod:`.base`).
+
+A role consumes and produces topic values (:mod:`bento_control.graph.values`); what it
+consumes at t_k and t_{k-1} is :mod:`bento_control.graph.step`'s. :func:`make` builds one
+from its parameters (:mod:`bento_control.graph.config`). Both drivers — the ROS nodes
+(``bento_control.ros``) and the in-process engine (``bento_control.engine``) — run these.
+"""
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from bento_control.roles.base import Role
+
+
+def role_class(name: str) -> type[Role]:
+    """The class of role ``name`` (arm, input, learner, predictor, haptic, controller)."""
+    from bento_control.roles import arm, controller, haptic, learners, user_input
+    classes = {"arm": arm.ArmRole, "input": user_input.InputRole,
+               "learner": learners.LearnerRole, "predictor": learners.PredictorRole,
+               "haptic": haptic.HapticRole, "controller": controller.ControllerRole}
+    try:
+        return classes[name]
+    except KeyError:
+        raise ValueError(f"unknown role {name!r} (roles: {', '.join(classes)})") from None
+
+
+def make(name: str, params: Mapping[str, object], sim_time: bool = True) -> Role:
+    """Role ``name`` built from ``params`` (missing ones: the role's defaults)."""
+    return role_class(name).from_params(params, sim_time)

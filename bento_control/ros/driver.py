@@ -1,0 +1,155 @@
+"""The ROS driver of a role: one generic node (subscribe -> step inputs -> ``role.step`` ->
+publish), the same for every role of the graph.
+
+A :class:`RoleNode` subscribes the inputs of its role's step (:mod:`bento_control.graph.step`)
+raw, decodes each message with the graph's codec, and publishes the role's outputs as the
+codec's bytes, stamped t_k. The mode is the driver's, not the role's:
+
+* **lockstep** (simulated time): the inputs are gathered by
+  :class:`~bento_control.graph.lockstep.StepInputs`; step k runs when those of t_k and
+  t_{k-1} are in; a step that waits longer than ``lockstep_timeout`` s ends the node loudly.
+* **real time**: the newest value of every input is kept (an event input, such as the
+  switching state's switches, accumulates until a step consumes it); an input stamped
+  before the node started or older than the node's maximum age is dropped; the arrival of a
+  trigger input runs a step stamped like it, or, for a role without one, a timer every
+  ``dt``; while the trigger input has not come for the maximum age the role's
+  :meth:`~bento_control.roles.base.Role.stale` outputs are published every ``dt``.
+
+Node names, topics and QoS are those of the design (docs/topics.md).
+"""
+from __future__ import annotations
+
+import functools
+import importlib
+import time
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+from rclpy.node import Node
+
+from bento_control.graph import codec
+from bento_control.graph.lockstep import StepInputs
+from bento_control.graph.values import merge_events
+from bento_control.roles import Role, role_class
+from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
+
+
+def message_class(topic: str):
+    """The Python message class of a graph topic (codec.TYPES: ``pkg/msg/Type``)."""
+    pkg, kind, name = codec.TYPES[topic].split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+class RoleNode(Node):
+    """A role of the graph as a ROS node (subclasses name it and add ROS-only extras)."""
+
+    ROLE: ClassVar[str] = ""
+    NODE: ClassVar[str] = ""
+    #: the real-time parameter that bounds an input's age (s) and the trigger's silence
+    AGE_PARAM: ClassVar[tuple[str, float]] = ("stale_after", 0.25)
+    #: driver parameters of every node: name -> default
+    DRIVER_PARAMS: ClassVar[dict[str, Any]] = {"lockstep": True, "dt": 0.05,
+                                               "lockstep_timeout": 30.0}
+
+    def __init__(self, **params_override: Any) -> None:
+        super().__init__(self.NODE)
+        cls = role_class(self.ROLE)
+        names = {**self.DRIVER_PARAMS, self.AGE_PARAM[0]: self.AGE_PARAM[1], **cls.PARAMS}
+        if "dt" in cls.PARAMS:
+            names["dt"] = cls.PARAMS["dt"]
+        self.p = {name: self.declare_parameter(name, default).value
+                  for name, default in names.items()} | params_override
+        self.lockstep = self.decide_lockstep(self.p)
+        self.dt_ns = round(self.p["dt"] * NS_PER_S)
+        self.max_age_ns = round(self.p[self.AGE_PARAM[0]] * NS_PER_S)
+        self.role: Role = cls.from_params(self.p, self.lockstep)
+        self.role.log = self.get_logger()
+        self.spec = self.role.step_spec
+        self.counters = {"rejected_inputs": 0, "old_inputs": 0}
+        self._rejected_burst: set[str] = set()
+        self.pubs = {t: self.create_publisher(message_class(t), t, self.qos_of(t))
+                     for t in self.spec.every_output()}
+        self.subs = [self.create_subscription(message_class(t), t,
+                                              functools.partial(self._on_bytes, t), STEP_QOS,
+                                              raw=True)
+                     for t in self.spec.inputs]
+        self.born_ns = time.time_ns()
+        self.inputs = StepInputs.of(self.spec, self.dt_ns) if self.spec.inputs else None
+        self.latest: dict[str, Any] = {}
+        self.last_trigger = time.monotonic()
+        if self.lockstep:
+            self.pump = SubscriptionPump(self, self.subs)
+            self.lockstep_timer = steady_timer(self, 0.5, self.check_lockstep)
+        elif self.subs:
+            self.pump = SubscriptionPump(self, self.subs, tick=(self.p["dt"], self.real_time_tick))
+        else:
+            self.timer = steady_timer(self, self.p["dt"], self.real_time_tick)
+
+    def decide_lockstep(self, p: Mapping[str, Any]) -> bool:
+        return bool(p["lockstep"])
+
+    @staticmethod
+    def qos_of(topic: str):
+        return 10 if topic == codec.JOY_FEEDBACK_TOPIC else STEP_QOS
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_bytes(self, topic: str, data: bytes) -> None:
+        try:
+            stamp, value = codec.decode(topic, data)
+            self.role.check(topic, value)
+        except ValueError as err:  # CodecError, or a value the role cannot use
+            self.reject(topic, err)
+            return
+        self.on_input(topic, stamp, value)
+
+    def reject(self, topic: str, err: Exception) -> None:
+        """An input that cannot be used at all: counted, logged, dropped."""
+        self.counters["rejected_inputs"] += 1
+        self.get_logger().warning(f"rejected {topic}: {err}")
+
+    def on_input(self, topic: str, stamp: int, value: Any) -> None:
+        """One decoded input (stamp ns): into the step inputs, or the newest values."""
+        if self.lockstep:
+            for t_ns, values in self.inputs.feed(topic, stamp, value):
+                self.run(t_ns, values)
+            return
+        if stamp < self.born_ns or time.time_ns() - stamp > self.max_age_ns:
+            self.counters["old_inputs"] += 1  # e.g. a publisher's history: never act on it
+            return
+        events = self.spec.events
+        self.latest[topic] = merge_events(self.latest.get(topic), value) \
+            if topic in events else value
+        if topic in self.spec.trigger and self.role.wants_step(topic, value):
+            self.last_trigger = time.monotonic()
+            self.run_real_time(stamp)
+
+    # -- steps ----------------------------------------------------------------------------
+    def run(self, t_ns: int, values: Mapping[str, Any]) -> None:
+        """One step at ``t_ns``: the role's outputs published, stamped ``t_ns``."""
+        self.publish(t_ns, self.role.step(t_ns, values))
+
+    def run_real_time(self, t_ns: int) -> None:
+        values = {t: self.latest.get(t) for t in self.spec.inputs}
+        for t in self.spec.events:
+            self.latest.pop(t, None)
+        self.run(t_ns, values)
+
+    def publish(self, t_ns: int, outputs) -> None:
+        for topic, value in outputs:
+            self.pubs[topic].publish(codec.encode(topic, t_ns, value))
+
+    def real_time_tick(self) -> None:
+        """Every dt in real time: the step of a timer role; the stale outputs of the others."""
+        now_ns = self.get_clock().now().nanoseconds
+        if not self.spec.trigger:
+            self.run_real_time(now_ns)
+        elif time.monotonic() - self.last_trigger > self.max_age_ns / NS_PER_S:
+            self.publish(now_ns, self.role.stale(now_ns))
+
+    def check_lockstep(self) -> None:
+        if self.inputs is not None and (stalled := self.inputs.stall(self.p["lockstep_timeout"])):
+            raise NodeFailure(stalled)
+
+    def destroy_node(self) -> None:
+        self.role.close()
+        super().destroy_node()
