@@ -7,8 +7,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from bento_control.bench.arm import command_msg
-from bento_control.paths import config_file
 from bento_control.graph.topics import JOINT_STATES, VELOCITY_COMMAND
+from bento_control.paths import config_file
 from bento_control.ros.common import STEP_QOS, stamp_ns
 from bento_sim.arm import JOINTS
 

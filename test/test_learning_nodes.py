@@ -11,8 +11,7 @@ from bento_control.core.haptic import HapticMapper, HapticSettings, parse_line, 
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import topics
 from bento_control.paths import config_file
-from bento_control.ros.common import STEP_QOS, diagnostic_array, key_values, stamp_ns
-from bento_control.ros.common import joint_array
+from bento_control.ros.common import STEP_QOS, diagnostic_array, joint_array, key_values, stamp_ns
 from bento_learning.adaptive import AdaptiveSwitching
 
 from .ros_helpers import DISCOVERY_S, learner_checkpoint_t_ns, node_process

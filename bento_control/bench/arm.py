@@ -22,9 +22,9 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from bento_control.graph.topics import JOINT_STATES, VELOCITY_COMMAND
 from bento_control.launch import domains
 from bento_control.launch.procs import ros_env, start_node, stop
-from bento_control.graph.topics import JOINT_STATES, VELOCITY_COMMAND
 from bento_control.ros.common import STEP_QOS, SubscriptionPump, joint_array, stamp_ns
 from bento_sim.bench import sim_x_realtime
 

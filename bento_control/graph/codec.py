@@ -52,83 +52,93 @@ class CodecError(ValueError):
 
 
 # -- writing ------------------------------------------------------------------------------
-class _Out:
-    __slots__ = ("buf",)
-
-    def __init__(self) -> None:
-        self.buf = bytearray(_HEADER)
-
-    def align(self, n: int) -> None:
-        pad = (-(len(self.buf) - 4)) % n
-        if pad:
-            self.buf += b"\x00" * pad
-
-    def pack(self, fmt: str, size: int, *values) -> None:
-        self.align(size)
-        self.buf += struct.pack("<" + fmt, *values)
-
-    def string(self, text: str) -> None:
-        data = text.encode()
-        self.pack("I", 4, len(data) + 1)
-        self.buf += data + b"\x00"
-
-    def time(self, t_ns: int) -> None:
-        sec, nsec = divmod(int(t_ns), NS_PER_S)
-        self.pack("iI", 4, sec, nsec)
-
-    def header(self, t_ns: int, frame_id: str = "") -> None:
-        self.time(t_ns)
-        self.string(frame_id)
-
-    def doubles(self, values: np.ndarray) -> None:
-        self.pack("I", 4, len(values))
-        if len(values):
-            self.align(8)
-            self.buf += np.asarray(values, dtype="<f8").tobytes()
+# Offsets are aligned relative to the end of the 4-byte encapsulation header, so an absolute
+# offset n is 4-aligned when n % 4 == 0 and 8-aligned when (n - 4) % 8 == 0.
+_u32, _i32u32 = struct.Struct("<I").pack, struct.Struct("<iI").pack
+_f32 = struct.Struct("<f").pack
 
 
-def _joint_state(o: _Out, t_ns: int, v: Named) -> None:
-    o.header(t_ns, v.frame_id)
-    o.pack("I", 4, len(v.names))
+def _pad4(buf: bytearray) -> None:
+    if len(buf) & 3:
+        buf += b"\x00" * (-len(buf) & 3)
+
+
+def _string(buf: bytearray, text: str) -> None:
+    data = text.encode()
+    _pad4(buf)
+    buf += _u32(len(data) + 1)
+    buf += data
+    buf.append(0)
+
+
+def _header(buf: bytearray, t_ns: int, frame_id: str = "") -> None:
+    sec, nsec = divmod(int(t_ns), NS_PER_S)
+    buf += _i32u32(sec, nsec)
+    _string(buf, frame_id)
+
+
+def _doubles(buf: bytearray, values: np.ndarray) -> None:
+    _pad4(buf)
+    buf += _u32(len(values))
+    if len(values):
+        if (len(buf) - 4) & 7:
+            buf += b"\x00" * (-(len(buf) - 4) & 7)
+        buf += np.asarray(values, dtype="<f8").tobytes()
+
+
+def _joint_state(buf: bytearray, t_ns: int, v: Named) -> None:
+    _header(buf, t_ns, v.frame_id)
+    _pad4(buf)
+    buf += _u32(len(v.names))
     for name in v.names:
-        o.string(name)
+        _string(buf, name)
     for column in (v.position, v.velocity, v.effort):
-        o.doubles(column)
+        _doubles(buf, column)
 
 
-def _joy(o: _Out, t_ns: int, v: Axes) -> None:
-    o.header(t_ns)
-    o.pack(f"I{len(v.axes)}f", 4, len(v.axes), *v.axes)
-    o.pack(f"I{len(v.buttons)}i", 4, len(v.buttons), *v.buttons)
+def _joy(buf: bytearray, t_ns: int, v: Axes) -> None:
+    _header(buf, t_ns)
+    _pad4(buf)
+    buf += struct.pack(f"<I{len(v.axes)}fI{len(v.buttons)}i", len(v.axes), *v.axes,
+                       len(v.buttons), *v.buttons)
 
 
-def _diagnostics(o: _Out, t_ns: int, v: Status) -> None:
-    o.header(t_ns)
-    o.pack("I", 4, 1)
-    o.buf.append(int(v.level) & 0xFF)
+def _diagnostics(buf: bytearray, t_ns: int, v: Status) -> None:
+    _header(buf, t_ns)
+    _pad4(buf)
+    buf += _u32(1)
+    buf.append(int(v.level) & 0xFF)
     for text in (v.name, v.message, v.hardware_id):
-        o.string(text)
-    o.pack("I", 4, len(v.values))
+        _string(buf, text)
+    _pad4(buf)
+    buf += _u32(len(v.values))
     for key, value in v.values.items():
-        o.string(str(key))
-        o.string(str(value))
+        _string(buf, str(key))
+        _string(buf, str(value))
 
 
-def _feedback_array(o: _Out, t_ns: int, v: Feedback) -> None:
-    o.pack("I", 4, len(v.items))
-    for kind, ident, intensity in v.items:
-        o.buf += struct.pack("<BB", kind, ident)
-        o.pack("f", 4, intensity)
+def _feedback_items(buf: bytearray, items) -> None:
+    for kind, ident, intensity in items:
+        _pad4(buf)  # each JoyFeedback starts at a 4-byte boundary here (its float32)
+        buf += bytes((kind, ident))
+        _pad4(buf)
+        buf += _f32(intensity)
 
 
-def _feedback(o: _Out, t_ns: int, v: Feedback) -> None:
-    (kind, ident, intensity), = v.items
-    o.buf += struct.pack("<BB", kind, ident)
-    o.pack("f", 4, intensity)
+def _feedback_array(buf: bytearray, t_ns: int, v: Feedback) -> None:
+    buf += _u32(len(v.items))
+    _feedback_items(buf, v.items)
 
 
-def _clock(o: _Out, t_ns: int, v) -> None:
-    o.time(t_ns)
+def _feedback(buf: bytearray, t_ns: int, v: Feedback) -> None:
+    if len(v.items) != 1:
+        raise ValueError("a JoyFeedback is one item")
+    _feedback_items(buf, v.items)
+
+
+def _clock(buf: bytearray, t_ns: int, v) -> None:
+    sec, nsec = divmod(int(t_ns), NS_PER_S)
+    buf += _i32u32(sec, nsec)
 
 
 _WRITERS: dict[str, Callable] = {JOINT_STATE: _joint_state, JOY: _joy, DIAGNOSTICS: _diagnostics,
@@ -142,44 +152,48 @@ def encode(topic: str, t_ns: int | None, value) -> bytes:
         kind = TYPES[topic]
     except KeyError:
         raise CodecError(f"{topic}: not a topic of the graph") from None
-    o = _Out()
+    buf = bytearray(_HEADER)
     try:
-        _WRITERS[kind](o, 0 if t_ns is None else t_ns, value)
+        _WRITERS[kind](buf, 0 if t_ns is None else t_ns, value)
     except (struct.error, AttributeError, TypeError, ValueError) as err:
         raise CodecError(f"{topic}: cannot encode {value!r} as {kind}: {err}") from err
-    return bytes(o.buf)
+    return bytes(buf)
 
 
 # -- reading ------------------------------------------------------------------------------
 class _In:
-    __slots__ = ("data", "pos", "end")
+    """A cursor over CDR bytes (``pos`` absolute; alignment as for writing)."""
+
+    __slots__ = ("data", "pos", "u32", "time_", "end")
 
     def __init__(self, data: bytes) -> None:
         if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
             raise CodecError("not CDR (bad encapsulation header)")
-        self.data, self.pos = memoryview(data), 4
+        self.data, self.pos = data, 4
         self.end = "<" if data[1] == 1 else ">"
+        self.u32 = _U32[self.end]
+        self.time_ = _TIME[self.end]
 
-    def align(self, n: int) -> None:
-        self.pos += (-(self.pos - 4)) % n
-
-    def unpack(self, fmt: str, size: int) -> tuple:
-        self.align(size)
-        s = struct.Struct(self.end + fmt)
-        out = s.unpack_from(self.data, self.pos)
-        self.pos += s.size
-        return out
-
-    def u32(self) -> int:
-        return self.unpack("I", 4)[0]
+    def count(self) -> int:
+        pos = self.pos + (-self.pos & 3)
+        self.pos = pos + 4
+        return self.u32(self.data, pos)[0]
 
     def string(self) -> str:
-        n = self.u32()
-        if n == 0 or self.pos + n > len(self.data):
+        data = self.data
+        pos = self.pos + (-self.pos & 3)
+        n = self.u32(data, pos)[0]
+        start = pos + 4
+        if n == 0 or start + n > len(data):
             raise CodecError("bad string length")
-        text = bytes(self.data[self.pos:self.pos + n - 1]).decode()
-        self.pos += n
-        return text
+        self.pos = start + n
+        return data[start:start + n - 1].decode()
+
+    def unpack(self, fmt: str, size: int) -> tuple:
+        pos = self.pos + (-(self.pos - 4) & (size - 1))
+        s = struct.Struct(self.end + fmt)
+        self.pos = pos + s.size
+        return s.unpack_from(self.data, pos)
 
     def byte(self) -> int:
         b = self.data[self.pos]
@@ -187,31 +201,37 @@ class _In:
         return b
 
     def time(self) -> int:
-        sec, nsec = self.unpack("iI", 4)
+        pos = self.pos + (-self.pos & 3)
+        sec, nsec = self.time_(self.data, pos)
+        self.pos = pos + 8
         return sec * NS_PER_S + nsec
 
     def doubles(self) -> np.ndarray:
-        n = self.u32()
+        n = self.count()
         if n:
-            self.align(8)
+            self.pos += -(self.pos - 4) & 7
         out = np.frombuffer(self.data, dtype=self.end + "f8", count=n, offset=self.pos)
         self.pos += 8 * n
         return out.astype(np.float64)
 
 
+_U32 = {e: struct.Struct(e + "I").unpack_from for e in "<>"}
+_TIME = {e: struct.Struct(e + "iI").unpack_from for e in "<>"}
+
+
 def _read_joint_state(i: _In):
     t = i.time()
     frame = i.string()
-    names = tuple(i.string() for _ in range(i.u32()))
+    names = tuple(i.string() for _ in range(i.count()))
     return t, Named(names, i.doubles(), i.doubles(), i.doubles(), frame)
 
 
 def _read_joy(i: _In):
     t = i.time()
     i.string()
-    n = i.u32()
+    n = i.count()
     axes = i.unpack(f"{n}f", 4) if n else ()
-    n = i.u32()
+    n = i.count()
     buttons = i.unpack(f"{n}i", 4) if n else ()
     return t, Axes(tuple(float(a) for a in axes), tuple(buttons))
 
@@ -220,24 +240,26 @@ def _read_diagnostics(i: _In):
     t = i.time()
     i.string()
     statuses = []
-    for _ in range(i.u32()):
+    for _ in range(i.count()):
         level = i.byte()
         name, message, hardware = i.string(), i.string(), i.string()
+        string = i.string
         values = {}
-        for _ in range(i.u32()):
-            key = i.string()
-            values[key] = i.string()
+        for _ in range(i.count()):
+            key = string()
+            values[key] = string()
         statuses.append(Status(name, values, level, message, hardware))
     return t, statuses[0] if statuses else Status("")
 
 
 def _read_feedback_item(i: _In) -> tuple[int, int, float]:
+    i.pos += -i.pos & 3
     kind, ident = i.byte(), i.byte()
     return kind, ident, float(i.unpack("f", 4)[0])
 
 
 def _read_feedback_array(i: _In):
-    return None, Feedback(tuple(_read_feedback_item(i) for _ in range(i.u32())))
+    return None, Feedback(tuple(_read_feedback_item(i) for _ in range(i.count())))
 
 
 def _read_feedback(i: _In):

@@ -24,6 +24,7 @@ from bento_control.graph.announce import LAUNCHER_NODE, LaunchPlan, plan_content
 from bento_control.graph.plan import NodeSpec, Plan
 from bento_control.ros.common import (PLAN_QOS, STEP_QOS, SubscriptionPump, cdr_stamp_ns,
                                       diagnostic_array, key_values)
+from bento_control.ros.driver import message_class
 
 #: controller counters that the summary adds up over the controller's lifetimes
 COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
@@ -60,6 +61,28 @@ class Monitor:
                 JointState, topic, functools.partial(self._on_prediction, topic), STEP_QOS,
                 raw=True))
         self.pump = SubscriptionPump(node, subs)
+
+    def await_step(self, t_ns: int, topics_: Iterable[str], timeout_s: float) -> list[str]:
+        """Wait until each of ``topics_`` has a message stamped ``t_ns`` or later (their
+        transient-local history delivers the last step to a late subscriber); returns the
+        topics still short of it after ``timeout_s`` s (empty: the step is complete)."""
+        latest: dict[str, int] = {}
+
+        def seen(topic: str, data: bytes) -> None:
+            latest[topic] = max(latest.get(topic, -1), cdr_stamp_ns(data))
+        wanted = list(topics_)
+        subs = [self.node.create_subscription(message_class(t), t, functools.partial(seen, t),
+                                              STEP_QOS, raw=True) for t in wanted]
+        pump = SubscriptionPump(self.node, subs)
+        deadline = time.monotonic() + timeout_s
+        try:
+            while (short := [t for t in wanted if latest.get(t, -1) < t_ns]) and \
+                    time.monotonic() < deadline:
+                pump.pump(0.05)
+            return short
+        finally:
+            for sub in subs:
+                self.node.destroy_subscription(sub)
 
     def close(self) -> None:
         """Take what is left (the last steps' counters), then leave the graph."""

@@ -19,7 +19,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from bento_control.graph import topics
+from bento_control.graph import step, topics
 from bento_control.graph.plan import NodeSpec, Plan, summary
 from bento_control.launch.monitor import Monitor
 from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
@@ -244,6 +244,7 @@ class LaunchedSession:
             task_done = self.monitor.task is not None and self.monitor.task.get("done") == "true"
             if t >= end - 1e-9 or (task_done and self.monitor.state_ns >= 0):
                 self._finish()
+                self._await_last_step()
                 return
             if self.monitor.state_ns != progress[0]:
                 progress = (self.monitor.state_ns, time.monotonic())
@@ -255,6 +256,21 @@ class LaunchedSession:
                 last_report = time.monotonic()
                 status(f"t = {t:.1f} / {end:g} s, {self.monitor.state.get('manual_switches', 0)} manual / "
                         f"{self.monitor.state.get('autonomous_switches', 0)} automatic switches")
+
+    def _await_last_step(self) -> None:
+        """Lockstep: before the nodes stop, every role has published the last step (each
+        role's last output every step, by the step specification), so that the bag ends
+        with a whole step, the same one on every run."""
+        if not self.plan.sim_time or self.monitor.state_ns < 0:
+            return
+        names = {n.name for n in self.plan.nodes}
+        steps = step.spec(self.plan.method, self.plan.input, True)
+        last = [[t for t in s.outputs if t not in step.SOMETIMES][-1]
+                for r, s in steps.items() if r in names]
+        short = self.monitor.await_step(self.monitor.state_ns, last, 10.0)
+        if short:
+            status(f"note: the last step ({self.monitor.state_ns} ns) is not complete on "
+                   f"{', '.join(short)} after 10 s; stopping anyway")
 
     def _finish(self) -> None:
         """Freeze the session's end: time, wall time, memory and CPU of the graph."""
