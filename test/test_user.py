@@ -1,14 +1,27 @@
-"""The simulated user, in closed loop with ArmSim and the controller core (no ROS)."""
-from dataclasses import replace
+"""The simulated user, in closed loop with ArmSim and the controller (the in-process engine)."""
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from bento_control.engine.loop import run
+from bento_control.engine.engine import simulate
+from bento_control.graph import topics
 from bento_sim.arm import JOINTS
 from bento_sim.user import Perception, SimUser, UserParams
 
-NO_ERRORS = replace(UserParams(), extra_press_p=0.0)
+NO_ERRORS = {"user.extra_press_p": 0.0}
+
+
+def run(task: str, seconds: float, seed: int, params: dict | None = None):
+    """A static-list session: its user, its controller core and the arm's states."""
+    states = []
+
+    def keep(t_ns, role, outputs):
+        states.extend(v for topic, v in outputs if topic == topics.JOINT_STATES)
+    r = simulate(task, seconds, seed, overrides={"input": params or {}}, observer=keep)
+    return SimpleNamespace(user=r.roles["input"].user, controller=r.roles["controller"].core,
+                           states=states)
+
 LOWER = [-1.2, -0.05, -1.6, -1.0, 0.0]
 UPPER = [1.2, 2.0, 1.6, 1.0, 0.075]
 
@@ -37,7 +50,7 @@ def test_four_presses_from_shoulder_to_gripper_one_back(exp2):
 
 
 def test_extra_presses_are_walked_around_the_list():
-    r = run("experiment2", seconds=120.0, seed=3, params=replace(UserParams(), extra_press_p=0.5))
+    r = run("experiment2", seconds=120.0, seed=3, params={"user.extra_press_p": 0.5})
     counts = {s.manual for s in r.controller.list.sequences.done if s.end_joint == "gripper"}
     assert 9 in counts  # 4 + one too many + 4 around again
     assert r.user.repetitions[1] >= 3
@@ -52,7 +65,7 @@ def test_same_seed_same_session():
 
 
 def test_experiment1_phases():
-    params = replace(NO_ERRORS, max_phase1_reps=2)  # static list: never all automatic
+    params = NO_ERRORS | {"user.max_phase1_reps": 2}  # static list: never all automatic
     r = run("experiment1", seconds=300.0, seed=1, params=params)
     assert r.user.done and r.user.repetitions == [1, 2, 5]
 
@@ -72,7 +85,7 @@ def first_press(user, vibration, until=5.0, dt=0.05):
 def waiting_user(seed=0, **kw):
     # experiment 2 starts by driving the shoulder: with the gripper selected, that needs a switch
     return SimUser(JOINTS, LOWER, UPPER, task="experiment2", seed=seed,
-                   params=replace(NO_ERRORS, **kw), selected="gripper")
+                   params=UserParams(extra_press_p=0.0, **kw), selected="gripper")
 
 
 def test_with_feedback_the_user_waits_while_it_vibrates_and_not_without():

@@ -124,9 +124,8 @@ def inproc_choices(args: argparse.Namespace) -> None:
 
 def run_inproc(session_plan, bag: Path | None, quiet: bool = False) -> dict:
     """One session on the in-process engine; the summary has the launch's keys."""
-    from bento_control.engine.engine import Engine, EngineError, session_summary, status
-    recorder = next((n for n in session_plan.nodes if n.name == "recorder"), None)
-    custom = dict(kv.split("=", 1) for kv in recorder.params["metadata"]) if recorder else None
+    from bento_control.engine.engine import (Engine, EngineError, bag_metadata, session_summary,
+                                             status)
 
     def progress(t: float, state: dict) -> None:
         if not quiet:
@@ -137,7 +136,7 @@ def run_inproc(session_plan, bag: Path | None, quiet: bool = False) -> dict:
         with Engine(session_plan) as engine:
             if not quiet:
                 status("in-process engine up; session running (Ctrl-C ends it)")
-            result = engine.run(bag, custom, progress)
+            result = engine.run(bag, bag_metadata(session_plan), progress)
     except EngineError as err:
         raise PlanError(str(err)) from err
     return session_summary(session_plan, result)

@@ -1,19 +1,26 @@
-"""``bento session``: a whole session without ROS (bento_control.engine.loop), for quick studies.
+"""``bento session``: quick studies on the in-process engine, several seeds in a row.
 
     bento session [--task experiment1|experiment2] [--method static|adaptive|autonomous]
                   [--feedback] [--seconds S] [--seeds 0-9] [--position-noise SD]
-                  [--plot FILE.png] [--json]
+                  [--bag-dir DIR] [--plot FILE.png] [--json]
 
-Prints, per seed, switches, sequences and (Experiment 1 with autonomous switching) the
-manual visits at the right end before the first automatic switch there and the number of
-automatic switches the user corrected there. ``--plot`` draws the first seed's deciding
+Each seed is one session of the simulated user on the in-process engine
+(:mod:`bento_control.engine.engine`: the graph's roles and steps, ``config/*.yaml``),
+recorded to a bag (under ``--bag-dir``, else a temporary directory removed afterwards) and
+evaluated from that bag (:mod:`bento_control.evaluation`). Prints, per seed, switches,
+sequences and (Experiment 1 with autonomous switching) the visits at the shoulder's ends
+before the prediction passed the threshold and the corrections before it stopped switching
+(``bento experiment unlearning``'s numbers). ``--plot`` draws the first seed's deciding
 prediction against the threshold, the switches and the vibration.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
+import tempfile
+from pathlib import Path
+
+from bento_control.cli.args import OneLineParser
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -24,24 +31,23 @@ def parse_seeds(text: str) -> list[int]:
     return out
 
 
-def plot(result, path: str, threshold: float = 0.3) -> None:
+def plot(s, path: str) -> None:
+    """The deciding prediction against the threshold, the switches and the vibration."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    tr = result.trace
-    t = tr["t"]
     fig, (ax, bx) = plt.subplots(2, 1, sharex=True, figsize=(10, 5), height_ratios=[3, 1])
-    ax.plot(t, tr["prediction"], lw=1, label="switch prediction (last-moved joint's GVF)")
-    ax.axhline(threshold, color="k", ls="--", lw=0.8, label=f"threshold {threshold}")
-    events = result.controller.list.events
-    auto = [e.t for e in events if e.kind == "auto"]
-    manual = [e.t for e in events if e.kind == "manual"]
+    ax.plot(s.decision_t, s.decision, lw=1, label="switch prediction (last-moved joint's GVF)")
+    ax.axhline(s.switch_threshold, color="k", ls="--", lw=0.8,
+               label=f"threshold {s.switch_threshold}")
+    auto = [t for t, kind, _, _ in s.switches if kind == "auto"]
+    manual = [t for t, kind, _, _ in s.switches if kind == "manual"]
     ax.plot(auto, [1.02] * len(auto), "v", color="tab:red", label="automatic switch")
     ax.plot(manual, [-0.04] * len(manual), "|", color="tab:gray", label="manual switch")
     ax.set_ylim(-0.1, 1.1)
     ax.set_ylabel("prediction")
     ax.legend(loc="upper left", fontsize=8, ncol=2)
-    bx.plot(t, tr["vibration"], color="tab:purple", lw=1)
+    bx.plot(s.vibration_t, s.vibration, color="tab:purple", lw=1)
     bx.set_ylabel("vibration")
     bx.set_xlabel("time (s)")
     fig.tight_layout()
@@ -49,36 +55,56 @@ def plot(result, path: str, threshold: float = 0.3) -> None:
     plt.close(fig)
 
 
+def row(seed: int, s, task: str, method: str) -> dict:
+    from bento_control.evaluation.metrics import metrics, unlearning
+    m = metrics(s)
+    out = {"seed": seed, "duration_s": m["duration_s"], "manual_switches": m["manual_switches"],
+           "autonomous_switches": m["autonomous_switches"], "sequences": m["sequences"],
+           "repetitions": [int(r) for r in s.task[-1][1]["repetitions"].split(",")] if s.task else None,
+           "done": bool(s.task) and s.task[-1][1].get("done") == "true"}
+    if task == "experiment1" and method.startswith("autonomous"):
+        u = unlearning(s)
+        out["visits_to_learn"], out["corrections_to_unlearn"] = (u["visits_to_learn"],
+                                                                 u["corrections_to_unlearn"])
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bento session", description=__doc__.split("\n")[0])
-    parser.add_argument("--task", default="experiment1", choices=["experiment1", "experiment2"])
-    parser.add_argument("--method", default="autonomous", choices=["static", "adaptive", "autonomous"])
-    parser.add_argument("--feedback", action="store_true")
-    parser.add_argument("--seconds", type=float, default=600.0)
-    parser.add_argument("--seeds", default="0")
-    parser.add_argument("--position-noise", type=float, default=0.0,
-                        help="std of joint position measurement noise (rad; gripper m)")
-    parser.add_argument("--plot")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args(argv)
-    from bento_control.engine.loop import learn_and_unlearn, run
-    rows = []
-    for i, seed in enumerate(parse_seeds(args.seeds)):
-        r = run(args.task, args.seconds, seed, method=args.method, feedback=args.feedback,
-                position_noise=args.position_noise)
-        events = r.controller.list.events
-        row = {"seed": seed, "duration_s": round(r.trace["t"][-1] + 0.05, 2),
-               "manual_switches": sum(e.kind == "manual" for e in events),
-               "autonomous_switches": sum(e.kind == "auto" for e in events),
-               "sequences": len(r.controller.list.sequences.done),
-               "repetitions": r.user.repetitions, "done": r.user.done}
-        if args.task == "experiment1" and args.method == "autonomous":
-            row["visits_to_learn"], row["corrections_to_unlearn"] = learn_and_unlearn(r)
-        rows.append(row)
-        print(json.dumps(row) if args.json else
-              "  ".join(f"{k}={v}" for k, v in row.items()), flush=True)
-        if i == 0 and args.plot:
-            plot(r, args.plot)
+    ap = OneLineParser(prog="bento session", description=__doc__.split("\n")[0])
+    ap.add_argument("--task", default="experiment1", choices=["experiment1", "experiment2"])
+    ap.add_argument("--method", default="autonomous", choices=["static", "adaptive", "autonomous"])
+    ap.add_argument("--feedback", action="store_true", help="autonomous: the user feels the vibration")
+    ap.add_argument("--seconds", type=float, default=600.0)
+    ap.add_argument("--seeds", default="0")
+    ap.add_argument("--position-noise", type=float, default=0.0,
+                    help="std of joint position measurement noise (rad; gripper m)")
+    ap.add_argument("--bag-dir", default=None, help="keep the bags here (default: not kept)")
+    ap.add_argument("--plot")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    if args.feedback and args.method != "autonomous":
+        ap.error("--feedback needs --method autonomous")
+    try:
+        seeds = parse_seeds(args.seeds)
+    except ValueError:
+        ap.error(f"--seeds: expected e.g. 0-9 or 1,4,7, got {args.seeds!r}")
+    from bento_control.engine.engine import simulate
+    from bento_control.evaluation.recording import load
+    method = "autonomous-feedback" if args.feedback else args.method
+    overrides = {"arm": {"position_noise": args.position_noise}}
+    with tempfile.TemporaryDirectory(prefix="bento-session-") as tmp:
+        root = Path(args.bag_dir or tmp)
+        for i, seed in enumerate(seeds):
+            bag = root / f"{args.task}-{method}-seed{seed}"
+            if bag.exists():
+                ap.error(f"{bag} exists already; not overwriting a bag")
+            simulate(args.task, args.seconds, seed, method, overrides, bag=bag)
+            s = load(bag)
+            r = row(seed, s, args.task, method)
+            print(json.dumps(r) if args.json else "  ".join(f"{k}={v}" for k, v in r.items()),
+                  flush=True)
+            if i == 0 and args.plot:
+                plot(s, args.plot)
     return 0
 
 

@@ -182,6 +182,24 @@ def _watch(result: EngineResult, topic: str, value) -> None:
                                      for n, p in zip(value.names, value.position)}
 
 
+def simulate(task: str = "experiment2", seconds: float = 60.0, seed: int = 0,
+             method: str = "static", overrides: Mapping[str, Mapping[str, Any]] | None = None,
+             observer: Observer | None = None, bag: Path | None = None) -> EngineResult:
+    """One simulated-user session on the engine, planned as ``bento launch`` plans it
+    (``method``: static, adaptive, autonomous, autonomous-feedback; ``overrides``: role ->
+    parameters, e.g. ``{"input": {"user.extra_press_p": 0.5}}``); recorded when ``bag``."""
+    from bento_control.graph.plan import plan
+    session = plan(method, "sim_user", True, seed, seconds, bag, bag is not None, task=task)
+    with Engine(session, overrides, observer) as engine:
+        return engine.run(bag, bag_metadata(session))
+
+
+def bag_metadata(plan: Plan) -> dict[str, str] | None:
+    """The custom data the plan's recorder writes into the bag (None: not recorded)."""
+    recorder = next((n for n in plan.nodes if n.name == "recorder"), None)
+    return dict(kv.split("=", 1) for kv in recorder.params["metadata"]) if recorder else None
+
+
 def session_summary(plan: Plan, result: EngineResult) -> dict:
     """The ``bento launch --json`` keys, computed as the launcher computes them."""
     t = result.end_ns / NS_PER_S

@@ -41,6 +41,8 @@ class Recording:
     decision: np.ndarray  #: the deciding prediction (axes[0]); empty without a predictor
     task: list[tuple[float, dict[str, str]]]  #: the simulated user's reports
     launch_events: list[dict[str, str]] = field(default_factory=list)
+    vibration_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: vibration stamps
+    vibration: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: axes[0], 0..1
 
     @property
     def method(self) -> str:
@@ -85,8 +87,9 @@ def load(path: str | Path) -> Recording:
     if missing:
         raise BagError(f"{bag.path}: not a switching session (no messages on {', '.join(missing)})")
     t, pos, vel, eff, switches, seqs, dt_, dec, task, launch = [], [], [], [], [], [], [], [], [], []
+    vib_t, vib = [], []
     wanted = [topics.JOINT_STATES, topics.SWITCHING_EVENT, topics.AUTONOMOUS_SWITCH,
-              topics.USER_TASK, topics.LAUNCH_EVENT]
+              topics.USER_TASK, topics.LAUNCH_EVENT, topics.VIBRATION]
     for topic, msg, _ in bag.decoded([w for w in wanted if w in bag.topics]):
         if topic == topics.JOINT_STATES:
             if list(msg.name) != list(STATIC_ORDER):
@@ -108,11 +111,14 @@ def load(path: str | Path) -> Recording:
             task.append((_stamp(msg), key_values(msg)))
         elif topic == topics.LAUNCH_EVENT:
             launch.append(key_values(msg))
+        elif topic == topics.VIBRATION:
+            vib_t.append(_stamp(msg))
+            vib.append(msg.axes[0] if len(msg.axes) else math.nan)
     order = np.argsort(t, kind="stable")
     arr = lambda rows: np.asarray(rows, float).reshape(-1, len(STATIC_ORDER))[order]
     return Recording(bag.path, bag.custom_data, np.asarray(t)[order], arr(pos), arr(vel), arr(eff),
                    sorted(switches, key=lambda s: s[0]), seqs, np.asarray(dt_), np.asarray(dec),
-                   sorted(task, key=lambda x: x[0]), launch)
+                   sorted(task, key=lambda x: x[0]), launch, np.asarray(vib_t), np.asarray(vib))
 
 
 def move_threshold() -> np.ndarray:

@@ -1,0 +1,60 @@
+"""Whole sessions on the in-process engine, evaluated from their bags: Experiment 1 learns
+and unlearns as in the paper; ``bento session``."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bento_control.engine.engine import simulate
+from bento_control.evaluation.metrics import unlearning
+from bento_control.evaluation.recording import load
+
+
+@pytest.fixture(scope="module")
+def exp1(tmp_path_factory):
+    bag = tmp_path_factory.mktemp("exp1") / "bag"
+    simulate("experiment1", 600.0, 0, "autonomous-feedback", bag=bag)
+    return load(bag)
+
+
+def test_experiment1_learns_where_the_user_always_switches_and_unlearns_where_corrected(exp1):
+    assert exp1.task[-1][1]["done"] == "true" and exp1.task[-1][1]["repetitions"] == "1,5,5"
+    u = unlearning(exp1)
+    assert u["visits_to_learn"] == 4  # 1 - 0.9^4 = 0.34 > 0.3: the 5th visit is switched
+    assert u["corrections_to_unlearn"] == 3  # (1 - 0.9^5) 0.9^3 = 0.299 < 0.3 after three
+    # at the end of phase 2 the arm no longer switches away from where the user stays
+    last = [q for q in exp1.recorded_sequences if float(q["start_t"]) > 95.0]
+    assert last and not any(int(q["auto"]) and q["start_joint"] == q["end_joint"] for q in last)
+
+
+def test_the_vibration_rises_before_every_automatic_switch(exp1):
+    autos = [t for t, kind, _, _ in exp1.switches if kind == "auto"]
+    assert len(autos) >= 10
+    vibration = dict(zip(np.round(exp1.vibration_t * 20).astype(int), exp1.vibration))
+    decision = dict(zip(np.round(exp1.decision_t * 20).astype(int), exp1.decision))
+    for t in autos:  # the controller switches at k on the request of k-1
+        k = round(t * 20)
+        assert vibration[k - 1] > 0.3 and decision[k - 1] > exp1.switch_threshold
+
+
+def test_feedback_off_means_no_vibration(tmp_path):
+    bag = tmp_path / "bag"
+    simulate("experiment1", 60.0, 0, "autonomous", bag=bag)
+    s = load(bag)
+    assert s.vibration.size == 0  # no haptic node in the without-feedback condition
+    assert np.nanmax(s.decision) > 0.0
+
+
+def test_bento_session_command(tmp_path):
+    png = tmp_path / "p.png"
+    out = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "session", "--task",
+                          "experiment2", "--method", "adaptive", "--seconds", "20", "--seeds",
+                          "1-2", "--json", "--plot", str(png), "--bag-dir", str(tmp_path / "b")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    rows = [json.loads(line) for line in out.stdout.splitlines()]
+    assert [r["seed"] for r in rows] == [1, 2] and all(r["manual_switches"] > 0 for r in rows)
+    assert png.stat().st_size > 10_000
+    assert len(list((tmp_path / "b").glob("*/metadata.yaml"))) == 2
