@@ -122,6 +122,13 @@ def test_relearn_reports_every_sequence(tmp_path):
     assert out["totals"]["made"] == 3 and out["totals"]["static"] == 4
 
 
+def test_relearn_fails_loudly_when_a_sequence_has_no_state_before_it(tmp_path):
+    s = recording.load(hand_built(tmp_path / "hb"))
+    s.t_ns = s.t_ns + 10**9  # every joint state after every switch
+    with pytest.raises(BagError, match="no joint state at or before the sequence"):
+        relearn.relearn(s, {})
+
+
 def test_visits_and_unlearning_from_positions(tmp_path):
     """The shoulder rests at the right end (-1.2 rad) twice, then the left end once."""
     s = recording.load(hand_built(tmp_path / "hb"))
@@ -159,7 +166,9 @@ def test_evaluate_cli_json_plots_and_relearn(tmp_path):
     assert r.returncode == 0, r.stderr
     rows = [json.loads(line) for line in r.stdout.splitlines()]
     assert [row["method"] for row in rows] == ["autonomous", "static"]
-    assert rows[0]["manual_switches"] == 2 and rows[0]["relearn"]["params"] == {"alpha": 0.01}
+    assert rows[0]["manual_switches"] == 2
+    params = rows[0]["relearn"]["params"]  # config/paper.yaml's, with the file's over them
+    assert params["alpha"] == 0.01 and params["lambda"] == 0.99 and params["tile_seed"] == 0
     assert "evaluate [" in r.stderr  # the progress bar over two bags
     names = sorted(p.name for p in (tmp_path / "figs").iterdir())
     assert "fig5-method-means.png" in names and "a-fig2-predictions.png" in names

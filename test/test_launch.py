@@ -16,9 +16,11 @@ from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
 from bento_control.bag.reader import open_bag
+from bento_control.core.switching import STATIC_ORDER
 from bento_control.evaluation import metrics as evaluation_metrics
-from bento_control.evaluation import recording
+from bento_control.evaluation import recording, relearn
 from bento_control.graph import topics
+from bento_control.paths import config_file
 from bento_control.ros.common import STEP_QOS
 from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
@@ -203,6 +205,26 @@ def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, t
     assert summary["interrupted"] and open_bag(summary["bag"]).topics[topics.JOINT_STATES].count >= 20
     assert all(not Path(f"/proc/{pid}").exists() or
                Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z" for pid in children)
+
+
+def test_relearn_on_a_real_time_bag_matches_each_sequence_to_the_state_before_it(tmp_path):
+    """Real time: switch events are stamped by the user's command, between joint states."""
+    r = bento("launch", "--real-time", "--method", "adaptive", "--duration", "15", "--bag-dir",
+              str(tmp_path), "--json", "--domain-id", DOMAIN, timeout=300)
+    assert r.returncode == 0, r.stderr
+    s = recording.load(json.loads(r.stdout)["bag"])
+    assert s.custom["clock"] == "system_time" and len(s.switches) > 5
+    out = relearn.relearn(s, relearn.relearn_params(config_file("paper")))
+    first = {}
+    for (t, _, _, _), ns in zip(s.switches, s.switch_ns):
+        first.setdefault(t, ns)
+    rows = out["sequences"]
+    assert rows
+    for row in rows:  # the latest state at or before the sequence's first switch
+        event = first[next(t for t in first if round(t, 3) == row["start_t"])]
+        assert event - 200_000_000 <= row["state_t_ns"] <= event
+    # the learner's ranking, not the static order it started from
+    assert any(row["ranking"] != list(STATIC_ORDER) for row in rows)
 
 
 def test_experiment_compare_runs_end_to_end(tmp_path):

@@ -41,6 +41,8 @@ class Recording:
     decision: np.ndarray  #: the deciding prediction (axes[0]); empty without a predictor
     task: list[tuple[float, dict[str, str]]]  #: the simulated user's reports
     launch_events: list[dict[str, str]] = field(default_factory=list)
+    t_ns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  #: joint_states stamps (ns)
+    switch_ns: list[int] = field(default_factory=list)  #: header stamp (ns) of each switch event
     vibration_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: vibration stamps
     vibration: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: axes[0], 0..1
 
@@ -80,6 +82,10 @@ def _stamp(msg) -> float:
     return msg.header.stamp.sec + msg.header.stamp.nanosec / NS
 
 
+def _stamp_ns(msg) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
 def load(path: str | Path) -> Recording:
     """Read one session bag; :class:`BagError` if it has no switching topics."""
     bag: Bag = open_bag(path)
@@ -87,7 +93,7 @@ def load(path: str | Path) -> Recording:
     if missing:
         raise BagError(f"{bag.path}: not a switching session (no messages on {', '.join(missing)})")
     t, pos, vel, eff, switches, seqs, dt_, dec, task, launch = [], [], [], [], [], [], [], [], [], []
-    vib_t, vib = [], []
+    vib_t, vib, t_ns = [], [], []
     wanted = [topics.JOINT_STATES, topics.SWITCHING_EVENT, topics.AUTONOMOUS_SWITCH,
               topics.USER_TASK, topics.LAUNCH_EVENT, topics.VIBRATION]
     for topic, msg, _ in bag.decoded([w for w in wanted if w in bag.topics]):
@@ -95,13 +101,14 @@ def load(path: str | Path) -> Recording:
             if list(msg.name) != list(STATIC_ORDER):
                 raise BagError(f"{bag.path}: joint_states with joints {list(msg.name)}")
             t.append(_stamp(msg))
+            t_ns.append(_stamp_ns(msg))
             pos.append(msg.position)
             vel.append(msg.velocity)
             eff.append(msg.effort)
         elif topic == topics.SWITCHING_EVENT:
             kv = key_values(msg)
             if msg.status[0].name == "switch":
-                switches.append((float(kv["t"]), kv["kind"], kv["from"], kv["to"]))
+                switches.append((float(kv["t"]), kv["kind"], kv["from"], kv["to"], _stamp_ns(msg)))
             elif msg.status[0].name == "sequence":
                 seqs.append(kv)
         elif topic == topics.AUTONOMOUS_SWITCH:
@@ -114,11 +121,14 @@ def load(path: str | Path) -> Recording:
         elif topic == topics.VIBRATION:
             vib_t.append(_stamp(msg))
             vib.append(msg.axes[0] if len(msg.axes) else math.nan)
-    order = np.argsort(t, kind="stable")
+    order = np.argsort(t_ns, kind="stable")
     arr = lambda rows: np.asarray(rows, float).reshape(-1, len(STATIC_ORDER))[order]
+    switches.sort(key=lambda s: s[4])  # stable: a step's switches keep their order
     return Recording(bag.path, bag.custom_data, np.asarray(t)[order], arr(pos), arr(vel), arr(eff),
-                   sorted(switches, key=lambda s: s[0]), seqs, np.asarray(dt_), np.asarray(dec),
-                   sorted(task, key=lambda x: x[0]), launch, np.asarray(vib_t), np.asarray(vib))
+                     [s[:4] for s in switches], seqs, np.asarray(dt_), np.asarray(dec),
+                     sorted(task, key=lambda x: x[0]), launch,
+                     np.asarray(t_ns, dtype=np.int64)[order], [s[4] for s in switches],
+                     np.asarray(vib_t), np.asarray(vib))
 
 
 def move_threshold() -> np.ndarray:

@@ -9,12 +9,16 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from bento_control.bag.errors import BagError
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.evaluation.metrics import sequences
 from bento_control.evaluation.recording import Recording
+from bento_control.graph import topics
+from bento_control.graph.config import ConfigError, flatten, node_params
+from bento_control.paths import config_file
 
 
 def presses(order: Sequence[str], start: str, end: str) -> int:
@@ -31,42 +35,59 @@ def static_order_from(start: str) -> list[str]:
 
 
 def relearn(s: Recording, params: Mapping[str, object]) -> dict:
-    """Re-run the switching-list learner (``params``: the switching_learner parameters) over
-    the recorded states; per sequence, the switches the static list and the re-learned
-    ranking at the sequence's start would have needed, beside those the user made."""
-    from bento_learning.adaptive import AdaptiveSwitching
-    p = dict(params)
-    tiles = {"n_tiles": p.get("tiles", 6), "n_tilings": p.get("tilings", 4),
-             "memory": p.get("memory", 2**20), "seed": p.get("tile_seed", 0)}
-    learner = AdaptiveSwitching(p.get("alpha", 0.0025), p.get("lambda", 0.99), p.get("gamma", 0.9),
-                                p.get("move_threshold", tuple(s.move_threshold)),
-                                p.get("trace_threshold", 1e-6), tiles)
+    """Re-run the switching-list learner (``params``: switching_learner parameters, over the
+    role's defaults) over the recorded states; per sequence, the switches the static list and
+    the re-learned ranking the list had at the sequence's start would have needed, beside
+    those the user made.
+
+    The list at a sequence's start is matched by integer-ns stamps: the latest joint state
+    at or before the sequence's first switch; in lockstep that state has the switch's own
+    stamp and the controller ranked by the learner's answer to the state before it, in real
+    time by its answer to that state. :class:`BagError` if a sequence has no state before it.
+    """
+    from bento_control.graph.values import Named
+    from bento_control.roles import make
+    learner = make("learner", {"move_threshold": list(s.move_threshold)} | dict(params))
     rankings = []
     for k in range(len(s.t)):
-        rankings.append(learner.step(s.position[k], s.velocity[k], s.effort[k]).ranking)
-    index = {round(float(t), 3): k for k, t in enumerate(s.t)}
+        js = Named(tuple(STATIC_ORDER), s.position[k], s.velocity[k], s.effort[k])
+        rankings.append(list(learner.step(int(s.t_ns[k]), {topics.JOINT_STATES: js})[1][1].names))
+    first_switch = {}
+    for (t, _, _, _), ns in zip(s.switches, s.switch_ns):
+        first_switch.setdefault(t, ns)
     rows = []
     for q in sequences(s):
-        k = index.get(round(q.start_t, 3), 0)
-        ranking = rankings[k - 1] if k > 0 else list(STATIC_ORDER)  # what the list had then
+        event_ns = first_switch[q.start_t]
+        k = int(np.searchsorted(s.t_ns, event_ns, side="right")) - 1
+        if k < 0:
+            raise BagError(f"{s.path}: no joint state at or before the sequence that starts at "
+                           f"{q.start_t:.3f} s ({event_ns} ns); cannot say what the list had")
+        before = k - 1 if s.t_ns[k] == event_ns else k  # what the controller ranked by
+        ranking = rankings[before] if before >= 0 else list(STATIC_ORDER)
         rows.append({"start_t": round(q.start_t, 3), "from": q.start_joint, "to": q.end_joint,
+                     "state_t_ns": int(s.t_ns[k]), "ranking": ranking,
                      "made": q.manual + q.auto,
                      "static": presses([q.start_joint] + static_order_from(q.start_joint),
                                        q.start_joint, q.end_joint),
                      "relearned": presses(ranking, q.start_joint, q.end_joint)})
     total = {k: sum(r[k] for r in rows) for k in ("made", "static", "relearned")}
-    return {"bag": str(s.path), "params": {k: v for k, v in p.items()}, "sequences": rows,
-            "totals": total}
+    return {"bag": str(s.path), "params": dict(params), "sequences": rows, "totals": total}
 
 
 def relearn_params(path: str | Path) -> dict:
-    """The ``switching_learner`` parameters of a ROS parameter file (or a plain mapping)."""
+    """The ``switching_learner`` parameters a session's learner had (config/paper.yaml) with
+    those of ``path`` over them: a ROS parameter file, read as the nodes' files are
+    (:mod:`bento_control.graph.config`), or a plain mapping of learner parameters."""
     try:
         data = yaml.safe_load(Path(path).read_text()) or {}
     except (OSError, yaml.YAMLError) as err:
         raise BagError(f"{path}: cannot read the relearn config: {err}") from err
-    if "switching_learner" in data:
-        data = data["switching_learner"].get("ros__parameters", {})
     if not isinstance(data, dict):
         raise BagError(f"{path}: expected switching_learner parameters")
-    return data
+    base = node_params([config_file("paper")], "switching_learner")
+    try:
+        if "switching_learner" in data:
+            return base | node_params([path], "switching_learner")
+    except ConfigError as err:
+        raise BagError(str(err)) from err
+    return base | flatten(data)
