@@ -22,35 +22,29 @@ import time
 from pathlib import Path
 
 from bento_control.cli.args import OneLineParser, print_result
-from bento_control.graph import topics
+from bento_control.graph import codec, step, topics
 from bento_sim.joints import JOINTS
 
 DT_NS = 50_000_000
-# role: (current inputs, previous inputs, outputs); inputs and outputs are (topic, type)
-ROLES = {
-    "arm": ([(topics.VELOCITY_COMMAND, "JointState")], [],
-            [("/clock", "Clock"), (topics.JOINT_STATES, "JointState")]),
-    "input": ([(topics.JOINT_STATES, "JointState")],
-              [(topics.SWITCHING_STATE, "DiagnosticArray"), (topics.VIBRATION, "Joy")],
-              [(topics.USER_COMMAND, "Joy"), (topics.EMG_ENVELOPE, "Joy")]),
-    "controller": ([(topics.USER_COMMAND, "Joy"), (topics.JOINT_STATES, "JointState")],
-                   [(topics.JOINT_PREDICTIONS, "JointState"), (topics.AUTONOMOUS_SWITCH, "Joy")],
-                   [(topics.VELOCITY_COMMAND, "JointState"),
-                    (topics.SWITCHING_STATE, "DiagnosticArray")]),
-    "learner": ([(topics.JOINT_STATES, "JointState")], [],
-                [(topics.JOINT_PREDICTIONS, "JointState"), (topics.RANKING, "JointState")]),
-    "predictor": ([(topics.JOINT_STATES, "JointState"), (topics.EMG_ENVELOPE, "Joy")],
-                  [(topics.SWITCHING_STATE, "DiagnosticArray")],
-                  [(topics.SWITCH_PREDICTION, "JointState"), (topics.AUTONOMOUS_SWITCH, "Joy")]),
-    "haptic": ([(topics.AUTONOMOUS_SWITCH, "Joy")], [(topics.SWITCHING_STATE, "DiagnosticArray")],
-               [(topics.HAPTIC, "JoyFeedbackArray"), (topics.VIBRATION, "Joy"),
-                ("/joy/set_feedback", "JoyFeedback")]),
-}
+#: the design's lockstep graph (autonomous switching with feedback, the simulated user):
+#: role -> (current inputs, previous inputs, outputs), each (topic, message type), from the
+#: step specification (without the outputs published only now and then: task, events)
+STEPS = step.spec("autonomous-feedback", "sim_user", True)
+
+
+def _typed(names) -> list[tuple[str, str]]:
+    return [(t, codec.TYPES[t].rsplit("/", 1)[-1]) for t in names]
+
+
+ROLES = {r: (_typed(s.current), _typed(s.previous),
+             _typed(sorted((t for t in s.every_output() if t not in step.SOMETIMES),
+                           key=lambda t: t != codec.CLOCK_TOPIC)))
+         for r, s in STEPS.items()}
 #: outputs no lockstep node reads (for recording, people and hardware): left out by --lean
-UNREAD = {topics.RANKING, topics.SWITCH_PREDICTION, topics.HAPTIC, "/joy/set_feedback"}
+UNREAD = {t for _, _, out in ROLES.values() for t, _ in out
+          if not any(t in other.inputs for other in STEPS.values()) and t != codec.CLOCK_TOPIC}
 #: subscribers of joint_states the arm waits for before step 0
-JOINT_STATE_READERS = sum(any(t == topics.JOINT_STATES for t, _ in cur + prev)
-                          for cur, prev, _ in ROLES.values())
+JOINT_STATE_READERS = step.readers(STEPS.values(), topics.JOINT_STATES)
 
 
 def outputs(role: str, clock: bool = True, lean: bool = False) -> list[tuple[str, str]]:
@@ -121,7 +115,7 @@ class _Role:
                      for t, k in outputs(role, clock, lean)]
         self.clock, self.lean = clock, lean
         self.arm, self.steps, self.result, self.k, self.t0 = role == "arm", steps, result, 0, 0.0
-        self.inputs = StepInputs([t for t, _ in current], [t for t, _ in previous], DT_NS)
+        self.inputs = StepInputs.of(STEPS[role], DT_NS)
         self.subs = [self.node.create_subscription(types[k], t, self._callback(t), STEP_QOS)
                      for t, k in current + previous]
 
@@ -138,12 +132,8 @@ class _Role:
             pub.publish(message(kind, t_ns))
 
     def step(self, t_ns: int) -> None:
-        if not self.arm:
-            self.publish(t_ns)
-            return
-        self.k += 1
-        self.publish(self.k * DT_NS)
-        if self.k >= self.steps:
+        self.publish(t_ns)
+        if self.arm and t_ns >= self.steps * DT_NS:
             wall = time.monotonic() - self.t0
             self.result.write_text(json.dumps({"steps": self.steps, "wall_s": wall,
                                                "x_realtime": self.steps * DT_NS / 1e9 / wall}))
@@ -162,7 +152,9 @@ class _Role:
                or not self.subs[0].get_publisher_count() or not discovered()):
             pump.pump(0.05)
         self.t0 = time.monotonic()
-        self.publish(0)
+        self.inputs.start_at(0)
+        for t_ns, _ in self.inputs.ready():  # step 0: the arm's reset state
+            self.step(t_ns)
 
 
 def run_roles(argv: list[str] | None = None) -> int:

@@ -2,13 +2,14 @@
 
     bento bench [--json] ...    time one learning tick (see bento_learning.tools.bench)
     bento demo ...              show the learners on a scripted task (bento_learning.tools.demo)
-    bento session ...           a whole simulated session without ROS (bento_control.cli.session)
+    bento session ...           simulated sessions on the in-process engine (bento_control.cli.session)
     bento bag info|play|recover rosbag2-compatible MCAP bags (bento_control.bag)
     bento launch ...            the whole graph, recorded and summarised (bento_control.cli.launch)
     bento evaluate BAG...       metrics and figures from bags (bento_control.cli.evaluate)
     bento experiment ...        the paper's Experiments 1 and 2 (bento_control.cli.experiment)
     bento topic|node ...        ros2-style introspection of the live graph (bento_control.introspect.cli)
-    bento bench graph|floor|bag|arm  the graph, its messaging floor, the recorder, the arm
+    bento bench graph|floor|bag|arm|engine  the graph, its messaging floor, the recorder, the arm,
+                                the in-process engine against the graph
 
 Verbs are imported only when used, so ``bento --help`` is fast and ROS-free.
 """
@@ -34,7 +35,7 @@ VERBS = {
 #: ``bento bench WHAT``: the other benchmarks
 BENCHES = {"graph": "bento_control.bench.launch_speed", "bag": "bento_control.bench.bag",
            "arm": "bento_control.bench.arm",
-           "floor": "bento_control.bench.floor"}
+           "floor": "bento_control.bench.floor", "engine": "bento_control.bench.engine"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -87,8 +87,10 @@ class Engine:
     """Runs one planned session in this process; use as a context manager (closes roles)."""
 
     def __init__(self, plan: Plan, overrides: Mapping[str, Mapping[str, Any]] | None = None,
-                 observer: Observer | None = None, dt_s: float = 0.05) -> None:
+                 observer: Observer | None = None, dt_s: float = 0.05, timed: bool = False) -> None:
         self.plan = plan
+        #: with ``timed``: wall s spent per role's step, in the codec and writing the bag
+        self.timing: dict[str, float] | None = {} if timed else None
         self.roles = build_roles(plan, overrides)
         self.order = [r for r in step.STEP_ORDER if r in self.roles]
         self.dt_ns = round(dt_s * NS_PER_S)
@@ -142,6 +144,8 @@ class Engine:
         return result
 
     def _step(self, k: int, t_ns: int, inputs: dict[str, StepInputs], recorder, result) -> None:
+        if self.timing is not None:
+            return self._timed_step(k, t_ns, inputs, recorder, result)
         for name in self.order:
             ready = inputs[name].ready()
             if len(ready) != 1 or ready[0][0] != t_ns:
@@ -165,6 +169,39 @@ class Engine:
                         inputs[user].put(topic, t_ns, decoded)
                     if watched:
                         _watch(result, topic, decoded)
+
+
+    def _timed_step(self, k: int, t_ns: int, inputs, recorder, result) -> None:
+        """:meth:`_step` with its time split into the roles, the codec and the bag (the same
+        calls in the same order, each timed)."""
+        clock, timing = time.perf_counter, self.timing
+        for name in self.order:
+            t0 = clock()
+            ready = inputs[name].ready()
+            if len(ready) != 1 or ready[0][0] != t_ns:
+                raise EngineError(f"step {k}: {name} is not ready at t = {t_ns} ns")
+            outputs = self.roles[name].step(t_ns, ready[0][1])
+            t1 = clock()
+            timing[name] = timing.get(name, 0.0) + t1 - t0
+            for topic, value in outputs:
+                if topic not in self.steps[name].outputs:
+                    continue
+                t0 = clock()
+                data = codec.encode(topic, t_ns, value)
+                t1 = clock()
+                if recorder is not None:
+                    recorder.write(topic, data, t_ns, t_ns)
+                t2 = clock()
+                users = self.consumers.get(topic)
+                if users or topic in WATCHED:
+                    decoded = codec.decode(topic, data)[1]
+                    for user in users or ():
+                        inputs[user].put(topic, t_ns, decoded)
+                    if topic in WATCHED:
+                        _watch(result, topic, decoded)
+                t3 = clock()
+                timing["codec"] = timing.get("codec", 0.0) + (t1 - t0) + (t3 - t2)
+                timing["bag"] = timing.get("bag", 0.0) + t2 - t1
 
 
 #: what the summary reads, as the launcher's monitor does

@@ -1,0 +1,61 @@
+"""``bento bench engine [--duration S] [--json]``: the in-process engine against the graph
+(prints numbers).
+
+``inproc_x_realtime``: one recorded ``autonomous-feedback`` session of ``--duration``
+simulated s (default 180) on the in-process engine, per wall s, start-up excluded;
+``graph_x_realtime``: the same session on the launched graph, in the same run;
+``identical``: whether the two bags are equal on every step topic (as the identity test
+compares them); ``inproc_ms_per_step``: where the engine's time goes, per step (each role's
+step, the codec, writing the bag), from a second, timed engine run.
+"""
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+from bento_control.bag.compare import compare
+from bento_control.cli.args import OneLineParser, print_result
+from bento_control.cli.launch import end_sessions_on_termination, run_session
+from bento_control.graph import step
+
+
+def timed_run(duration_s: float, bag: Path) -> dict[str, float]:
+    """ms per step of each part of one recorded engine session."""
+    from bento_control.engine.engine import Engine, bag_metadata
+    from bento_control.graph.plan import plan
+    session = plan("autonomous-feedback", "sim_user", True, 0, duration_s, bag, True)
+    with Engine(session, timed=True) as engine:
+        result = engine.run(bag, bag_metadata(session))
+        parts = {k: round(v / result.steps * 1e3, 4) for k, v in engine.timing.items()}
+    parts["total"] = round(result.wall_s / result.steps * 1e3, 4)
+    parts["other"] = round(parts["total"] - sum(v for k, v in parts.items() if k != "total"), 4)
+    return parts
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = OneLineParser(prog="bento bench engine", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--duration", type=float, default=180.0, help="simulated s per session")
+    ap.add_argument("--domain-id", type=int, default=None, help="the graph's ROS domain")
+    args = ap.parse_args(argv)
+    end_sessions_on_termination()
+    dom = [] if args.domain_id is None else ["--domain-id", str(args.domain_id)]
+    with tempfile.TemporaryDirectory(prefix="bento-engine-bench-") as tmp:
+        common = ["--duration", str(args.duration), "--json", "--method", "autonomous-feedback"]
+        inproc = run_session(common + ["--bag-dir", f"{tmp}/inproc", "--engine", "inproc"])
+        graph = run_session(common + ["--bag-dir", f"{tmp}/graph", *dom])
+        differences = compare(graph["bag"], inproc["bag"],
+                              step.step_topics(step.spec("autonomous-feedback").values()))
+        parts = timed_run(args.duration, Path(tmp) / "timed")
+    for d in differences:
+        print(f"bento bench engine: {d}", file=sys.stderr)
+    out = {"inproc_x_realtime": inproc["x_realtime"], "graph_x_realtime": graph["x_realtime"],
+           "identical": not differences, "duration_s": args.duration,
+           "inproc_ms_per_step": parts}
+    print_result(out, args.json)
+    return 0 if not differences else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
