@@ -261,6 +261,11 @@ def test_experiment_unlearning_reports_the_papers_numbers(tmp_path):
     (["launch", "--input", "gamepad", "--sim-time"], "runs in real time"),
     (["launch", "--label", "a/b"], "label"),
     (["launch", "--config", "/nonexistent.yaml"], "does not exist"),
+    (["launch", "--engine", "inproc", "--real-time"], "--engine inproc runs simulated inputs"),
+    (["launch", "--engine", "inproc", "--input", "gamepad"], "hardware and --real-time need"),
+    (["launch", "--engine", "inproc", "--nodes", "arm"], "--nodes do not apply"),
+    (["launch", "--engine", "warp"], "invalid choice: 'warp'"),
+    (["session", "--feedback", "--method", "static"], "--feedback needs --method autonomous"),
     (["evaluate", "/nonexistent/bag"], "no such bag"),
     (["experiment", "compare", "--trials", "0"], "--trials must be >= 1"),
 ])

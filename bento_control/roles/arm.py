@@ -7,6 +7,8 @@ gripper N). Step 0 (the first step) is the reset state, without physics.
 from __future__ import annotations
 
 import copy
+import os
+import tempfile
 from collections.abc import Mapping
 
 from bento_control.graph import topics
@@ -62,14 +64,25 @@ class ArmRole(Role):
         return [(topics.JOINT_STATES, Named(s.names, s.position, s.velocity, s.effort))]
 
     def snapshot(self) -> dict:
+        """The physics world as PyBullet's .bullet bytes (positions, velocities, contacts),
+        and the rest of the arm's state: plain values, restorable in another process."""
         sim = self.sim
-        return {"bullet": sim._client.saveState(), "t": sim.t, "rng": copy.deepcopy(sim.rng),
+        with tempfile.TemporaryDirectory(prefix="bento-arm-") as tmp:
+            path = os.path.join(tmp, "arm.bullet")
+            sim._client.saveBullet(path)
+            with open(path, "rb") as fh:
+                world = fh.read()
+        return {"bullet": world, "t": sim.t, "rng": copy.deepcopy(sim.rng),
                 "nonfinite": sim.nonfinite_commands, "state": self.state,
                 "started": self.started}
 
     def restore(self, state: dict) -> None:
         sim = self.sim
-        sim._client.restoreState(stateId=state["bullet"])
+        with tempfile.TemporaryDirectory(prefix="bento-arm-") as tmp:
+            path = os.path.join(tmp, "arm.bullet")
+            with open(path, "wb") as fh:
+                fh.write(state["bullet"])
+            sim._client.restoreState(fileName=path)
         sim.t, sim.rng = state["t"], copy.deepcopy(state["rng"])
         sim.nonfinite_commands = state["nonfinite"]
         self.state, self.started = state["state"], state["started"]
