@@ -10,14 +10,13 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from bento_control.bag.errors import BagError
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.evaluation.metrics import sequences
 from bento_control.evaluation.recording import Recording
 from bento_control.graph import topics
-from bento_control.graph.config import ConfigError, flatten, node_params
+from bento_control.graph.config import ConfigError, flatten, node_params, read
 from bento_control.paths import config_file
 
 
@@ -79,15 +78,10 @@ def relearn_params(path: str | Path) -> dict:
     those of ``path`` over them: a ROS parameter file, read as the nodes' files are
     (:mod:`bento_control.graph.config`), or a plain mapping of learner parameters."""
     try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError) as err:
-        raise BagError(f"{path}: cannot read the relearn config: {err}") from err
-    if not isinstance(data, dict):
-        raise BagError(f"{path}: expected switching_learner parameters")
-    base = node_params([config_file("paper")], "switching_learner")
-    try:
+        data = read(path)
+        base = node_params([config_file("paper")], "switching_learner")
         if "switching_learner" in data:
             return base | node_params([path], "switching_learner")
     except ConfigError as err:
-        raise BagError(str(err)) from err
+        raise BagError(f"relearn config: {err}") from err
     return base | flatten(data)

@@ -32,16 +32,22 @@ def flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+def read(path: str | Path) -> Mapping[str, Any]:
+    """A YAML file's top-level mapping; ConfigError (naming the file) if it is not one."""
+    try:
+        data = yaml.safe_load(Path(path).read_text()) or {}
+    except (OSError, yaml.YAMLError) as err:
+        raise ConfigError(f"{path}: cannot read the parameter file: {err}") from err
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{path}: not a mapping of parameters")
+    return data
+
+
 def node_params(files: Sequence[str | Path], node: str) -> dict[str, Any]:
     """The parameters ``node`` gets from ``files`` (applied in order), flattened."""
     out: dict[str, Any] = {}
     for f in files:
-        try:
-            data = yaml.safe_load(Path(f).read_text()) or {}
-        except (OSError, yaml.YAMLError) as err:
-            raise ConfigError(f"{f}: cannot read the parameter file: {err}") from err
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{f}: not a ROS parameter file (a mapping of node names)")
+        data = read(f)
         section = data.get(node) or data.get(f"/{node}") or {}
         params = section.get("ros__parameters") if isinstance(section, Mapping) else None
         if params is None:

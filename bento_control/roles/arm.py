@@ -1,8 +1,9 @@
 """The arm role: the simulated Bento Arm (:class:`bento_sim.arm.ArmSim`) on the graph's values.
 
-Step k: the velocity command of step k-1 (rad/s, gripper m/s; None: every joint stopped)
--> the joint states of k: position (rad; gripper m), velocity (rad/s; m/s), effort (N·m;
-gripper N). Step 0 (the first step) is the reset state, without physics.
+Consumes the velocity command (rad/s, gripper m/s; None: every joint stopped), publishes
+the joint states: position (rad; gripper m), velocity (rad/s; m/s), effort (N·m; gripper
+N); the first step publishes the reset state, without physics (at which step what:
+:mod:`bento_control.graph.step`).
 """
 from __future__ import annotations
 

@@ -1,11 +1,12 @@
 """The controller role: the switching controller
 (:class:`bento_control.core.controller.SwitchingController`) on the graph's values.
 
-Step k: the user command of k (``axes[0]`` proportional, ``buttons[0]`` switch), the joint
-states of k, the joint predictions of k-1 (their descending order is the ranking; adaptive
-and autonomous) and the autonomous-switch request of k-1 (``buttons[0]``; autonomous) ->
-the velocity command (rad/s, gripper m/s), the switching state (every step) and the
-switching events (one per switch, one per ended sequence) of k.
+Consumes (at which step: :mod:`bento_control.graph.step`) the user command (``axes[0]``
+proportional, ``buttons[0]`` switch), the joint states, the joint predictions (their
+descending order is the ranking; adaptive and autonomous) and the autonomous-switch request
+(``buttons[0]``; autonomous); publishes the velocity command (rad/s, gripper m/s), the
+switching state (every step) and the switching events (one per switch, one per ended
+sequence).
 """
 from __future__ import annotations
 

@@ -1,11 +1,11 @@
 """The haptic role: the feedback mapping (:class:`bento_control.core.haptic.HapticMapper`)
 on the graph's values.
 
-Step k: the autonomous-switch request of k (``axes[0]``: the prediction of the last-moved
-joint's GVF, the one that decides) and the switching state of k-1 (an automatic switch in
-its ``step_switches`` lights the LED) -> the haptic array (RUMBLE id 0 = vibration, LED id 0)
-and its stamped twin, the vibration (``axes`` = [vibration, led]), of k, and the gamepad
-rumble (/joy/set_feedback). ``enabled: false`` is the paper's without-feedback condition.
+Consumes (at which step: :mod:`bento_control.graph.step`) the autonomous-switch request
+(``axes[0]``: the prediction of the last-moved joint's GVF, the one that decides) and the
+switching state (an automatic switch in its ``step_switches`` lights the LED); publishes
+the haptic array (RUMBLE id 0 = vibration, LED id 0), its stamped twin, the vibration
+(``axes`` = [vibration, led]), and the gamepad rumble (/joy/set_feedback). ``enabled: false`` is the paper's without-feedback condition.
 Real time: an automatic switch runs a step at once; no prediction for a while turns the
 vibration and the LED off (once).
 """

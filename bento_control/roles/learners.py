@@ -3,15 +3,17 @@
 (``predictor``, :class:`~bento_learning.autonomous.AutonomousSwitching`); see those modules
 for how cumulants, gamma and rho are computed from what these roles receive.
 
-learner, step k: the joint states of k -> the joint predictions (``position`` = prediction
-per joint) and the ranking (joints ranked, ``position`` = their predictions) of k;
-``frame_id`` "stale" marks predictions from a sample that could not be used (NaN).
+At which step each input is consumed: :mod:`bento_control.graph.step`.
 
-predictor, step k: the joint states and EMG envelopes of k, the switching state of k-1
-(its ``step_switches`` and ``selected``) -> the switch prediction (``position`` =
-prediction, ``velocity`` = UDE, ``effort`` = threshold, per GVF) and the autonomous-switch
-request (``axes`` = [the last-moved joint's prediction, its threshold], ``buttons`` =
-[request, stale]) of k.
+learner: the joint states -> the joint predictions (``position`` = prediction per joint)
+and the ranking (joints ranked, ``position`` = their predictions); ``frame_id`` "stale"
+marks predictions from a sample that could not be used (NaN).
+
+predictor: the joint states, the EMG envelopes and the switching state (its
+``step_switches`` and ``selected``) -> the switch prediction (``position`` = prediction,
+``velocity`` = UDE, ``effort`` = threshold, per GVF) and the autonomous-switch request
+(``axes`` = [the last-moved joint's prediction, its threshold], ``buttons`` = [request,
+stale]).
 """
 from __future__ import annotations
 
@@ -39,7 +41,22 @@ def tiles_of(p: Mapping[str, object]) -> dict:
 
 
 class _Learning(Role):
-    """What both learner roles share: logging a burst of bad input once, snapshots."""
+    """What both learner roles share: parameters, logging a burst of bad input once,
+    snapshots."""
+
+    def __init__(self, params: Mapping[str, object], sim_time: bool = True) -> None:
+        self.p = self.params(params)
+        self.step_spec = role_step(self.NAME, sim_time=sim_time)
+        self.reset()
+
+    @classmethod
+    def from_params(cls, given: Mapping[str, object], sim_time: bool = True) -> _Learning:
+        return cls(given, sim_time)
+
+    @property
+    def features_config(self) -> dict:
+        """The tile coder's configuration (what a checkpoint must match)."""
+        return self.model.coder.config
 
     def _note_bad(self, bad: bool, what: str) -> None:
         if bad and not getattr(self, "_bad_burst", False):
@@ -80,15 +97,6 @@ class LearnerRole(_Learning):
     PARAMS = {"alpha": 0.0025, "lambda": 0.99, "gamma": 0.9,
               "move_threshold": list(MOVE_THRESHOLD), "trace_threshold": 1e-6, **TILE_PARAMS}
 
-    def __init__(self, params: Mapping[str, object], sim_time: bool = True) -> None:
-        self.p = self.params(params)
-        self.step_spec = role_step("learner", sim_time=sim_time)
-        self.reset()
-
-    @classmethod
-    def from_params(cls, given: Mapping[str, object], sim_time: bool = True) -> LearnerRole:
-        return cls(given, sim_time)
-
     def reset(self, seed: int | None = None) -> None:
         p = self.p
         self.model = AdaptiveSwitching(float(p["alpha"]), float(p["lambda"]), float(p["gamma"]),
@@ -99,10 +107,6 @@ class LearnerRole(_Learning):
     @property
     def learner(self):
         return self.model.td
-
-    @property
-    def features_config(self) -> dict:
-        return self.model.coder.config
 
     def step(self, t_ns: int, inputs: Mapping[str, object]) -> Outputs:
         js = inputs[topics.JOINT_STATES]
@@ -119,12 +123,12 @@ class LearnerRole(_Learning):
         x = self.model._x_prev
         return {"t_ns": self.last_t_ns, "x_prev": None if x is None else x.tolist(),
                 "touched": sorted(self.model.touched), "steps": self.model.steps,
-                "skipped": self.model.skipped, "gamma": self.model.td.gamma}
+                "skipped": self.model.skipped}
 
-    def _restore(self, learner, extra: dict, continue_transition: bool = True) -> None:
+    def _restore(self, learner, extra: dict) -> None:
         self.model.td = learner
         self.model.touched = set(extra.get("touched", []))
-        x = extra.get("x_prev") if continue_transition else None
+        x = extra.get("x_prev")
         self.model._x_prev = None if x is None else np.asarray(x, dtype=np.int64)
         self.model.steps = int(extra.get("steps", 0))
         self.model.skipped = int(extra.get("skipped", 0))
@@ -138,18 +142,9 @@ class PredictorRole(_Learning):
               "move_threshold": list(MOVE_THRESHOLD), "trace_threshold": 1e-6, "dt": 0.05,
               **TILE_PARAMS}
 
-    def __init__(self, params: Mapping[str, object], sim_time: bool = True) -> None:
-        self.p = self.params(params)
-        self.dt_ns = round(float(self.p["dt"]) * NS_PER_S)
-        self.step_spec = role_step("predictor", sim_time=sim_time)
-        self.reset()
-
-    @classmethod
-    def from_params(cls, given: Mapping[str, object], sim_time: bool = True) -> PredictorRole:
-        return cls(given, sim_time)
-
     def reset(self, seed: int | None = None) -> None:
         p = self.p
+        self.dt_ns = round(float(p["dt"]) * NS_PER_S)
         self.model = AutonomousSwitching(
             float(p["alpha"]), float(p["beta"]), float(p["lambda"]), float(p["threshold"]),
             str(p["threshold_mode"]), float(p["ude_gain"]), float(p["ude_beta"]),
@@ -160,10 +155,6 @@ class PredictorRole(_Learning):
     @property
     def learner(self):
         return self.model.gtd
-
-    @property
-    def features_config(self) -> dict:
-        return self.model.coder.config
 
     def step(self, t_ns: int, inputs: Mapping[str, object]) -> Outputs:
         js, env = inputs[topics.JOINT_STATES], inputs.get(topics.EMG_ENVELOPE)

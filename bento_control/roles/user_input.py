@@ -2,9 +2,9 @@
 
 ``source``:
 
-* ``sim_user``: :class:`bento_sim.user.SimUser` perceives the joint states of k, the
-  audible cue in the switching state of k-1 and (``feedback``) the vibration of k-1; its
-  intent is the command. Envelopes: the positive and negative parts of the proportional
+* ``sim_user``: :class:`bento_sim.user.SimUser` perceives the joint states, the audible
+  cue in the switching state and (``feedback``) the vibration (at which step:
+  :mod:`bento_control.graph.step`); its intent is the command. Envelopes: the positive and negative parts of the proportional
   command through a moving average.
 * ``emg_synthetic``: the same user, its intent turned into synthetic EMG and back through
   the EMG processing (:mod:`bento_control.core.emg`), as a real amplifier's signals would be.

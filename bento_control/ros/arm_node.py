@@ -28,8 +28,9 @@ when joint_states has this many subscribers and the command topic a publisher),
 end), ``recorder_lag_steps`` (lockstep: 0, or hold a step while the recorder's progress is more
 than this many steps behind, so a fast session slows down instead of losing messages).
 
-Lockstep (docs/architecture.md, "Lockstep"): joint_states(k) is stamped t_k = k·dt (integer ns) and follows
-/clock(t_k); the node steps to k+1 only when the command stamped t_k has arrived.
+Lockstep (:mod:`bento_control.graph.step`; docs/architecture.md, "Lockstep"): joint_states
+are stamped t_k = k·dt (integer ns) and follow /clock(t_k); a command stamped before the step
+it is awaited for is stale, one stamped after it rejected.
 """
 from __future__ import annotations
 

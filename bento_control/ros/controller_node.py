@@ -12,10 +12,9 @@ Out: /bento/arm/velocity_command, /bento/switching/state (diagnostic_msgs/Diagno
      every step), /bento/switching/event (DiagnosticArray, one per switch and per ended
      sequence).
 
-Lockstep: step k runs when the user command and joint_states stamped t_k, and the
-learners' outputs stamped t_{k-1} (those the method uses), are in. Real time: each user
-command is answered at once, stamped like it (an input older than ``command_timeout`` s is
-dropped); no user command for ``command_timeout`` s -> velocity 0.
+Which of these a step consumes at t_k and which at t_{k-1}: :mod:`bento_control.graph.step`.
+Real time: each user command is answered at once, stamped like it (an input older than
+``command_timeout`` s is dropped); no user command for ``command_timeout`` s -> velocity 0.
 """
 from __future__ import annotations
 

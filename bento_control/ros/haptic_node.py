@@ -13,10 +13,10 @@ Out: /bento/feedback/haptic (sensor_msgs/JoyFeedbackArray: RUMBLE id 0 with the 
      as the simulated user wait on), /joy/set_feedback (sensor_msgs/JoyFeedback RUMBLE, for
      the ROS ``joy`` driver to rumble a real gamepad).
 
-``enabled: false`` is the paper's without-feedback condition (everything 0). Lockstep:
-step k is answered when the prediction of k and the switching state of k-1 are in. Real
-time: each prediction is answered at once, an automatic switch lights the LED at once, and
-no prediction for ``stale_after`` s turns vibration and LED off.
+``enabled: false`` is the paper's without-feedback condition (everything 0). Lockstep: as
+:mod:`bento_control.graph.step` defines the step. Real time: each prediction is answered at
+once, an automatic switch lights the LED at once, and no prediction for ``stale_after`` s
+turns vibration and LED off.
 """
 from __future__ import annotations
 

@@ -9,9 +9,8 @@ switch, held 1 for one step per press), /bento/emg/envelope (sensor_msgs/Joy: ax
 [flexor, extensor] normalised envelopes, 0..1), /bento/user/task (simulated user only;
 diagnostic_msgs/DiagnosticArray at its first step and when its progress changes: ``task``,
 ``phase``, ``repetitions`` per phase, ``completions`` = completed repetitions after the
-set-up, ``done``). In lockstep (simulated sources only) step k is answered when
-joint_states(k), the switching state of k-1 and, with feedback, the vibration of k-1 are
-in; otherwise a 20 Hz wall-clock timer publishes.
+set-up, ``done``). Lockstep for simulated sources only (what a step consumes at t_k and
+t_{k-1}: :mod:`bento_control.graph.step`); otherwise a 20 Hz wall-clock timer publishes.
 """
 from __future__ import annotations
 

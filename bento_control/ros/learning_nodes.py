@@ -18,8 +18,7 @@ switch_predictor (:mod:`bento_control.ros.predictor_node`, entry point ``bento-p
          last-moved joint's GVF, its threshold], buttons = [request, stale]), every step;
          in real time, without joint states for ``stale_after`` s, stale and no request.
 
-Lockstep: the learner answers joint_states(k); the predictor waits for joint_states(k),
-envelope(k) and switching state(k-1). Checkpoints: with ``checkpoint_dir`` set, every
+Lockstep: as :mod:`bento_control.graph.step` defines the step. Checkpoints: with ``checkpoint_dir`` set, every
 ``checkpoint_period`` s (wall clock, off the tick) and on shutdown; ``resume: true`` loads
 the last one if it matches the configuration.
 """
