@@ -12,16 +12,21 @@ from collections.abc import Mapping
 from bento_control.roles.base import Role
 
 
+#: role -> (module, class); a node imports only its own role's module (the controller's
+#: process has no physics engine, no numba kernels)
+CLASSES = {"arm": ("arm", "ArmRole"), "input": ("user_input", "InputRole"),
+           "learner": ("learners", "LearnerRole"), "predictor": ("learners", "PredictorRole"),
+           "haptic": ("haptic", "HapticRole"), "controller": ("controller", "ControllerRole")}
+
+
 def role_class(name: str) -> type[Role]:
     """The class of role ``name`` (arm, input, learner, predictor, haptic, controller)."""
-    from bento_control.roles import arm, controller, haptic, learners, user_input
-    classes = {"arm": arm.ArmRole, "input": user_input.InputRole,
-               "learner": learners.LearnerRole, "predictor": learners.PredictorRole,
-               "haptic": haptic.HapticRole, "controller": controller.ControllerRole}
+    import importlib
     try:
-        return classes[name]
+        module, cls = CLASSES[name]
     except KeyError:
-        raise ValueError(f"unknown role {name!r} (roles: {', '.join(classes)})") from None
+        raise ValueError(f"unknown role {name!r} (roles: {', '.join(CLASSES)})") from None
+    return getattr(importlib.import_module(f"bento_control.roles.{module}"), cls)
 
 
 def make(name: str, params: Mapping[str, object], sim_time: bool = True) -> Role:
