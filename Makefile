@@ -36,6 +36,7 @@ bench: $(STAMP)
 	$(VENV)/bin/bento bench bag
 	$(VENV)/bin/bento bench graph
 	$(VENV)/bin/bento bench floor
+	$(VENV)/bin/bento bench engine
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache .hypothesis
