@@ -87,13 +87,13 @@ class Engine:
     """Runs one planned session in this process; use as a context manager (closes roles)."""
 
     def __init__(self, plan: Plan, overrides: Mapping[str, Mapping[str, Any]] | None = None,
-                 observer: Observer | None = None, dt_s: float = 0.05, timed: bool = False) -> None:
+                 observer: Observer | None = None, timed: bool = False) -> None:
         self.plan = plan
         #: with ``timed``: wall s spent per role's step, in the codec and writing the bag
         self.timing: dict[str, float] | None = {} if timed else None
         self.roles = build_roles(plan, overrides)
         self.order = [r for r in step.STEP_ORDER if r in self.roles]
-        self.dt_ns = round(dt_s * NS_PER_S)
+        self.dt_ns = round(self.roles["arm"].sim.dt * NS_PER_S)  #: the arm's step (its ``dt``)
         self.observer = observer
         self.steps = {r: self.roles[r].step_spec for r in self.order}
         self.consumers = {t: [r for r in self.order if t in self.steps[r].inputs]

@@ -51,14 +51,12 @@ class RoleNode(Node):
     DRIVER_PARAMS: ClassVar[dict[str, Any]] = {"lockstep": True, "dt": 0.05,
                                                "lockstep_timeout": 30.0}
 
-    def __init__(self, **params_override: Any) -> None:
+    def __init__(self) -> None:
         super().__init__(self.NODE)
         cls = role_class(self.ROLE)
         names = {**self.DRIVER_PARAMS, self.AGE_PARAM[0]: self.AGE_PARAM[1], **cls.PARAMS}
-        if "dt" in cls.PARAMS:
-            names["dt"] = cls.PARAMS["dt"]
         self.p = {name: self.declare_parameter(name, default).value
-                  for name, default in names.items()} | params_override
+                  for name, default in names.items()}
         self.lockstep = self.decide_lockstep(self.p)
         self.dt_ns = round(self.p["dt"] * NS_PER_S)
         self.max_age_ns = round(self.p[self.AGE_PARAM[0]] * NS_PER_S)
@@ -66,7 +64,6 @@ class RoleNode(Node):
         self.role.log = self.get_logger()
         self.spec = self.role.step_spec
         self.counters = {"rejected_inputs": 0, "old_inputs": 0}
-        self._rejected_burst: set[str] = set()
         self.pubs = {t: self.create_publisher(message_class(t), t, self.qos_of(t))
                      for t in self.spec.every_output()}
         self.subs = [self.create_subscription(message_class(t), t,
