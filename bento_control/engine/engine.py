@@ -89,6 +89,8 @@ class Engine:
     def __init__(self, plan: Plan, overrides: Mapping[str, Mapping[str, Any]] | None = None,
                  observer: Observer | None = None, timed: bool = False) -> None:
         self.plan = plan
+        from bento_learning import _kernels
+        _kernels.warm_up()  # compiled kernels loaded before the clock starts, as the nodes do
         #: with ``timed``: wall s spent per role's step, in the codec and writing the bag
         self.timing: dict[str, float] | None = {} if timed else None
         self.roles = build_roles(plan, overrides)
