@@ -10,13 +10,12 @@ from dataclasses import dataclass
 
 from bento_control.graph import topics
 from bento_control.graph.plan import Plan
+from bento_control.graph.step import NODE_OF
 
 #: The launcher's own node; it publishes the plan.
 LAUNCHER_NODE = "bento_launch"
 #: The ROS node name of each plan node (each node module names its own node).
-NODE_NAMES = {"recorder": "/recorder", "learner": "/switching_learner",
-              "predictor": "/switch_predictor", "haptic": "/haptic_feedback",
-              "controller": "/switching_controller", "input": "/input", "arm": "/arm_sim"}
+NODE_NAMES = {"recorder": "/recorder", **{role: "/" + node for role, node in NODE_OF.items()}}
 #: Every node a ``bento launch`` graph can have, fully qualified.
 LAUNCH_NODES = frozenset({"/" + LAUNCHER_NODE, *NODE_NAMES.values()})
 

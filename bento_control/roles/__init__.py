@@ -11,7 +11,6 @@ from collections.abc import Mapping
 
 from bento_control.roles.base import Role
 
-
 #: role -> (module, class); a node imports only its own role's module (the controller's
 #: process has no physics engine, no numba kernels)
 CLASSES = {"arm": ("arm", "ArmRole"), "input": ("user_input", "InputRole"),

@@ -51,7 +51,7 @@ from bento_control.ros.driver import RoleNode
 class ArmSimNode(RoleNode):
     """The arm role; lockstep: the clock, started when the graph is up, held for the recorder."""
 
-    ROLE, NODE = "arm", "arm_sim"
+    ROLE = "arm"
     AGE_PARAM = ("watchdog_timeout", 0.25)
     DRIVER_PARAMS = {"lockstep": False, "dt": 0.05, "lockstep_timeout": 30.0,
                      "expected_subscribers": 1, "diagnostics_period": 1.0,

@@ -23,7 +23,7 @@ from bento_control.ros.driver import RoleNode
 
 
 class ControllerNode(RoleNode):
-    ROLE, NODE = "controller", "switching_controller"
+    ROLE = "controller"
     AGE_PARAM = ("command_timeout", 0.25)
 
     def __init__(self) -> None:

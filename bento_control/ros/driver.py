@@ -29,6 +29,7 @@ from rclpy.node import Node
 
 from bento_control.graph import codec
 from bento_control.graph.lockstep import StepInputs
+from bento_control.graph.step import NODE_OF
 from bento_control.graph.values import merge_events
 from bento_control.roles import Role, role_class
 from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
@@ -43,8 +44,7 @@ def message_class(topic: str):
 class RoleNode(Node):
     """A role of the graph as a ROS node (subclasses name it and add ROS-only extras)."""
 
-    ROLE: ClassVar[str] = ""
-    NODE: ClassVar[str] = ""
+    ROLE: ClassVar[str] = ""  #: the role; its node name is graph.step.NODE_OF's
     #: the real-time parameter that bounds an input's age (s) and the trigger's silence
     AGE_PARAM: ClassVar[tuple[str, float]] = ("stale_after", 0.25)
     #: driver parameters of every node: name -> default
@@ -52,7 +52,7 @@ class RoleNode(Node):
                                                "lockstep_timeout": 30.0}
 
     def __init__(self) -> None:
-        super().__init__(self.NODE)
+        super().__init__(NODE_OF[self.ROLE])
         cls = role_class(self.ROLE)
         names = {**self.DRIVER_PARAMS, self.AGE_PARAM[0]: self.AGE_PARAM[1], **cls.PARAMS}
         self.p = {name: self.declare_parameter(name, default).value

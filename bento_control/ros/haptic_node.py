@@ -29,7 +29,7 @@ from bento_control.ros.driver import RoleNode
 
 
 class HapticNode(RoleNode):
-    ROLE, NODE = "haptic", "haptic_feedback"
+    ROLE = "haptic"
     DRIVER_PARAMS = {**RoleNode.DRIVER_PARAMS, "serial_port": "", "baudrate": 115200}
 
     def __init__(self) -> None:

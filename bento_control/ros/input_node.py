@@ -23,7 +23,7 @@ __all__ = ["InputNode", "SOURCES"]
 
 
 class InputNode(RoleNode):
-    ROLE, NODE = "input", "input"
+    ROLE = "input"
 
     def decide_lockstep(self, p) -> bool:
         """Lockstep only for a simulated source (hardware runs on the wall clock)."""

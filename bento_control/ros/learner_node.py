@@ -9,7 +9,7 @@ from bento_control.ros.learning_nodes import LearnerNode
 
 
 class SwitchingLearnerNode(LearnerNode):
-    ROLE, NODE = "learner", "switching_learner"
+    ROLE = "learner"
 
 
 main = main_for(SwitchingLearnerNode)

@@ -9,7 +9,7 @@ from bento_control.ros.learning_nodes import LearnerNode
 
 
 class SwitchPredictorNode(LearnerNode):
-    ROLE, NODE = "predictor", "switch_predictor"
+    ROLE = "predictor"
 
 
 main = main_for(SwitchPredictorNode)
