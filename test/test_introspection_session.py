@@ -126,6 +126,7 @@ def test_ten_topic_lists_in_a_row_each_list_every_topic(lists):
         assert result.returncode == 0 and result.stderr == "", (i, result)
         seen.append(result.stdout.splitlines())
         assert want <= set(seen[-1]), (i, sorted(want - set(seen[-1])))
-    # and the topics the plan does not name (/bento/user/task, /rosout, ...): the same
-    # every time
-    assert all(s == seen[0] for s in seen), seen
+    # and the topics the plan does not name (/rosout, /parameter_events): the same every
+    # time
+    for i, s in enumerate(seen):
+        assert s == seen[0], (i, sorted(set(s) ^ set(seen[0])), s)

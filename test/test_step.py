@@ -122,7 +122,8 @@ def test_the_plan_counts_its_readers_and_publishers_from_the_step(method, tmp_pa
     assert arm.params["expected_subscribers"] == step.readers(s.values(), topics.JOINT_STATES) + 1
     for n in p.nodes:
         if n.name != "recorder":
-            assert n.publishes == s[n.name].outputs, n.name
+            extra = (codec.DIAGNOSTICS_TOPIC,) if n.name == "arm" else ()
+            assert n.publishes == s[n.name].every_output() + extra, n.name
 
 
 def test_step_inputs_come_from_the_spec_and_refuse_what_it_does_not_declare():

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bento_control.graph import step, topics
+from bento_control.graph.codec import DIAGNOSTICS_TOPIC
 from bento_control.graph.config import ConfigError, effective
 from bento_control.paths import config_file
 from bento_sim.joints import MOVE_THRESHOLD
@@ -41,7 +42,10 @@ class NodeSpec:
     module: str  #: ``python -m`` module
     params_files: list[Path]
     params: dict[str, object]
-    publishes: tuple[str, ...]  #: topics the launcher waits for before the session starts
+    #: every topic the node publishes (its step's outputs and the rest: /clock, the gamepad's
+    #: rumble, /diagnostics); the launcher waits for them before the session starts, and
+    #: announces them so that ``bento topic list`` lists them all every time
+    publishes: tuple[str, ...]
     resume_on_restart: bool = False  #: a restart resumes from the node's checkpoint
     #: niceness added to the process: nodes off the control path (input -> controller ->
     #: arm) yield the CPU to it, which keeps the command latency low on a busy machine
@@ -121,25 +125,25 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
                          f"switch_threshold={float(threshold)}"]}, ()))
     if method != "static":
         nodes.append(NodeSpec("learner", "bento_control.ros.learner_node", [paper, *extra],
-                              clock | ckpt, steps["learner"].outputs, True))
+                              clock | ckpt, steps["learner"].every_output(), True))
     if controller_method == "autonomous":
         nodes.append(NodeSpec("predictor", "bento_control.ros.predictor_node", [paper, *extra],
-                              clock | ckpt, steps["predictor"].outputs, True))
+                              clock | ckpt, steps["predictor"].every_output(), True))
     if feedback:
         nodes.append(NodeSpec("haptic", "bento_control.ros.haptic_node", [paper, *extra], clock,
-                              steps["haptic"].outputs))
+                              steps["haptic"].every_output()))
     nodes.append(NodeSpec("controller", "bento_control.ros.controller_node",
                           [config_file("controller"), *extra],
-                          clock | {"method": controller_method}, steps["controller"].outputs))
+                          clock | {"method": controller_method}, steps["controller"].every_output()))
     user = {"source": input, "seed": seed, "task": task, "feedback": feedback} | clock
     nodes.append(NodeSpec("input", "bento_control.ros.input_node", [config_file("input"), *extra],
-                          user, steps["input"].outputs))
+                          user, steps["input"].every_output()))
     arm = {"lockstep": sim_time, "seed": seed, "expected_subscribers": lockstep_subscribers}
     if sim_time:
         arm |= {"stop_after": float(duration_s),
                 "recorder_lag_steps": recorder_lag_steps if record else 0}
     nodes.append(NodeSpec("arm", "bento_control.ros.arm_node", [config_file("sim"), *extra], arm,
-                          steps["arm"].outputs))
+                          steps["arm"].every_output() + (DIAGNOSTICS_TOPIC,)))
     for n in nodes:
         n.nice = OFF_PATH_NICE if n.name in OFF_CONTROL_PATH else 0
         n.rt_priority = 0 if sim_time or n.name in OFF_CONTROL_PATH else RT_PRIORITY
