@@ -6,7 +6,8 @@ simulated s (default 180) on the in-process engine, per wall s, start-up exclude
 ``graph_x_realtime``: the same session on the launched graph, in the same run;
 ``identical``: whether the two bags are equal on every step topic (as the identity test
 compares them); ``inproc_ms_per_step``: where the engine's time goes, per step (each role's
-step, the codec, writing the bag), from a second, timed engine run.
+step, the codec, writing the bag), from a second engine run, which the engine times as it
+steps.
 """
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ def timed_run(duration_s: float, bag: Path) -> dict[str, float]:
     from bento_control.engine.engine import Engine, bag_metadata
     from bento_control.graph.plan import plan
     session = plan("autonomous-feedback", "sim_user", True, 0, duration_s, bag, True)
-    with Engine(session, timed=True) as engine:
+    with Engine(session) as engine:
         result = engine.run(bag, bag_metadata(session))
         parts = {k: round(v / result.steps * 1e3, 4) for k, v in engine.timing.items()}
     parts["total"] = round(result.wall_s / result.steps * 1e3, 4)

@@ -24,7 +24,7 @@ from bento_control.bag.errors import BagError
 from bento_control.bag.record import new_bag_path
 from bento_control.cli.args import OneLineParser
 from bento_control.graph.plan import INPUTS, METHODS, SIMULATED_INPUTS, PlanError, plan
-from bento_control.launch.session import LaunchedSession, LaunchError
+from bento_control.launch.session import LaunchedSession, LaunchError, status
 
 
 def _interrupt(signum, frame) -> None:
@@ -124,8 +124,7 @@ def inproc_choices(args: argparse.Namespace) -> None:
 
 def run_inproc(session_plan, bag: Path | None, quiet: bool = False) -> dict:
     """One session on the in-process engine; the summary has the launch's keys."""
-    from bento_control.engine.engine import (Engine, EngineError, bag_metadata, session_summary,
-                                             status)
+    from bento_control.engine.engine import Engine, EngineError, bag_metadata, session_summary
 
     def progress(t: float, state: dict) -> None:
         if not quiet:

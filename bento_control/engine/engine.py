@@ -14,7 +14,6 @@ publish times are the step's simulated time).
 from __future__ import annotations
 
 import os
-import sys
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -52,6 +51,7 @@ class EngineResult:
     task: dict[str, str] | None = None  #: the simulated user's last task report
     predictions: dict[str, dict[str, float]] = field(default_factory=dict)
     wall_s: float = 0.0  #: wall s of the steps (start-up excluded)
+    cpu_s: float = 0.0  #: CPU s of this process during the steps
     interrupted: bool = False
     bag: Path | None = None
 
@@ -87,14 +87,14 @@ class Engine:
     """Runs one planned session in this process; use as a context manager (closes roles)."""
 
     def __init__(self, plan: Plan, overrides: Mapping[str, Mapping[str, Any]] | None = None,
-                 observer: Observer | None = None, timed: bool = False) -> None:
+                 observer: Observer | None = None) -> None:
         self.plan = plan
         from bento_learning import _kernels
         _kernels.warm_up()  # compiled kernels loaded before the clock starts, as the nodes do
-        #: with ``timed``: wall s spent per role's step, in the codec and writing the bag
-        self.timing: dict[str, float] | None = {} if timed else None
         self.roles = build_roles(plan, overrides)
         self.order = [r for r in step.STEP_ORDER if r in self.roles]
+        #: wall s of the last run spent in each role's step, in the codec and writing the bag
+        self.timing: dict[str, float] = {}
         self.dt_ns = round(self.roles["arm"].sim.dt * NS_PER_S)  #: the arm's step (its ``dt``)
         self.observer = observer
         self.steps = {r: self.roles[r].step_spec for r in self.order}
@@ -117,13 +117,14 @@ class Engine:
         last = round(self.plan.duration_s * NS_PER_S) // self.dt_ns
         inputs = {r: StepInputs.of(self.steps[r], self.dt_ns) for r in self.order}
         inputs["arm"].start_at(0)
+        self.timing = dict.fromkeys([*self.order, "codec", "bag"], 0.0)
         result = EngineResult(self.roles, 0, 0, bag=bag)
         recorder = None
         if bag is not None:
             recorder = Recorder(bag, "sim_time", custom_data=custom_data)
             for t in step.step_topics(self.steps.values()):
                 recorder.add_topic(t, codec.TYPES[t], [STEP_QOS_PROFILE])
-        start = time.monotonic()
+        start, cpu0 = time.monotonic(), time.process_time()
         next_report = start + 5.0
         try:
             for k in range(last + 1):
@@ -141,28 +142,35 @@ class Engine:
             result.interrupted = True
         finally:
             result.wall_s = time.monotonic() - start
+            result.cpu_s = time.process_time() - cpu0
             if recorder is not None:
                 recorder.close()
         return result
 
     def _step(self, k: int, t_ns: int, inputs: dict[str, StepInputs], recorder, result) -> None:
-        if self.timing is not None:
-            return self._timed_step(k, t_ns, inputs, recorder, result)
+        """Step k of every role in order; its time split into :attr:`timing` (each role's
+        step, the codec, the bag) as it goes."""
+        clock, timing = time.perf_counter, self.timing
         for name in self.order:
+            t0 = clock()
             ready = inputs[name].ready()
             if len(ready) != 1 or ready[0][0] != t_ns:
                 raise EngineError(f"step {k}: {name} is not ready at t = {t_ns} ns (it waits "
                                   f"for {inputs[name].missing()}); a bug in the step order")
             outputs = self.roles[name].step(t_ns, ready[0][1])
+            timing[name] += clock() - t0
             if self.observer is not None:
                 self.observer(t_ns, name, outputs)
             recorded = self.steps[name].outputs
             for topic, value in outputs:
                 if topic not in recorded:
                     continue  # not a step topic (the gamepad's rumble): nobody here reads it
+                t0 = clock()
                 data = codec.encode(topic, t_ns, value)
+                t1 = clock()
                 if recorder is not None:
                     recorder.write(topic, data, t_ns, t_ns)
+                t2 = clock()
                 users = self.consumers.get(topic)
                 watched = topic in WATCHED
                 if users or watched:
@@ -171,39 +179,8 @@ class Engine:
                         inputs[user].put(topic, t_ns, decoded)
                     if watched:
                         _watch(result, topic, decoded)
-
-
-    def _timed_step(self, k: int, t_ns: int, inputs, recorder, result) -> None:
-        """:meth:`_step` with its time split into the roles, the codec and the bag (the same
-        calls in the same order, each timed)."""
-        clock, timing = time.perf_counter, self.timing
-        for name in self.order:
-            t0 = clock()
-            ready = inputs[name].ready()
-            if len(ready) != 1 or ready[0][0] != t_ns:
-                raise EngineError(f"step {k}: {name} is not ready at t = {t_ns} ns")
-            outputs = self.roles[name].step(t_ns, ready[0][1])
-            t1 = clock()
-            timing[name] = timing.get(name, 0.0) + t1 - t0
-            for topic, value in outputs:
-                if topic not in self.steps[name].outputs:
-                    continue
-                t0 = clock()
-                data = codec.encode(topic, t_ns, value)
-                t1 = clock()
-                if recorder is not None:
-                    recorder.write(topic, data, t_ns, t_ns)
-                t2 = clock()
-                users = self.consumers.get(topic)
-                if users or topic in WATCHED:
-                    decoded = codec.decode(topic, data)[1]
-                    for user in users or ():
-                        inputs[user].put(topic, t_ns, decoded)
-                    if topic in WATCHED:
-                        _watch(result, topic, decoded)
-                t3 = clock()
-                timing["codec"] = timing.get("codec", 0.0) + (t1 - t0) + (t3 - t2)
-                timing["bag"] = timing.get("bag", 0.0) + t2 - t1
+                timing["codec"] += (t1 - t0) + (clock() - t2)
+                timing["bag"] += t2 - t1
 
 
 #: what the summary reads, as the launcher's monitor does
@@ -243,7 +220,6 @@ def session_summary(plan: Plan, result: EngineResult) -> dict:
     """The ``bento launch --json`` keys, computed as the launcher computes them."""
     t = result.end_ns / NS_PER_S
     out = summary(result.state, result.task, t)
-    cpu = time.process_time()
     out |= {"method": plan.method, "input": plan.input, "seed": plan.seed,
             "clock": "sim_time", "engine": "inproc", "restarts": 0, "events": [],
             "final_predictions": result.predictions,
@@ -252,11 +228,6 @@ def session_summary(plan: Plan, result: EngineResult) -> dict:
             "realtime_scheduling": None, "interrupted": result.interrupted,
             "graph_rss_mb": round(pss_mb(os.getpid()), 1),
             "graph_rss_sum_mb": round(rss_mb(os.getpid()), 1),
-            "cpu_s": {"engine": round(cpu, 2)},
+            "cpu_s": {"engine": round(result.cpu_s, 2)},
             "bag": str(result.bag) if result.bag else None}
     return out
-
-
-def status(msg: str) -> None:
-    """A progress line on stderr (as ``bento launch`` prints them)."""
-    print(f"bento launch: {msg}", file=sys.stderr, flush=True)
