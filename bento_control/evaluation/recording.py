@@ -78,12 +78,12 @@ def key_values(msg) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}
 
 
-def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec / NS
-
-
 def _stamp_ns(msg) -> int:
     return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _stamp(msg) -> float:
+    return _stamp_ns(msg) / NS
 
 
 def load(path: str | Path) -> Recording:
@@ -92,7 +92,7 @@ def load(path: str | Path) -> Recording:
     missing = [t for t in NEEDED if t not in bag.topics or not bag.topics[t].count]
     if missing:
         raise BagError(f"{bag.path}: not a switching session (no messages on {', '.join(missing)})")
-    t, pos, vel, eff, switches, seqs, dt_, dec, task, launch = [], [], [], [], [], [], [], [], [], []
+    pos, vel, eff, switches, seqs, dt_, dec, task, launch = [], [], [], [], [], [], [], [], []
     vib_t, vib, t_ns = [], [], []
     wanted = [topics.JOINT_STATES, topics.SWITCHING_EVENT, topics.AUTONOMOUS_SWITCH,
               topics.USER_TASK, topics.LAUNCH_EVENT, topics.VIBRATION]
@@ -100,7 +100,6 @@ def load(path: str | Path) -> Recording:
         if topic == topics.JOINT_STATES:
             if list(msg.name) != list(STATIC_ORDER):
                 raise BagError(f"{bag.path}: joint_states with joints {list(msg.name)}")
-            t.append(_stamp(msg))
             t_ns.append(_stamp_ns(msg))
             pos.append(msg.position)
             vel.append(msg.velocity)
@@ -124,10 +123,11 @@ def load(path: str | Path) -> Recording:
     order = np.argsort(t_ns, kind="stable")
     arr = lambda rows: np.asarray(rows, float).reshape(-1, len(STATIC_ORDER))[order]
     switches.sort(key=lambda s: s[4])  # stable: a step's switches keep their order
-    return Recording(bag.path, bag.custom_data, np.asarray(t)[order], arr(pos), arr(vel), arr(eff),
+    stamps = np.asarray(t_ns, dtype=np.int64)[order]
+    return Recording(bag.path, bag.custom_data, stamps / NS, arr(pos), arr(vel), arr(eff),
                      [s[:4] for s in switches], seqs, np.asarray(dt_), np.asarray(dec),
                      sorted(task, key=lambda x: x[0]), launch,
-                     np.asarray(t_ns, dtype=np.int64)[order], [s[4] for s in switches],
+                     stamps, [s[4] for s in switches],
                      np.asarray(vib_t), np.asarray(vib))
 
 

@@ -50,7 +50,8 @@ def relearn(s: Recording, params: Mapping[str, object]) -> dict:
     rankings = []
     for k in range(len(s.t)):
         js = Named(tuple(STATIC_ORDER), s.position[k], s.velocity[k], s.effort[k])
-        rankings.append(list(learner.step(int(s.t_ns[k]), {topics.JOINT_STATES: js})[1][1].names))
+        outputs = dict(learner.step(int(s.t_ns[k]), {topics.JOINT_STATES: js}))
+        rankings.append(list(outputs[topics.RANKING].names))
     first_switch = {}
     for (t, _, _, _), ns in zip(s.switches, s.switch_ns):
         first_switch.setdefault(t, ns)
