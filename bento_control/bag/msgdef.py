@@ -14,6 +14,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from bento_control.bag.errors import BagError
+from bento_control.graph import codec
 
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
               "int32", "uint32", "int64", "uint64", "string", "wstring"}
@@ -105,9 +106,7 @@ def type_hash(type_name: str) -> str:
 
 def message_class(type_name: str):
     """``pkg/msg/Type`` -> its Python message class; :class:`BagError` if not installed."""
-    import importlib
     try:
-        pkg, kind, name = type_name.split("/")
-        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+        return codec.message_class(type_name)
     except (ValueError, ImportError, AttributeError) as err:
         raise BagError(f"message type {type_name!r} is not installed here") from err

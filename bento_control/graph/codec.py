@@ -10,6 +10,7 @@ and subscribe these bytes raw; the engine writes them to the bag.
 """
 from __future__ import annotations
 
+import importlib
 import struct
 from collections.abc import Callable
 
@@ -49,6 +50,13 @@ _HEADER = b"\x00\x01\x00\x00"  # CDR, little endian
 
 class CodecError(ValueError):
     """Bytes that are not the topic's message (or a value that does not fit it)."""
+
+
+def message_class(type_name: str):
+    """``pkg/msg/Type`` -> its Python message class, imported when asked (message classes
+    need no rclpy); ValueError, ImportError or AttributeError if there is no such type."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 # -- writing ------------------------------------------------------------------------------
@@ -119,7 +127,6 @@ def _diagnostics(buf: bytearray, t_ns: int, v: Status) -> None:
 
 def _feedback_items(buf: bytearray, items) -> None:
     for kind, ident, intensity in items:
-        _pad4(buf)  # each JoyFeedback starts at a 4-byte boundary here (its float32)
         buf += bytes((kind, ident))
         _pad4(buf)
         buf += _f32(intensity)
@@ -253,7 +260,6 @@ def _read_diagnostics(i: _In):
 
 
 def _read_feedback_item(i: _In) -> tuple[int, int, float]:
-    i.pos += -i.pos & 3
     kind, ident = i.byte(), i.byte()
     return kind, ident, float(i.unpack("f", 4)[0])
 
@@ -288,11 +294,6 @@ def decode(topic: str, data: bytes):
         if isinstance(err, CodecError):
             raise CodecError(f"{topic}: {err}") from err
         raise CodecError(f"{topic}: not a {kind} message ({err})") from err
-
-
-def stamp_of(data: bytes) -> int:
-    """The stamp (ns) of CDR bytes that begin with a Header or a Time, without decoding."""
-    return _In(bytes(data[:12])).time()
 
 
 def round_trip(topic: str, t_ns: int | None, value):

@@ -19,12 +19,11 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, wanted
-from bento_control.graph import topics
+from bento_control.graph import codec, topics
 from bento_control.graph.announce import LAUNCHER_NODE, LaunchPlan, plan_contents
 from bento_control.graph.plan import NodeSpec, Plan
 from bento_control.ros.common import (PLAN_QOS, STEP_QOS, SubscriptionPump, cdr_stamp_ns,
                                       diagnostic_array, key_values)
-from bento_control.ros.driver import message_class
 
 #: controller counters that the summary adds up over the controller's lifetimes
 COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
@@ -71,7 +70,7 @@ class Monitor:
         def seen(topic: str, data: bytes) -> None:
             latest[topic] = max(latest.get(topic, -1), cdr_stamp_ns(data))
         wanted = list(topics_)
-        subs = [self.node.create_subscription(message_class(t), t, functools.partial(seen, t),
+        subs = [self.node.create_subscription(codec.message_class(codec.TYPES[t]), t, functools.partial(seen, t),
                                               STEP_QOS, raw=True) for t in wanted]
         pump = SubscriptionPump(self.node, subs)
         deadline = time.monotonic() + timeout_s

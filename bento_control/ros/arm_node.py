@@ -94,14 +94,13 @@ class ArmSimNode(RoleNode):
 
     def on_input(self, topic: str, stamp: int, value) -> None:
         if not self.lockstep:
-            age_ns = time.time_ns() - stamp
-            if age_ns > self.max_age_ns or stamp < self.born_ns:
+            if self.too_old(stamp):
                 self.stats["stale_commands"] += 1  # e.g. a publisher's history: never act on it
                 return
             self.latest[topic], self.last_command = value, time.monotonic()
             self.first_command = self.first_command or self.last_command
             if self.last_command - self.first_command > 1.0:  # not the history at matching
-                self.latency_ns.append(age_ns)
+                self.latency_ns.append(time.time_ns() - stamp)
             return
         expected = self.inputs.next_ns - self.dt_ns if self.started else None
         if expected is None or stamp < expected:
@@ -118,8 +117,8 @@ class ArmSimNode(RoleNode):
     def run(self, t_ns: int, values) -> None:
         if self.stop_after_ns and t_ns > self.stop_after_ns:
             return  # lockstep with stop_after: the last step has run; the arm idles
-        if (self.lockstep and self.recorder_lag_ns and self.recorder_ns < t_ns - self.dt_ns
-                - self.recorder_lag_ns and self.progress_sub.get_publisher_count()):
+        if (self.lockstep and self.recorder_lag_ns and self.recorder_behind(t_ns)
+                and self.progress_sub.get_publisher_count()):
             self.held = (t_ns, values)  # the recorder is behind: wait for it, lose nothing
             return
         self.stats["steps"] += int(self.role.started)
@@ -132,6 +131,11 @@ class ArmSimNode(RoleNode):
         """Lockstep with ``stop_after``: the last step has run; the arm idles."""
         return bool(self.stop_after_ns) and self.t_ns >= self.stop_after_ns
 
+    def recorder_behind(self, t_ns: int) -> bool:
+        """Whether the recorder's progress is more than ``recorder_lag_steps`` behind the
+        command that step ``t_ns`` answers (stamped one step before it)."""
+        return self.recorder_ns < t_ns - self.dt_ns - self.recorder_lag_ns
+
     def publish(self, t_ns: int, outputs) -> None:
         if self.lockstep:
             self.pubs[codec.CLOCK_TOPIC].publish(codec.encode(codec.CLOCK_TOPIC, t_ns, Stamp()))
@@ -139,7 +143,7 @@ class ArmSimNode(RoleNode):
 
     def on_recorder_progress(self, msg: Clock) -> None:
         self.recorder_ns = stamp_ns(msg.clock)
-        if self.held is not None and self.recorder_ns >= self.held[0] - self.dt_ns - self.recorder_lag_ns:
+        if self.held is not None and not self.recorder_behind(self.held[0]):
             held, self.held = self.held, None
             self.run(*held)
 

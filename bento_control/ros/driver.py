@@ -20,7 +20,6 @@ Node names, topics and QoS are those of the design (docs/topics.md).
 from __future__ import annotations
 
 import functools
-import importlib
 import time
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -33,12 +32,6 @@ from bento_control.graph.step import NODE_OF
 from bento_control.graph.values import merge_events
 from bento_control.roles import Role, role_class
 from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
-
-
-def message_class(topic: str):
-    """The Python message class of a graph topic (codec.TYPES: ``pkg/msg/Type``)."""
-    pkg, kind, name = codec.TYPES[topic].split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 class RoleNode(Node):
@@ -64,9 +57,10 @@ class RoleNode(Node):
         self.role.log = self.get_logger()
         self.spec = self.role.step_spec
         self.counters = {"rejected_inputs": 0, "old_inputs": 0}
-        self.pubs = {t: self.create_publisher(message_class(t), t, self.qos_of(t))
+        self.pubs = {t: self.create_publisher(codec.message_class(codec.TYPES[t]), t,
+                                              self.qos_of(t))
                      for t in self.spec.every_output()}
-        self.subs = [self.create_subscription(message_class(t), t,
+        self.subs = [self.create_subscription(codec.message_class(codec.TYPES[t]), t,
                                               functools.partial(self._on_bytes, t), STEP_QOS,
                                               raw=True)
                      for t in self.spec.inputs]
@@ -110,7 +104,7 @@ class RoleNode(Node):
             for t_ns, values in self.inputs.feed(topic, stamp, value):
                 self.run(t_ns, values)
             return
-        if stamp < self.born_ns or time.time_ns() - stamp > self.max_age_ns:
+        if self.too_old(stamp):
             self.counters["old_inputs"] += 1  # e.g. a publisher's history: never act on it
             return
         events = self.spec.events
@@ -119,6 +113,10 @@ class RoleNode(Node):
         if topic in self.spec.trigger and self.role.wants_step(topic, value):
             self.last_trigger = time.monotonic()
             self.run_real_time(stamp)
+
+    def too_old(self, stamp: int) -> bool:
+        """Real time: an input stamped before this node started or older than its maximum age."""
+        return stamp < self.born_ns or time.time_ns() - stamp > self.max_age_ns
 
     # -- steps ----------------------------------------------------------------------------
     def run(self, t_ns: int, values: Mapping[str, Any]) -> None:
