@@ -58,7 +58,7 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
                            and feedback.sub.get_publisher_count() >= 1
                            and rumble.sub.get_publisher_count() >= 1, DISCOVERY_S, "haptic node")
 
-            def send(p, auto=False):  # one at a time, each answered before the next
+            def send(p, auto=False, timeout=5.0):  # one at a time, each answered before the next
                 if auto:  # real time: the LED lights at once, with the last vibration
                     n = len(feedback.items)
                     state.publish(diagnostic_array(ros.node.get_clock().now().nanoseconds,
@@ -69,8 +69,10 @@ def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
                 msg = Joy(axes=[p, 0.3], buttons=[0, 0])
                 msg.header.stamp = ros.node.get_clock().now().to_msg()
                 pred.publish(msg)
-                ros.spin_until(lambda: len(feedback.items) > n, 5.0, "the feedback message")
-            send(0.5)
+                ros.spin_until(lambda: len(feedback.items) > n, timeout, "the feedback message")
+            # the first one also waits for the node's side of the match (we saw only ours:
+            # our publisher's subscription count), which a loaded machine can take seconds for
+            send(0.5, timeout=DISCOVERY_S)
             send(0.02)
             send(0.8, auto=True)
 
