@@ -9,7 +9,10 @@ positions rad (gripper: m of jaw travel, 0 = open), velocities rad/s (gripper m/
 N·m (gripper: N, the force its motor applies: the "gripper load"). Each step of ``dt``
 seconds runs ``substeps`` physics steps of PyBullet's velocity motors, which apply at most
 each joint's URDF effort limit; a closing gripper that meets a block stalls there and
-reports the force its motor is pushing with.
+reports the force its motor is pushing with. A joint commanded to zero velocity brakes, and once
+it has stopped holds that position (as a servo holding its goal position does): its motor
+is driven at :data:`HOLD_GAIN` times the position error, so it does not creep under gravity
+(the velocity motor alone let wrist flexion sag about 1.3 mrad/s).
 """
 from __future__ import annotations
 
@@ -30,6 +33,12 @@ URDF_DIR = Path(__file__).resolve().parent / "urdf"
 ARM_URDF = URDF_DIR / "bento_arm.urdf"
 WORKSPACE_URDF = URDF_DIR / "workspace.urdf"
 BRAKE_FRACTION = 0.5
+#: 1/s: velocity (rad/s) per rad of error from a held position; the steady error under the
+#: wrist's gravity load is then about the old sag rate / HOLD_GAIN ≈ 0.1 mrad
+HOLD_GAIN = 10.0
+#: rad/s (gripper m/s): a joint commanded to zero is latched once it moves slower than this
+#: (until then its motor brakes at velocity 0), so the hold does not pull it back
+LATCH_SPEED = 0.01
 
 
 @dataclass(frozen=True)
@@ -121,6 +130,8 @@ class ArmSim:
         self._brake = (BRAKE_FRACTION * self.max_effort / inertia).tolist()
         self._forces = self.max_effort.tolist()
         self.t = 0.0
+        #: rad (gripper m): the position a joint commanded to zero holds; None until it stops
+        self.hold: list[float | None] = [s[0] for s in self._joint_states()]
         self._drive([0.0] * len(JOINTS))
         return self.state()
 
@@ -145,10 +156,22 @@ class ArmSim:
 
         A joint that would pass a position limit within a physics step is slowed to reach
         it exactly and then held there (so a gripper closing on air does not push into its
-        end stop and fake a load).
+        end stop and fake a load). A joint at zero command holds its latched position.
         """
         target = self.command_vector(command or {}).tolist()
         h, physics = self.dt / self.substeps, self._step_physics
+        hold = self.hold
+        now = None
+        for j, t in enumerate(target):
+            if t != 0.0:
+                hold[j] = None
+                continue
+            now = now or self._joint_states()
+            q, v = now[j][0], now[j][1]
+            if hold[j] is None and abs(v) < LATCH_SPEED:
+                hold[j] = q  # latched where the joint stopped
+            if hold[j] is not None:
+                target[j] = HOLD_GAIN * (hold[j] - q)  # for this step: a P controller
         last = None
         for k in range(self.substeps):
             q = [s[0] for s in self._joint_states()]

@@ -171,3 +171,39 @@ def test_urdf_joints_names_types_and_limits():
         diag = [float(inertia.get(k)) for k in ("ixx", "iyy", "izz")]
         assert all(d > 0 for d in diag)
         assert diag[0] + diag[1] >= diag[2] and diag[1] + diag[2] >= diag[0]  # triangle rule
+
+
+@pytest.mark.parametrize("pose", [{"elbow": 0.5, "wrist_flexion": 0.5},
+                                  {"shoulder": -0.8, "elbow": -0.6, "wrist_flexion": -0.7}])
+def test_zero_command_latches_every_joint_for_a_minute(sim, pose):
+    """After a move, a zero command holds every joint where it stopped: no creep under
+    gravity over 60 s (the velocity motor alone let wrist flexion sag ~1.3 mrad/s, 78 mrad
+    a minute)."""
+    sim.reset()
+    moved = drive(sim, pose, 20)
+    stopped = drive(sim, {}, 1)
+    held = [drive(sim, {}, 20 * 10).position for _ in range(6)]  # 6 x 10 s
+    assert np.abs(stopped.position - moved.position).max() < 0.03  # stopped within a step
+    drift = np.abs(np.array(held) - stopped.position).max()
+    assert drift < 1e-3, f"joints drifted {drift * 1e3:.3f} mrad over 60 s at zero command"
+    # a new command moves the joint again, and stopping latches the new position
+    s = drive(sim, {"wrist_flexion": 0.4}, 10)
+    assert s.position[3] > held[-1][3] + 0.15
+    after = drive(sim, {}, 1).position
+    assert np.abs(drive(sim, {}, 400).position - after).max() < 1e-3
+
+
+def test_a_held_position_survives_snapshot_and_restore():
+    from bento_control.roles.arm import ArmRole
+    a, b = ArmRole(), ArmRole()
+    try:
+        a.step(0, {})
+        a.sim.step({"wrist_flexion": 0.5})
+        for _ in range(3):
+            a.sim.step({})
+        b.restore(a.snapshot())
+        assert b.sim.hold == a.sim.hold and None not in b.sim.hold
+        assert (a.sim.step({}).position == b.sim.step({}).position).all()
+    finally:
+        a.close()
+        b.close()

@@ -209,3 +209,34 @@ def test_lockstep_fails_loudly_when_a_command_never_comes(ros, probe, tmp_path):
         ros.spin_until(lambda: proc.poll() is not None, 10.0, "the arm node to give up")
         assert proc.returncode == 1
     assert "no velocity command for step 0" in log.read_text()
+
+
+WRIST = JOINTS.index("wrist_flexion")
+HOLD_STEPS = 60 * 20  # 60 s of 0.05 s steps
+
+
+def test_lockstep_zero_commands_hold_the_arm_still_for_60_s(ros, probe, tmp_path):
+    """Wrist flexion raised, then 60 s of zero commands: it stays where it stopped (the
+    velocity motor alone let it sag ~1.3 mrad/s under gravity, 78 mrad a minute)."""
+    with node_process("bento_control.ros.arm_node", {"lockstep": True}, tmp_path, "arm") as (proc, log):
+        ros.spin_until(lambda: probe.states, DISCOVERY_S, "joint_states(0)")
+        for k in range(20 + 5 + HOLD_STEPS):
+            ros.spin_until(lambda: len(probe.states) > k, 10.0, f"joint_states({k})")
+            probe.send({"wrist_flexion": 0.5} if k < 20 else {}, stamp=probe.states[k][1].header.stamp)
+        ros.spin_until(lambda: len(probe.states) == 26 + HOLD_STEPS, 10.0, "the last state")
+    stopped = probe.states[25][1].position[WRIST]
+    assert stopped > 0.4  # it was raised
+    drift = max(abs(m.position[WRIST] - stopped) for _, m in probe.states[25:])
+    assert drift < 1e-3, f"wrist flexion drifted {drift * 1e3:.2f} mrad in 60 s"
+
+
+def test_real_time_without_commands_the_arm_holds_still_for_60_s(ros, probe, tmp_path):
+    """Real time, no controller at all (the watchdog's zero command): 60 s, no creep."""
+    with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
+        ros.spin_until(lambda: probe.states, DISCOVERY_S, "first joint_states")
+        first = probe.states[0][1]
+        ros.spin_until(lambda: stamp_ns(probe.states[-1][1].header.stamp) - stamp_ns(first.header.stamp)
+                       >= 60 * 10**9, 120.0, "60 s of joint_states")
+        assert proc.poll() is None
+    drift = max(abs(p - q) for _, m in probe.states for p, q in zip(m.position, first.position))
+    assert drift < 1e-3, f"a joint drifted {drift * 1e3:.2f} mrad in 60 s at zero command"

@@ -152,7 +152,7 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     window = [(t, v) for t, v in zip(s.t, s.velocity)
               if killed_ns / 1e9 + 0.25 + 0.05 <= t < back_ns / 1e9]
     assert len(window) >= 5
-    # stopped: no joint moves (wrist flexion sags at ~1 mrad/s under gravity, far below
+    # stopped: no joint moves (a zero command latches every joint; 0.005 rad/s is far below
     # the 0.05 rad/s that counts as motion; a driven joint moves at ~1 rad/s here)
     moved = [(round(t - killed_ns / 1e9, 3), [round(x, 4) for x in v]) for t, v in window
              if any(abs(x) >= 0.005 for x in v)]

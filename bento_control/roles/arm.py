@@ -74,7 +74,7 @@ class ArmRole(Role):
             with open(path, "rb") as fh:
                 world = fh.read()
         return {"bullet": world, "t": sim.t, "rng": copy.deepcopy(sim.rng),
-                "nonfinite": sim.nonfinite_commands, "state": self.state,
+                "nonfinite": sim.nonfinite_commands, "hold": list(sim.hold), "state": self.state,
                 "started": self.started}
 
     def restore(self, state: dict) -> None:
@@ -85,7 +85,7 @@ class ArmRole(Role):
                 fh.write(state["bullet"])
             sim._client.restoreState(fileName=path)
         sim.t, sim.rng = state["t"], copy.deepcopy(state["rng"])
-        sim.nonfinite_commands = state["nonfinite"]
+        sim.nonfinite_commands, sim.hold = state["nonfinite"], list(state["hold"])
         self.state, self.started = state["state"], state["started"]
 
     def close(self) -> None:
