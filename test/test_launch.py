@@ -19,7 +19,7 @@ from bento_control.bag.reader import open_bag
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.evaluation import metrics as evaluation_metrics
 from bento_control.evaluation import recording, relearn
-from bento_control.graph import topics
+from bento_control.graph import codec, step, topics
 from bento_control.paths import config_file
 from bento_control.ros.common import STEP_QOS
 from bento_learning import checkpoint
@@ -172,6 +172,58 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     learner_back = max(log for _, m, log in bag.decoded([topics.LAUNCH_EVENT])
                        if recording.key_values(m).get("event") == "restarted")
     assert any(log > learner_back for _, _, log in bag.decoded([topics.JOINT_PREDICTIONS]))
+
+
+@pytest.mark.parametrize("clock", ["lockstep", "real-time"])
+def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros, tmp_path, clock):
+    """kill -9 the recorder mid-session: the restarted one adds the next file to the same
+    bag; every message of every step topic that this test received is in it exactly once
+    (lockstep: every step from 0 to the end), and the bag evaluates to the launch summary."""
+    steps = step.spec("autonomous-feedback", "sim_user", clock == "lockstep").values()
+    every_step = [t for t in step.step_topics(steps) if t not in step.SOMETIMES]
+    seen: dict[str, list[int]] = {t: [] for t in every_step if t not in codec.UNSTAMPED}
+    subs = [ros.node.create_subscription(
+        codec.message_class(codec.TYPES[t]), t,
+        lambda data, t=t: seen[t].append(codec.cdr_stamp_ns(data)), STEP_QOS, raw=True)
+        for t in seen]
+    args = ["--duration", "30", "--seed", "2"] if clock == "lockstep" else \
+        ["--real-time", "--duration", "16"]
+    launcher = subprocess.Popen(BENTO + ["launch", *args, "--bag-dir", str(tmp_path), "--json",
+                                         "--domain-id", DOMAIN],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        js = seen[topics.JOINT_STATES]
+        ros.spin_until(lambda: len(js) > 120, 120.0, "6 s of joint states")
+        recorder = child(launcher.pid, "bento_control.bag.ros.recorder_node")
+        os.kill(recorder, signal.SIGKILL)
+        out, err = launcher.communicate(timeout=180)
+        ros.spin_for(0.2)  # nothing is published after the launch ends; take what is queued
+    finally:
+        for sub in subs:
+            ros.node.destroy_subscription(sub)
+        if launcher.poll() is None:
+            launcher.kill()
+    assert launcher.returncode == 0, err
+    summary = json.loads(out)
+    assert summary["restarts"] == 1
+    bag = open_bag(summary["bag"])
+    assert [f.name for f in bag.files] == [f"{Path(summary['bag']).name}_{i}.mcap" for i in (0, 1)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [Path(summary["bag"]).name, Path(summary["bag"]).name + ".logs"])  # no second bag
+    recorded: dict[str, list[int]] = {t: [] for t in seen}
+    for topic, data, _, _ in bag.messages(list(seen)):
+        recorded[topic].append(codec.cdr_stamp_ns(data))
+    for topic, stamps in seen.items():
+        assert len(set(recorded[topic])) == len(recorded[topic]), f"{topic}: duplicates"
+        missing = sorted(set(stamps) - set(recorded[topic]))
+        assert not missing, f"{topic}: {len(missing)} published, not recorded: {missing[:5]}"
+    if clock == "lockstep":  # every step, from 0 to the end
+        for topic in seen:
+            assert sorted(recorded[topic]) == [k * 50_000_000 for k in range(30 * 20 + 1)], topic
+        assert bag.topics[topics.HAPTIC].count == 30 * 20 + 1  # unstamped: counted
+    metrics = evaluation_metrics.metrics(recording.load(summary["bag"]))
+    for key in ("manual_switches", "autonomous_switches", "sequences", "task_completions"):
+        assert metrics[key] == summary[key], key
 
 
 def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, tmp_path):

@@ -75,6 +75,50 @@ def test_losses_are_counted_and_written_into_the_metadata(tmp_path):
         Recorder(tmp_path / "c", "wall")
 
 
+def test_a_restarted_recorder_goes_on_in_the_same_bag_and_writes_each_message_once(tmp_path):
+    """A recorder killed after a flush (3 more messages unflushed), then a restarted one
+    (``append``) receives the publisher's whole history again and 2 new messages: the bag
+    is one directory of two files holding each of the 12 messages exactly once, in order,
+    read whole by our reader, ``bento bag info`` and rosbags."""
+    qos = [profile_dict("keep_last", 1000, "reliable", "transient_local")]
+    sent = [(k * 50_000_000, serialize_message(joint_array(k * 50_000_000, ["shoulder"], [0.1 * k],
+                                                           [0.0], [0.0]))) for k in range(12)]
+    bag_dir = tmp_path / "session"
+    first = Recorder(bag_dir, "sim_time")
+    first.add_topic(topics.JOINT_STATES, "sensor_msgs/msg/JointState", qos)
+    publish_ns = {t: first.born_ns - 10**9 + t for t, _ in sent}  # all before the restart
+    for t, data in sent[:7]:
+        first.write(topics.JOINT_STATES, data, t, publish_ns[t])
+    first.writer.flush()
+    for t, data in sent[7:10]:  # received, never flushed: lost with the process
+        first.write(topics.JOINT_STATES, data, t, publish_ns[t])
+    first.writer._fh.close()  # kill -9: no summary, no metadata.yaml
+    assert not (bag_dir / "metadata.yaml").exists()
+    with Recorder(bag_dir, "sim_time", append=True) as second:
+        assert second.recovered == 7 and second.writer.file_name == "session_1.mcap"
+        second.add_topic(topics.JOINT_STATES, "sensor_msgs/msg/JointState", qos)
+        for t, data in sent[:10]:  # the history, replayed; log time 0: no /clock yet
+            second.write(topics.JOINT_STATES, data, 0, publish_ns[t])
+        for t, data in sent[10:]:  # live
+            second.write(topics.JOINT_STATES, data, t, time.time_ns())
+        assert second.duplicates == 7
+    bag = open_bag(bag_dir)
+    assert [f.name for f in bag.files] == ["session_0.mcap", "session_1.mcap"]
+    got = list(bag.messages())
+    assert [d for _, d, _, _ in got] == [d for _, d in sent]
+    assert [log for _, _, log, _ in got] == [t for t, _ in sent]  # the stamps, for history
+    assert bag.message_count == 12 and bag.topics[topics.JOINT_STATES].count == 12
+    assert bag.custom_data["duplicates_skipped"] == "7" and bag.custom_data["recorder_restarts"] == "1"
+    with AnyReader([bag_dir], default_typestore=TYPESTORE) as reader:
+        positions = [round(float(reader.deserialize(raw, c.msgtype).position[0]), 6)
+                     for c, _, raw in reader.messages()]
+    assert positions == [round(0.1 * k, 6) for k in range(12)]
+    info = subprocess.run(BENTO + ["bag", "info", str(bag_dir)], capture_output=True, text=True,
+                          timeout=60)
+    assert "session_0.mcap" in info.stdout and "session_1.mcap" in info.stdout
+    assert "Messages:          12" in info.stdout
+
+
 # -- the recorder node ------------------------------------------------------------------------
 def recorder(tmp_path, name="bag", **params):
     return node_process("bento_control.bag.ros.recorder_node", {"path": str(tmp_path / name), **params},

@@ -110,3 +110,13 @@ def message_class(type_name: str):
         return codec.message_class(type_name)
     except (ValueError, ImportError, AttributeError) as err:
         raise BagError(f"message type {type_name!r} is not installed here") from err
+
+
+def starts_with_stamp(type_name: str) -> bool:
+    """Whether the type's first field is a std_msgs/Header or a builtin_interfaces/Time (its
+    CDR bytes then begin with a stamp: :func:`bento_control.graph.codec.cdr_stamp_ns`)."""
+    for line in msg_text(type_name).splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            return line.split()[0] in ("std_msgs/Header", "Header", "builtin_interfaces/Time")
+    return False

@@ -7,6 +7,7 @@ log-time order. zstd, lz4 and uncompressed chunks are read.
 """
 from __future__ import annotations
 
+import heapq
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -19,6 +20,7 @@ from mcap.reader import make_reader
 
 from bento_control.bag import qos
 from bento_control.bag.errors import BagError
+from bento_control.bag.files import split_files
 
 
 @dataclass
@@ -52,24 +54,26 @@ class Bag:
 
     def messages(self, topics: Sequence[str] | None = None,
                  log_time_order: bool = True) -> Iterator[tuple[str, bytes, int, int]]:
-        """(topic, CDR bytes, log_time ns, publish_time ns) in log-time order (or, with
-        ``log_time_order`` False, in the order they were written)."""
-        wanted = set(topics) if topics else None
-        for path in self.files:
+        """(topic, CDR bytes, log_time ns, publish_time ns) in log-time order over every file
+        of the bag (or, with ``log_time_order`` False, in the order they were written)."""
+        wanted = list(topics) if topics else None
+
+        def one(path: Path):
             try:
                 with open(path, "rb") as fh:
                     for _, channel, message in make_reader(fh).iter_messages(
-                            topics=list(wanted) if wanted else None, log_time_order=log_time_order):
+                            topics=wanted, log_time_order=log_time_order):
                         yield channel.topic, message.data, message.log_time, message.publish_time
             except (McapError, OSError, ValueError) as err:
                 raise BagError(f"{path}: cannot read messages: {err}") from err
-
+        yield from _merged([one(f) for f in self.files], 2, log_time_order)
 
     def decoded(self, topics: Sequence[str]) -> Iterator[tuple[str, Any, int]]:
-        """(topic, decoded message, log_time ns) in log-time order, decoded from the bag's own
-        ``ros2msg`` schemas (mcap-ros2-support; no ROS installation needed)."""
+        """(topic, decoded message, log_time ns) in log-time order over every file, decoded
+        from the bag's own ``ros2msg`` schemas (mcap-ros2-support; no ROS installation needed)."""
         from mcap_ros2.decoder import DecoderFactory
-        for path in self.files:
+
+        def one(path: Path):
             try:
                 with open(path, "rb") as fh:
                     reader = make_reader(fh, decoder_factories=[DecoderFactory()])
@@ -78,6 +82,17 @@ class Bag:
                         yield channel.topic, msg, message.log_time
             except (McapError, OSError, ValueError) as err:
                 raise BagError(f"{path}: cannot decode messages: {err}") from err
+        yield from _merged([one(f) for f in self.files], 2, True)
+
+
+def _merged(streams: list[Iterator[tuple]], time_index: int, by_time: bool) -> Iterator[tuple]:
+    """One stream of the files' messages: merged by log time (a restarted recorder's file
+    can begin with messages older than the previous file's last), or one file after another."""
+    if len(streams) == 1 or not by_time:
+        for s in streams:
+            yield from s
+        return
+    yield from heapq.merge(*streams, key=lambda m: m[time_index])
 
 
 def _mcap_files(path: Path) -> list[Path]:
@@ -88,9 +103,10 @@ def _mcap_files(path: Path) -> list[Path]:
         info = _load_yaml(meta).get("rosbag2_bagfile_information", {})
         names = info.get("relative_file_paths") or []
         files = [path / n for n in names]
-        if files and all(f.is_file() for f in files):
+        # unless a restarted recorder has added a file since metadata.yaml was written
+        if files and all(f.is_file() for f in files) and set(split_files(path)) <= set(files):
             return files
-    files = sorted(path.glob("*.mcap"))
+    files = split_files(path) or sorted(path.glob("*.mcap"))
     if not files:
         raise BagError(f"{path}: no .mcap file in the bag")
     return files

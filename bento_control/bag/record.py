@@ -11,13 +11,18 @@ from __future__ import annotations
 import os
 import re
 import time
+import zlib
+from collections import deque
 from collections.abc import Mapping, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from bento_control.bag import msgdef
 from bento_control.bag.errors import BagError
+from bento_control.bag.recover import recover_files
 from bento_control.bag.writer import BagWriter
+from bento_control.graph.codec import cdr_stamp_ns
 
 _LABEL = re.compile(r"^[A-Za-z0-9_.-]+$")
 
@@ -57,16 +62,32 @@ class Recorder:
         compression: ``zstd`` (default), ``lz4`` or ``none``.
         flush_period_s: longest time (monotonic s) between flushes of the chunk in progress.
         custom_data: more key/values for the bag's metadata (method, seed, ...).
+        append: go on in the existing bag ``path`` (a restarted recorder), see above.
+        dedupe_window: messages per topic at the end of the bag that a replayed history is
+            checked against (at least the publishers' history depth).
     """
 
     def __init__(self, path: str | os.PathLike, clock: str, compression: str = "zstd",
                  flush_period_s: float = 1.0, custom_data: Mapping[str, str] | None = None,
-                 chunk_size: int = 1 << 20) -> None:
+                 chunk_size: int = 1 << 20, append: bool = False,
+                 dedupe_window: int = 10000) -> None:
         if clock not in ("sim_time", "system_time"):
             raise BagError(f"{path}: clock must be 'sim_time' or 'system_time', not {clock!r}")
+        self.sim_time = clock == "sim_time"
         data = {"clock": clock, "recorder": "bento_switching recorder"} | dict(custom_data or {})
+        #: topic -> (publish ns, crc32) of the messages at the end of the bag, and the newest
+        #: publish ns among them: what a replayed history is checked against
+        self._held: dict[str, set[tuple[int, int]]] = {}
+        self._held_newest: dict[str, int] = {}
+        self.recovered = 0  #: messages saved from the killed predecessor's unfinished file
+        appending = append and Path(path).is_dir()
+        if appending:
+            files, self.recovered, _ = recover_files(Path(path), compression)
+            self._load_held([f.path for f in files], int(dedupe_window))
+            data["recorder_restarts"] = str(len(files))
+        self.born_ns = time.time_ns()  #: wall ns: a message published before is history
         self.writer = BagWriter(path, compression=compression, custom_data=data,
-                                chunk_size=chunk_size)
+                                chunk_size=chunk_size, append=appending)
         self.path = self.writer.path
         self.flush_period_s = float(flush_period_s)
         self._last_flush = time.monotonic()
@@ -74,6 +95,16 @@ class Recorder:
         self.gaps: dict[str, int] = {}      #: topic -> messages missing from sequence numbers
         self.lost_events: dict[str, int] = {}  #: topic -> messages the middleware reported lost
         self.received = 0
+        self.duplicates = 0  #: replayed messages the bag already held (not written again)
+        self._stamped: dict[str, bool] = {}
+
+    def _load_held(self, files: list[Path], window: int) -> None:
+        from bento_control.bag.reader import open_bag
+        last: dict[str, deque] = {}
+        for topic, data, _, publish_ns in open_bag(files[0].parent).messages(log_time_order=False):
+            last.setdefault(topic, deque(maxlen=window)).append((publish_ns, zlib.crc32(data)))
+        self._held = {t: set(keys) for t, keys in last.items()}
+        self._held_newest = {t: max(k[0] for k in keys) for t, keys in last.items()}
 
     @property
     def topics(self) -> dict[str, dict[str, Any]]:
@@ -82,6 +113,7 @@ class Recorder:
     def add_topic(self, topic: str, type_name: str, offered_qos: Sequence[Mapping[str, Any]]) -> None:
         """Register a discovered topic (``pkg/msg/Type``) with its publishers' QoS."""
         self.writer.add_topic(topic, type_name, offered_qos)
+        self._stamped[topic] = msgdef.starts_with_stamp(type_name)
 
     def untrack_sequence(self, topic: str) -> None:
         """Stop counting sequence gaps on ``topic``: it has several publishers (the message
@@ -90,7 +122,20 @@ class Recorder:
 
     def write(self, topic: str, data: bytes, log_ns: int, publish_ns: int,
               sequence: int | None = None) -> None:
-        """Write one raw message (times in ns); ``sequence`` is the publication sequence number."""
+        """Write one raw message (times in ns); ``sequence`` is the publication sequence number.
+        A restarted recorder skips what the bag holds and gives history its own log time."""
+        if publish_ns < self.born_ns:  # published before this recorder: history
+            if publish_ns <= self._held_newest.get(topic, -1) and \
+                    (publish_ns, zlib.crc32(data)) in self._held[topic]:
+                self.duplicates += 1
+                return
+            if not self.sim_time:
+                log_ns = publish_ns
+            elif self._stamped.get(topic):
+                try:
+                    log_ns = cdr_stamp_ns(data)
+                except ValueError:
+                    pass  # too short to hold a stamp: the receive time it has
         self.writer.write(topic, data, log_ns, publish_ns)
         self.received += 1
         last = self._last_seq.get(topic)
@@ -131,6 +176,8 @@ class Recorder:
         """Close the bag; the loss counts go into its custom_data."""
         if not self.writer.closed:
             self.writer.custom_data["messages_lost"] = str(self.lost)
+            if self.duplicates:
+                self.writer.custom_data["duplicates_skipped"] = str(self.duplicates)
             if self.lost:
                 self.writer.custom_data["messages_lost_by_topic"] = ",".join(
                     f"{t}={n}" for t, n in self.lost_by_topic().items())

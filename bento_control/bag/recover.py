@@ -1,10 +1,12 @@
 """``bento bag recover``: rescue what a killed writer left.
 
-The damaged ``.mcap`` is read front to back without seeking (no summary, no index, no
-time-order buffering): every complete record — and every complete chunk's messages — is
-kept, up to the first truncated or corrupt one. The file is then rewritten as a valid bag
-(schemas, channels with their metadata, messages, summary, ``metadata.yaml``); the damaged
-original is kept beside it as ``<name>.mcap.damaged``.
+Every file of the bag without a summary (its writer was killed) is read front to back
+without seeking (no summary, no index, no time-order buffering): every complete record —
+and every complete chunk's messages — is kept, up to the first truncated or corrupt one.
+The file is then rewritten as a valid MCAP file (schemas, channels with their metadata,
+messages, summary); the damaged original is kept beside it as ``<name>.mcap.damaged``.
+Files that are complete are left as they are. Then ``metadata.yaml`` is written for every
+file of the bag (:mod:`.files`), so a split bag (a restarted recorder) is one bag again.
 """
 from __future__ import annotations
 
@@ -20,17 +22,24 @@ from mcap.stream_reader import StreamReader
 
 from bento_control.bag import qos
 from bento_control.bag.errors import BagError
-from bento_control.bag.writer import BagWriter
+from bento_control.bag.files import FileStats, file_stats, split_files
+from bento_control.bag.writer import BagWriter, bag_metadata, write_metadata_yaml
 
 
-def recover(path: str | os.PathLike, compression: str = "zstd") -> tuple[Path, int]:
-    """Recover a bag directory (or its .mcap); returns (bag directory, messages saved)."""
-    path = Path(path)
-    bag_dir = path.parent if path.is_file() else path
-    files = [path] if path.is_file() else sorted(bag_dir.glob("*.mcap"))
-    if not files:
-        raise BagError(f"{path}: no .mcap file to recover")
-    src = files[0]
+def damaged(path: Path) -> bool:
+    """Whether an .mcap file lacks its summary (its writer did not close it)."""
+    try:
+        file_stats(path)
+    except BagError:
+        return True
+    return False
+
+
+def recover_file(src: Path, compression: str = "zstd") -> tuple[int, dict[str, str]]:
+    """Rewrite the damaged file ``src`` from its complete records, in place (the original
+    kept as ``.damaged``); returns (messages saved, the session data written at its start,
+    with ``recovered_from``)."""
+    src = Path(src)
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     messages: list[Message] = []
@@ -52,8 +61,7 @@ def recover(path: str | os.PathLike, compression: str = "zstd") -> tuple[Path, i
                 pass  # the end of what was written completely
     except OSError as err:
         raise BagError(f"{src}: cannot read: {err}") from err
-    damaged = src.with_name(src.name + ".damaged")
-    tmp_dir = bag_dir.with_name(bag_dir.name + ".recovering")
+    tmp_dir = src.parent.with_name(src.parent.name + ".recovering")
     if tmp_dir.exists():
         shutil.rmtree(tmp_dir)
     custom["recovered_from"] = src.name
@@ -70,10 +78,41 @@ def recover(path: str | os.PathLike, compression: str = "zstd") -> tuple[Path, i
             if ch is not None and ch.topic in out.topics:
                 out.write(ch.topic, m.data, m.log_time, m.publish_time)
                 saved += 1
-    src.replace(damaged)
+    src.replace(src.with_name(src.name + ".damaged"))
     (tmp_dir / f"{tmp_dir.name}_0.mcap").replace(src)
-    (tmp_dir / "metadata.yaml").replace(bag_dir / "metadata.yaml")
-    text = (bag_dir / "metadata.yaml").read_text().replace(f"{tmp_dir.name}_0.mcap", src.name)
-    (bag_dir / "metadata.yaml").write_text(text)
     shutil.rmtree(tmp_dir)
+    return saved, custom
+
+
+def recover_files(bag_dir: Path, compression: str = "zstd") -> tuple[list[FileStats], int,
+                                                                       dict[str, str]]:
+    """Recover every damaged file of a bag directory; returns (every file's stats, messages
+    saved from damaged files, the session data of the first file)."""
+    files = split_files(bag_dir) or sorted(Path(bag_dir).glob("*.mcap"))
+    if not files:
+        raise BagError(f"{bag_dir}: no .mcap file to recover")
+    saved, rescued = 0, []
+    for f in files:
+        if damaged(f):
+            saved += recover_file(f, compression)[0]
+            rescued.append(f.name)
+    stats = [file_stats(f) for f in files]
+    custom = dict(stats[0].custom_data)
+    if rescued:
+        custom["recovered_from"] = ",".join(rescued)
+    return stats, saved, custom
+
+
+def recover(path: str | os.PathLike, compression: str = "zstd") -> tuple[Path, int]:
+    """Recover a bag directory (or its .mcap); returns (bag directory, messages saved)."""
+    path = Path(path)
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    bag_dir = path.parent if path.is_file() else path
+    if path.is_file():
+        saved, custom = recover_file(path, compression) if damaged(path) else (0, {})
+        stats = [file_stats(path)]
+    else:
+        stats, saved, custom = recover_files(bag_dir, compression)
+    write_metadata_yaml(bag_dir, bag_metadata(stats, custom))
     return bag_dir, saved

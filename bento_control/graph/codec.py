@@ -52,6 +52,17 @@ class CodecError(ValueError):
     """Bytes that are not the topic's message (or a value that does not fit it)."""
 
 
+def cdr_stamp_ns(data: bytes) -> int:
+    """The header stamp (ns) of a serialized message that starts with a std_msgs/Header
+    (or a builtin_interfaces/Time), read from its CDR bytes (4-byte encapsulation, then
+    int32 sec, uint32 nanosec); ValueError if ``data`` is too short."""
+    if len(data) < 12:
+        raise ValueError(f"{len(data)} bytes: too short for a stamp")
+    little = data[1] == 1
+    sec, nsec = struct.unpack("<iI" if little else ">iI", data[4:12])
+    return sec * 1_000_000_000 + nsec
+
+
 def message_class(type_name: str):
     """``pkg/msg/Type`` -> its Python message class, imported when asked (message classes
     need no rclpy); ValueError, ImportError or AttributeError if there is no such type."""

@@ -55,10 +55,10 @@ class NodeSpec:
 
     def restart_params(self, restarts: int) -> dict[str, object]:
         """Parameters of the ``restarts``-th restart: learners resume from their checkpoint;
-        a restarted recorder writes a new bag beside the first (``<bag>-part<n+1>``)."""
+        a restarted recorder goes on in the session's bag (its next file)."""
         out = self.params | ({"resume": True} if self.resume_on_restart else {})
         if self.name == "recorder":
-            out["path"] = f"{self.params['path']}-part{restarts + 1}"
+            out["append"] = True
         return out
 
 

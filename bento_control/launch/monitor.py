@@ -22,8 +22,8 @@ from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_
 from bento_control.graph import codec, topics
 from bento_control.graph.announce import LAUNCHER_NODE, LaunchPlan, plan_contents
 from bento_control.graph.plan import NodeSpec, Plan
-from bento_control.ros.common import (PLAN_QOS, STEP_QOS, SubscriptionPump, cdr_stamp_ns,
-                                      diagnostic_array, key_values)
+from bento_control.ros.common import (PLAN_QOS, STEP_QOS, SubscriptionPump, diagnostic_array,
+                                      key_values)
 
 #: controller counters that the summary adds up over the controller's lifetimes
 COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
@@ -68,7 +68,7 @@ class Monitor:
         latest: dict[str, int] = {}
 
         def seen(topic: str, data: bytes) -> None:
-            latest[topic] = max(latest.get(topic, -1), cdr_stamp_ns(data))
+            latest[topic] = max(latest.get(topic, -1), codec.cdr_stamp_ns(data))
         wanted = list(topics_)
         subs = [self.node.create_subscription(codec.message_class(codec.TYPES[t]), t, functools.partial(seen, t),
                                               STEP_QOS, raw=True) for t in wanted]
@@ -96,7 +96,7 @@ class Monitor:
 
     # -- what the session's nodes publish -------------------------------------------------
     def _on_state(self, data: bytes) -> None:
-        t = cdr_stamp_ns(data)
+        t = codec.cdr_stamp_ns(data)
         if self.first_state is None:
             self.first_state = (time.monotonic(), t)
         if t >= self.state_ns:
@@ -104,7 +104,7 @@ class Monitor:
 
     def _on_prediction(self, topic: str, data: bytes) -> None:
         old = self._raw_predictions.get(topic)
-        if old is None or cdr_stamp_ns(data) >= cdr_stamp_ns(old):
+        if old is None or codec.cdr_stamp_ns(data) >= codec.cdr_stamp_ns(old):
             self._raw_predictions[topic] = data
 
     def _on_task(self, data: bytes) -> None:

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import logging
 import math
-import struct
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -37,14 +36,6 @@ class NodeFailure(RuntimeError):
 def stamp_ns(stamp) -> int:
     """A ``builtin_interfaces/Time`` as integer nanoseconds."""
     return stamp.sec * NS_PER_S + stamp.nanosec
-
-
-def cdr_stamp_ns(data: bytes) -> int:
-    """The header stamp (ns) of a serialized message that starts with a std_msgs/Header,
-    read from its CDR bytes (4-byte encapsulation, then int32 sec, uint32 nanosec)."""
-    little = data[1] == 1
-    sec, nsec = struct.unpack("<iI" if little else ">iI", data[4:12])
-    return sec * NS_PER_S + nsec
 
 
 def set_stamp(stamp, ns: int) -> None:

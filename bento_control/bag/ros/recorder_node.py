@@ -10,7 +10,8 @@ Topics:
 
 Parameters: ``bag_dir`` (root, default ``bags``), ``label`` (bag name suffix), ``path``
 (an exact bag directory instead), ``compression`` (zstd|lz4|none), ``prefixes``,
-``topics`` (more exact names), ``exclude``, ``depth`` (subscription history),
+``topics`` (more exact names), ``exclude``, ``depth`` (subscription history), ``append``
+(a restarted recorder: go on in the existing bag ``path``, skipping what it holds),
 ``discovery_period`` (s), ``flush_period`` (s), ``metadata`` (``key=value`` strings for
 the bag's custom_data), ``use_sim_time``.
 
@@ -70,14 +71,15 @@ class RecorderNode(Node):
             ("prefixes", DEFAULT_PREFIXES), ("topics", DEFAULT_TOPICS),
             ("exclude", DEFAULT_EXCLUDE),
             ("depth", 10000), ("discovery_period", 0.2), ("flush_period", 1.0),
-            ("progress_period", 0.25), ("metadata", [""]))}
+            ("progress_period", 0.25), ("metadata", [""]), ("append", False))}
         self.p = p
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         custom = dict(kv.split("=", 1) for kv in p["metadata"] if "=" in kv)
         try:
             path = p["path"] or new_bag_path(p["bag_dir"], p["label"])
             self.recorder = Recorder(path, "sim_time" if self.sim_time else "system_time",
-                                            p["compression"], p["flush_period"], custom)
+                                     p["compression"], p["flush_period"], custom,
+                                     append=bool(p["append"]), dedupe_window=int(p["depth"]))
         except BagError as err:
             raise NodeFailure(str(err)) from err
         self.subs: dict[str, object] = {}
@@ -89,7 +91,10 @@ class RecorderNode(Node):
                              if self.sim_time else None)
         self._progress_ns = -1
         self.pump = _RecorderPump(self)
-        self.get_logger().info(f"recording to {self.recorder.path}")
+        rec = self.recorder
+        self.get_logger().info(f"recording to {rec.path}" + (
+            f" (file {rec.writer.file_name}; {rec.recovered} messages recovered from the "
+            f"previous file)" if rec.writer.previous else ""))
         self.discover()
 
     def discover(self) -> None:
@@ -145,6 +150,8 @@ class RecorderNode(Node):
         path = self.recorder.close()
         log = rclpy.logging.get_logger("recorder")  # not the node's: rosout may be gone
         log.info(f"bag closed: {self.recorder.summary()}")
+        if self.recorder.duplicates:
+            log.info(f"{self.recorder.duplicates} replayed messages were in the bag already")
         if self.recorder.lost:
             log.error(f"{path}: {self.recorder.lost} messages lost")
         super().destroy_node()
