@@ -42,10 +42,39 @@ class SequenceTracker:
     def __init__(self) -> None:
         self.current: Sequence | None = None  #: the open sequence, if any
         self.done: list[Sequence] = []
+        #: ended sequences and their total duration (s) before :meth:`restore`
+        self.done_before, self.time_before = 0, 0.0
 
     @property
     def in_sequence(self) -> bool:
         return self.current is not None
+
+    @property
+    def count(self) -> int:
+        """Ended sequences, those before a restore included."""
+        return self.done_before + len(self.done)
+
+    @property
+    def total_time(self) -> float:
+        """Their total duration (s)."""
+        return self.time_before + sum(q.duration for q in self.done)
+
+    def snapshot(self) -> dict:
+        """The open sequence and the totals, as plain values (JSON)."""
+        c = self.current
+        return {"count": self.count, "total_time": self.total_time,
+                "current": None if c is None else {
+                    "start_t": c.start_t, "start_joint": c.start_joint, "manual": c.manual,
+                    "auto": c.auto, "switches": [list(s) for s in c.switches]}}
+
+    def restore(self, state: dict) -> None:
+        """Go on from a :meth:`snapshot` (the ended sequences themselves are not kept)."""
+        self.done, self.done_before = [], int(state["count"])
+        self.time_before = float(state["total_time"])
+        c = state["current"]
+        self.current = None if c is None else Sequence(
+            float(c["start_t"]), str(c["start_joint"]), int(c["manual"]), int(c["auto"]),
+            switches=[(str(k), str(a), str(b), float(t)) for k, a, b, t in c["switches"]])
 
     def switch(self, kind: str, from_joint: str, to_joint: str, t: float) -> Sequence:
         """A switch (``kind`` 'manual' or 'auto'); starts a sequence if none is open."""

@@ -94,3 +94,51 @@ def test_unknown_velocities_are_neither_moving_nor_still():
     assert c.list.sequences.in_sequence  # NaN did not end it
     c.step(0.1, 0.0, False, [0.0, 0.3, 0, 0, 0])  # elbow moves: ends
     assert c.step(0.15, 0.0, False, [math.nan] * 5, RANK, auto_request=True).auto_rejected
+
+
+def test_a_restored_controller_role_goes_on_exactly_where_the_snapshot_was():
+    """The snapshot on a switching state (JSON, as the launcher holds it) restored into a
+    fresh role: every later step's outputs are the same as the original's, from any step,
+    including in the middle of a switching sequence with a frozen presentation."""
+    import json
+
+    from bento_control.graph import codec, topics
+    from bento_control.graph.values import Axes, Named
+    from bento_control.roles.controller import SNAPSHOT_KEY, ControllerRole
+    from bento_sim.joints import JOINTS
+
+    def inputs(k):
+        still = k % 40 < 25  # 25 still steps (presses, an automatic switch), then motion
+        press = still and k % 5 == 1
+        speed = 0.0 if still else 1.0
+        return {topics.USER_COMMAND: Axes([0.0 if still else 0.8], [int(press)]),
+                topics.JOINT_STATES: Named.of(list(JOINTS), velocity=[speed] * 5),
+                topics.JOINT_PREDICTIONS: Named.of(list(JOINTS), position=[0.1 * ((k + i) % 5)
+                                                                          for i in range(5)]),
+                topics.AUTONOMOUS_SWITCH: Axes([0.5, 0.3], [int(k % 40 == 0), 0])}
+
+    def wire(t_ns, outputs):  # as the driver publishes them (NaN != NaN in the values)
+        return [(t, codec.encode(t, t_ns, v)) for t, v in outputs]
+
+    def state_of(outputs):
+        return next(v for t, v in outputs if t == topics.SWITCHING_STATE).values
+
+    original = ControllerRole("autonomous", sim_time=False)
+    outputs = [original.step(k * 50_000_000, inputs(k)) for k in range(120)]
+    frozen_mid_sequence = 0
+    for k in range(0, 119, 7):
+        state = state_of(outputs[k])
+        restored = ControllerRole("autonomous", sim_time=False)
+        restored.restore(json.loads(state[SNAPSHOT_KEY]))
+        frozen_mid_sequence += state["in_sequence"] == "true" and \
+            json.loads(state[SNAPSHOT_KEY])["core"]["list"]["presentation"] is not None
+        replay = ControllerRole("autonomous", sim_time=False)
+        for j in range(k + 1):
+            replay.step(j * 50_000_000, inputs(j))
+        for j in range(k + 1, 120):
+            t_ns = j * 50_000_000
+            assert wire(t_ns, restored.step(t_ns, inputs(j))) == \
+                wire(t_ns, replay.step(t_ns, inputs(j))), (k, j)
+    assert frozen_mid_sequence >= 3
+    counts = state_of(outputs[-1])
+    assert int(counts["manual_switches"]) > 10 and int(counts["autonomous_switches"]) >= 2

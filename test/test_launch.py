@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from mcap_ros2.reader import read_ros2_messages
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -21,7 +22,8 @@ from bento_control.evaluation import metrics as evaluation_metrics
 from bento_control.evaluation import recording, relearn
 from bento_control.graph import codec, step, topics
 from bento_control.paths import config_file
-from bento_control.ros.common import STEP_QOS
+from bento_control.roles.controller import SNAPSHOT_KEY
+from bento_control.ros.common import STEP_QOS, stamp_ns
 from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 
@@ -139,7 +141,7 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     s = recording.load(summary["bag"])
     restarted = [e for e in s.launch_events if e["event"] == "restarted"]
     assert [e["node"] for e in restarted] == ["controller", "learner"]
-    # the summary adds up both controller lifetimes' counters, as the bag does
+    # the restarted controller counted on from the dead one's snapshot, as the bag does
     assert abs(summary["manual_switches"] - evaluation_metrics.metrics(s)["manual_switches"]) <= 1
     # from the bag: joint_states (stamped when the arm published them) after the watchdog
     # ran out and before the restarted controller's first command was stamped (its stamp is
@@ -172,6 +174,73 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     learner_back = max(log for _, m, log in bag.decoded([topics.LAUNCH_EVENT])
                        if recording.key_values(m).get("event") == "restarted")
     assert any(log > learner_back for _, _, log in bag.decoded([topics.JOINT_PREDICTIONS]))
+
+
+def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
+    """Real time: kill -9 the controller in the middle of a switching sequence, its
+    presentation frozen. The launcher holds the snapshot of the last state it published;
+    the restarted controller resumes from exactly that: the same selected joint, frozen
+    presentation and open sequence, and its counters go on (not from 0)."""
+    states: list[tuple[int, dict]] = []
+    commands: list[tuple[int, int]] = []  # (stamp, receive ns)
+    subs = [ros.node.create_subscription(
+        DiagnosticArray, topics.SWITCHING_STATE,
+        lambda m: states.append((stamp_ns(m.header.stamp), recording.key_values(m))), STEP_QOS),
+        ros.node.create_subscription(
+        JointState, topics.VELOCITY_COMMAND,
+        lambda m: commands.append((stamp_ns(m.header.stamp), time.time_ns())), STEP_QOS)]
+    launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--method", "adaptive",
+                                         "--duration", "25", "--bag-dir", str(tmp_path),
+                                         "--json", "--domain-id", DOMAIN],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def mid_sequence() -> bool:
+        if not states:
+            return False
+        kv = states[-1][1]
+        snap = json.loads(kv[SNAPSHOT_KEY])["core"]["list"]
+        return (kv["in_sequence"] == "true" and snap["presentation"] is not None
+                and int(kv["manual_switches"]) >= 2)
+    try:
+        ros.spin_until(mid_sequence, 60.0, "a switching sequence with a frozen presentation")
+        controller = child(launcher.pid, "bento_control.ros.controller_node")
+        os.kill(controller, signal.SIGKILL)
+        killed_ns = time.time_ns()
+        ros.spin_until(lambda: not alive(controller), 10.0, "the controller's death")
+        ros.spin_for(0.1)  # its last states, already sent, reach this node
+        old = len(states)
+        ros.spin_until(lambda: len(states) > old, 60.0, "the restarted controller's first state")
+        ros.spin_until(lambda: any(stamp > killed_ns for stamp, _ in commands), 30.0,
+                       "the restarted controller's first command")
+        out, err = launcher.communicate(timeout=120)
+    finally:
+        for sub in subs:
+            ros.node.destroy_subscription(sub)
+        if launcher.poll() is None:
+            launcher.kill()
+    assert launcher.returncode == 0, err
+    summary = json.loads(out)
+    assert summary["restarts"] == 1
+    last_old, first_new = states[old - 1][1], states[old][1]
+    held = (next(tmp_path.glob("*.logs")) / "checkpoints" / "switching_controller.json").read_text()
+    assert held == last_old[SNAPSHOT_KEY]  # the launcher held the very last one
+    assert "resumed from" in (next(tmp_path.glob("*.logs")) / "controller.log").read_text()
+    before = json.loads(last_old[SNAPSHOT_KEY])["core"]["list"]
+    after = json.loads(first_new[SNAPSHOT_KEY])["core"]["list"]
+    pressed = int(first_new["manual_switches"]) - int(last_old["manual_switches"])
+    assert pressed in (0, 1)  # a press may land in the first step, as it would have
+    if not pressed:
+        assert after["selected"] == before["selected"]
+        assert after["presentation"] == before["presentation"]
+    if after["sequences"]["current"] is not None:  # still the same open sequence
+        assert after["sequences"]["current"]["start_t"] == before["sequences"]["current"]["start_t"]
+        assert after["sequences"]["count"] == before["sequences"]["count"]
+    else:  # the first step ended it: the sequence that began before the kill
+        assert after["sequences"]["count"] == before["sequences"]["count"] + 1
+    # the summary (the last state's counters) is what the bag gives
+    metrics = evaluation_metrics.metrics(recording.load(summary["bag"]))
+    for key in ("manual_switches", "sequences"):
+        assert metrics[key] == summary[key], key
 
 
 @pytest.mark.parametrize("clock", ["lockstep", "real-time"])

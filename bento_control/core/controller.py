@@ -57,6 +57,16 @@ class SwitchingController:
         self._button = False
         self.arm_moving = False
 
+    def snapshot(self) -> dict:
+        """The controller's state as plain values (JSON): the switching list's, the switch
+        button's last level (a held button is not pressed again) and the arm's motion."""
+        return {"list": self.list.snapshot(), "button": self._button, "arm_moving": self.arm_moving}
+
+    def restore(self, state: dict) -> None:
+        """Go on from a :meth:`snapshot`."""
+        self.list.restore(state["list"])
+        self._button, self.arm_moving = bool(state["button"]), bool(state["arm_moving"])
+
     def ranking_from(self, names: Sequence[str], scores: Sequence[float]) -> list[str]:
         """Joints sorted by score, descending (ties keep static order); ValueError if not all joints."""
         if sorted(names) != sorted(self.joints) or len(names) != len(scores):

@@ -41,6 +41,7 @@ class SwitchingList:
         self._presentation: tuple[str, ...] | None = None  # frozen until motion / auto switch
         self._cursor = 0
         self.events: list[SwitchEvent] = []
+        self.counts = {"manual": 0, "auto": 0}  #: switches by kind (a restore's included)
         self.sequences = SequenceTracker()
 
     def _check(self, joint: str) -> None:
@@ -84,8 +85,30 @@ class SwitchingList:
         self._presentation = None
         self.sequences.motion(self.selected, True, now)
 
+    def snapshot(self) -> dict:
+        """Selected joint, ranking, frozen presentation and its cursor, switch counts, the
+        open sequence: plain values (JSON), what :meth:`restore` goes on from."""
+        return {"selected": self.selected,
+                "ranking": None if self.ranking is None else list(self.ranking),
+                "presentation": None if self._presentation is None else list(self._presentation),
+                "cursor": self._cursor, "counts": dict(self.counts),
+                "sequences": self.sequences.snapshot()}
+
+    def restore(self, state: dict) -> None:
+        """Go on from a :meth:`snapshot` (ValueError if it names joints this list lacks)."""
+        for joint in [state["selected"], *(state["ranking"] or []), *(state["presentation"] or [])]:
+            self._check(joint)
+        self.selected = state["selected"]
+        self.ranking = None if state["ranking"] is None else tuple(state["ranking"])
+        self._presentation = None if state["presentation"] is None else tuple(state["presentation"])
+        self._cursor = int(state["cursor"])
+        self.counts = {"manual": int(state["counts"]["manual"]), "auto": int(state["counts"]["auto"])}
+        self.events = []
+        self.sequences.restore(state["sequences"])
+
     def _switch(self, kind: str, target: str, now: float) -> str:
         event = SwitchEvent(kind, self.selected, target, now)
+        self.counts[kind] += 1
         self.events.append(event)
         self.sequences.switch(kind, self.selected, target, now)
         self.selected = target

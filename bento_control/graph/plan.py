@@ -54,8 +54,8 @@ class NodeSpec:
     rt_priority: int = 0
 
     def restart_params(self, restarts: int) -> dict[str, object]:
-        """Parameters of the ``restarts``-th restart: learners resume from their checkpoint;
-        a restarted recorder goes on in the session's bag (its next file)."""
+        """Parameters of the ``restarts``-th restart: learners and the controller resume from
+        their checkpoint; a restarted recorder goes on in the session's bag (its next file)."""
         out = self.params | ({"resume": True} if self.resume_on_restart else {})
         if self.name == "recorder":
             out["append"] = True
@@ -134,7 +134,8 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
                               steps["haptic"].every_output()))
     nodes.append(NodeSpec("controller", "bento_control.ros.controller_node",
                           [config_file("controller"), *extra],
-                          clock | {"method": controller_method}, steps["controller"].every_output()))
+                          clock | ckpt | {"method": controller_method},
+                          steps["controller"].every_output(), bool(ckpt)))
     user = {"source": input, "seed": seed, "task": task, "feedback": feedback} | clock
     nodes.append(NodeSpec("input", "bento_control.ros.input_node", [config_file("input"), *extra],
                           user, steps["input"].every_output()))

@@ -22,11 +22,9 @@ from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_
 from bento_control.graph import codec, topics
 from bento_control.graph.announce import LAUNCHER_NODE, LaunchPlan, plan_contents
 from bento_control.graph.plan import NodeSpec, Plan
+from bento_control.roles.controller import SNAPSHOT_KEY
 from bento_control.ros.common import (PLAN_QOS, STEP_QOS, SubscriptionPump, diagnostic_array,
                                       key_values)
-
-#: controller counters that the summary adds up over the controller's lifetimes
-COUNTERS = ("manual_switches", "autonomous_switches", "sequences", "time_switching_s")
 
 
 class Monitor:
@@ -38,7 +36,6 @@ class Monitor:
         self.first_state: tuple[float, int] | None = None  #: (monotonic s, stamp ns)
         self._raw_state: bytes | None = None
         self._raw_predictions: dict[str, bytes] = {}
-        self._counter_offset: dict[str, float] = {}
         self.context = rclpy.Context()
         domain = int(env["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in env else None
         rclpy.init(args=[], context=self.context,
@@ -117,22 +114,14 @@ class Monitor:
             return {}
         return key_values(deserialize_message(self._raw_state, DiagnosticArray))
 
-    def controller_died(self) -> str:
-        """Keep the dead controller's counters (a restarted one counts from 0); returns the
-        joint it had selected."""
-        state = self.state
-        for k, v in state.items():
-            if k in COUNTERS:
-                self._counter_offset[k] = self._counter_offset.get(k, 0.0) + float(v)
-        self._raw_state = None
-        return state.get("selected", "")
+    def controller_snapshot(self) -> str | None:
+        """The snapshot (JSON) on the controller's last switching state: what a restarted
+        controller goes on from; None before its first state."""
+        return self.state.get(SNAPSHOT_KEY)
 
     def counters(self) -> dict[str, str]:
-        """The controller's counters, added up over its lifetimes (real-time restarts)."""
-        out = dict(self.state)
-        for k, v in self._counter_offset.items():
-            out[k] = str(float(out.get(k, 0)) + v)
-        return out
+        """The controller's counters (a restarted one goes on counting from its snapshot)."""
+        return dict(self.state)
 
     @property
     def predictions(self) -> dict[str, dict[str, float]]:
@@ -148,11 +137,17 @@ class Monitor:
         """Topics the ``specs`` publish that have no publisher yet."""
         return [t for s in specs for t in s.publishes if self.node.count_publishers(t) == 0]
 
-    def unrecorded(self, specs: Iterable[NodeSpec]) -> list[str]:
-        """Topics the ``specs`` publish that the recorder records but has not subscribed yet.
+    def unrecorded(self, specs: Iterable[NodeSpec], ignore: set[bytes] = frozenset()) -> list[str]:
+        """Topics the ``specs`` publish that the recorder records but has not subscribed yet
+        (subscriptions in ``ignore`` — a dead recorder's, still in discovery — do not count).
         A node stopped before the recorder matched its publisher would leave its topic out
         of the bag, history and all."""
         return [t for s in specs for t in s.publishes
                 if wanted(t, DEFAULT_PREFIXES, DEFAULT_TOPICS, DEFAULT_EXCLUDE)
-                and not any(i.node_name == "recorder"
+                and not any(i.node_name == "recorder" and bytes(i.endpoint_gid) not in ignore
                             for i in self.node.get_subscriptions_info_by_topic(t))]
+
+    def recorder_subscriptions(self, specs: Iterable[NodeSpec]) -> set[bytes]:
+        """The endpoint ids of the recorder's subscriptions to what ``specs`` publish."""
+        return {bytes(i.endpoint_gid) for s in specs for t in s.publishes
+                for i in self.node.get_subscriptions_info_by_topic(t) if i.node_name == "recorder"}

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from bento_control.graph import step, topics
 from bento_control.graph.plan import NodeSpec, Plan, summary
+from bento_control.graph.step import NODE_OF
 from bento_control.launch.monitor import Monitor
 from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
                                         start_node)
@@ -71,7 +72,6 @@ class LaunchedSession:
         self.discovery_timeout_s = discovery_timeout_s
         self.quiet = quiet
         self.running: dict[str, Running] = {}
-        self._selected = ""  #: the joint selected when the controller died
         self.end_t: float | None = None  #: session time (s) at the end, frozen
         self.interrupted = False  #: ended by Ctrl-C (or SIGTERM/SIGHUP)
         self.x_realtime: float | None = None  #: session s per wall s (start-up excluded)
@@ -107,9 +107,7 @@ class LaunchedSession:
             if r.restart_at is not None:
                 if now >= r.restart_at:
                     r.restart_at = None
-                    extra = ({"selected": self._selected} if r.spec.name == "controller"
-                             and self._selected else {})
-                    self._start(r.spec, restarts=r.restarts, extra=extra)
+                    self._start(r.spec, restarts=r.restarts)
                     self._event("restarted", r.spec.name, restarts=r.restarts)
                 continue
             code = r.proc.poll()
@@ -118,8 +116,8 @@ class LaunchedSession:
             if self.plan.sim_time and r.spec.name in LOCKSTEP_FATAL:
                 raise LaunchError(f"{r.spec.name} died (exit {code}) in a lockstep session, which "
                                   f"cannot go on deterministically without it; see {r.log}")
-            if r.spec.name == "controller":  # its counters start again from 0
-                self._selected = self.monitor.controller_died()  # the restart keeps it
+            if r.spec.name == "controller":
+                self._hold_controller_state(r.spec)
             if r.restarts >= MAX_RESTARTS:
                 raise LaunchError(f"{r.spec.name} died {r.restarts + 1} times (exit {code}); "
                                   f"see {r.log}")
@@ -127,6 +125,20 @@ class LaunchedSession:
             r.restarts += 1
             r.restart_at = now + backoff
             self._event("died", r.spec.name, exit_code=code, restart_in_s=backoff)
+
+    def _hold_controller_state(self, spec: NodeSpec) -> None:
+        """The dead controller's last published snapshot becomes its checkpoint, which the
+        restart resumes from (``resume: true``), as the learners resume from theirs."""
+        for _ in range(3):  # its last states may still be queued here
+            self.monitor.pump.pump(0.0)
+        snapshot, folder = self.monitor.controller_snapshot(), spec.params.get("checkpoint_dir")
+        if snapshot is None or not folder:
+            return
+        path = Path(folder) / f"{NODE_OF['controller']}.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(snapshot)
+        tmp.replace(path)
 
     def _event(self, what: str, node: str, **values) -> None:
         values = {"event": what, "node": node, **{k: str(v) for k, v in values.items()}}
@@ -245,6 +257,7 @@ class LaunchedSession:
             if t >= end - 1e-9 or (task_done and self.monitor.state_ns >= 0):
                 self._finish()
                 self._await_last_step()
+                self._await_recorder()
                 return
             if self.monitor.state_ns != progress[0]:
                 progress = (self.monitor.state_ns, time.monotonic())
@@ -271,6 +284,21 @@ class LaunchedSession:
         if short:
             status(f"note: the last step ({self.monitor.state_ns} ns) is not complete on "
                    f"{', '.join(short)} after 10 s; stopping anyway")
+
+    def _await_recorder(self) -> None:
+        """A recorder that died near the end is restarted now, not after its back-off, and
+        subscribes every topic before the nodes stop (their history is what it still needs)."""
+        r = self.running.get("recorder")
+        if r is None or (r.restart_at is None and r.proc.poll() is None):
+            return
+        if r.restart_at is None:
+            self._supervise()  # notices the death, schedules the restart
+        others = [s for s in self.plan.nodes if s.name != "recorder"]
+        dead = self.monitor.recorder_subscriptions(others)  # discovery forgets them slowly
+        r.restart_at = time.monotonic()
+        self._spin_until(lambda: r.restart_at is None and not self.monitor.unrecorded(others, dead),
+                         self.discovery_timeout_s, lambda: "the restarted recorder to subscribe "
+                         + ", ".join(self.monitor.unrecorded(others, dead)))
 
     def _finish(self) -> None:
         """Freeze the session's end: time, wall time, memory and CPU of the graph."""

@@ -10,6 +10,7 @@ sequence).
 """
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 
@@ -20,6 +21,9 @@ from bento_control.graph.step import role_step
 from bento_control.graph.values import Named, Status, format_switches
 from bento_control.roles.base import NS_PER_S, Outputs, Role
 from bento_sim.joints import MOVE_THRESHOLD
+
+#: the switching-state key that carries the controller's snapshot (JSON)
+SNAPSHOT_KEY = "snapshot"
 
 
 class ControllerRole(Role):
@@ -110,13 +114,25 @@ class ControllerRole(Role):
                                              for e in result.events),
             "in_sequence": str(sl.sequences.in_sequence).lower(),
             "arm_moving": str(self.core.arm_moving).lower(),
-            "manual_switches": str(sum(e.kind == "manual" for e in sl.events)),
-            "autonomous_switches": str(sum(e.kind == "auto" for e in sl.events)),
-            "sequences": str(len(sl.sequences.done)),
-            "time_switching_s": f"{sum(q.duration for q in sl.sequences.done):.3f}",
+            "manual_switches": str(sl.counts["manual"]),
+            "autonomous_switches": str(sl.counts["auto"]),
+            "sequences": str(sl.sequences.count),
+            "time_switching_s": f"{sl.sequences.total_time:.3f}",
             "presentation": ",".join(sl.presentation()),
-            **{k: str(v) for k, v in self.counters.items()}})))
+            **{k: str(v) for k, v in self.counters.items()},
+            SNAPSHOT_KEY: json.dumps(self.snapshot(), separators=(",", ":"))})))
         return out
+
+    def snapshot(self) -> dict:
+        """Everything the controller goes on from (JSON values): carried on every switching
+        state (its ``snapshot`` key), so whoever holds the last one can restart it there."""
+        return {"core": self.core.snapshot(), "counters": dict(self.counters),
+                "nonfinite_burst": self._nonfinite_burst, "stale": self._stale}
+
+    def restore(self, state: dict) -> None:
+        self.core.restore(state["core"])
+        self.counters.update({k: int(v) for k, v in state["counters"].items() if k in self.counters})
+        self._nonfinite_burst, self._stale = bool(state["nonfinite_burst"]), bool(state["stale"])
 
     def stale(self, t_ns: int) -> Outputs:
         """No user command for a while (real time): velocity 0, every tick."""

@@ -26,7 +26,8 @@ time to wait for a step's command before failing), ``expected_subscribers`` (loc
 when joint_states has this many subscribers and the command topic a publisher),
 ``stop_after`` (lockstep: s of simulated time after which the arm no longer steps; 0: no
 end), ``recorder_lag_steps`` (lockstep: 0, or hold a step while the recorder's progress is more
-than this many steps behind, so a fast session slows down instead of losing messages).
+than this many steps behind — or dead and being restarted —, so a fast session slows down
+instead of losing messages; after ``lockstep_timeout`` s of waiting the arm gives up loudly).
 
 Lockstep (:mod:`bento_control.graph.step`; docs/architecture.md, "Lockstep"): joint_states
 are stamped t_k = k·dt (integer ns) and follow /clock(t_k); a command stamped before the step
@@ -117,9 +118,9 @@ class ArmSimNode(RoleNode):
     def run(self, t_ns: int, values) -> None:
         if self.stop_after_ns and t_ns > self.stop_after_ns:
             return  # lockstep with stop_after: the last step has run; the arm idles
-        if (self.lockstep and self.recorder_lag_ns and self.recorder_behind(t_ns)
-                and self.progress_sub.get_publisher_count()):
-            self.held = (t_ns, values)  # the recorder is behind: wait for it, lose nothing
+        if self.lockstep and self.recorder_lag_ns and self.recorder_behind(t_ns):
+            # the recorder is behind, or dead and being restarted: wait for it, lose nothing
+            self.held = (t_ns, values)
             return
         self.stats["steps"] += int(self.role.started)
         self.waiting_since = time.monotonic()
@@ -171,10 +172,6 @@ class ArmSimNode(RoleNode):
                 self.inputs.start_at(0)
                 for t_ns, values in self.inputs.ready():
                     self.run(t_ns, values)
-            return
-        if self.held is not None and not self.progress_sub.get_publisher_count():
-            held, self.held = self.held, None  # the recorder is gone: do not wait for it
-            self.run(*held)
             return
         if now - self.waiting_since > self.p["lockstep_timeout"] and not self.finished:
             k = self.inputs.next_ns // self.dt_ns - 1

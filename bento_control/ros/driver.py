@@ -15,13 +15,20 @@ codec's bytes, stamped t_k. The mode is the driver's, not the role's:
   ``dt``; while the trigger input has not come for the maximum age the role's
   :meth:`~bento_control.roles.base.Role.stale` outputs are published every ``dt``.
 
+**Restarts**: with ``resume: true`` a node goes on from the checkpoint
+``<checkpoint_dir>/<node name><CHECKPOINT_SUFFIX>`` — whoever wrote it (the learners write
+their own; the launcher writes the controller's from the snapshot on its last switching
+state) — through the role's :meth:`~bento_control.roles.base.Role.restore`: one mechanism.
+
 Node names, topics and QoS are those of the design (docs/topics.md).
 """
 from __future__ import annotations
 
 import functools
+import json
 import time
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, ClassVar
 
 from rclpy.node import Node
@@ -42,7 +49,9 @@ class RoleNode(Node):
     AGE_PARAM: ClassVar[tuple[str, float]] = ("stale_after", 0.25)
     #: driver parameters of every node: name -> default
     DRIVER_PARAMS: ClassVar[dict[str, Any]] = {"lockstep": True, "dt": 0.05,
-                                               "lockstep_timeout": 30.0}
+                                               "lockstep_timeout": 30.0,
+                                               "checkpoint_dir": "", "resume": False}
+    CHECKPOINT_SUFFIX: ClassVar[str] = ".json"  #: the checkpoint's file format
 
     def __init__(self) -> None:
         super().__init__(NODE_OF[self.ROLE])
@@ -68,6 +77,11 @@ class RoleNode(Node):
         self.inputs = StepInputs.of(self.spec, self.dt_ns) if self.spec.inputs else None
         self.latest: dict[str, Any] = {}
         self.last_trigger = time.monotonic()
+        folder = self.p.get("checkpoint_dir")
+        self.checkpoint = (Path(folder) / f"{self.get_name()}{self.CHECKPOINT_SUFFIX}"
+                           if folder else None)
+        if self.p.get("resume") and self.checkpoint is not None and self.checkpoint.exists():
+            self.resume(self.checkpoint)
         if self.lockstep:
             self.pump = SubscriptionPump(self, self.subs)
             self.lockstep_timer = steady_timer(self, 0.5, self.check_lockstep)
@@ -75,6 +89,29 @@ class RoleNode(Node):
             self.pump = SubscriptionPump(self, self.subs, tick=(self.p["dt"], self.real_time_tick))
         else:
             self.timer = steady_timer(self, self.p["dt"], self.real_time_tick)
+
+    # -- restarts -------------------------------------------------------------------------
+    def read_checkpoint(self, path: Path) -> Any:
+        """The role's state from a checkpoint file (here: JSON; ValueError if unusable)."""
+        try:
+            return json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError) as err:
+            raise ValueError(str(err)) from err
+
+    def resume(self, path: Path) -> None:
+        """Go on from the checkpoint at ``path``; a checkpoint that cannot be used is logged
+        and the node starts afresh."""
+        try:
+            state = self.read_checkpoint(path)
+            self.role.restore(state)
+        except (ValueError, KeyError, TypeError) as err:
+            self.get_logger().warning(f"not resuming from {path}: {err}")
+            return
+        self.resumed(state)
+
+    def resumed(self, state: Any) -> None:
+        """After a resume (subclasses: e.g. the step to go on with)."""
+        self.get_logger().info(f"resumed from {self.checkpoint}")
 
     def decide_lockstep(self, p: Mapping[str, Any]) -> bool:
         return bool(p["lockstep"])

@@ -35,32 +35,33 @@ from bento_learning.persist import CheckpointWriter
 class LearnerNode(RoleNode):
     """A learner role as a node, with checkpoints (``checkpoint_dir``, ``resume``)."""
 
-    DRIVER_PARAMS = {**RoleNode.DRIVER_PARAMS, "checkpoint_dir": "", "checkpoint_period": 5.0,
-                     "resume": False}
+    DRIVER_PARAMS = {**RoleNode.DRIVER_PARAMS, "checkpoint_period": 5.0}
+    CHECKPOINT_SUFFIX = ".npz"
 
     def __init__(self) -> None:
         _kernels.warm_up()
-        super().__init__()
+        super().__init__()  # resumes from the checkpoint if asked to
         self.writer = None
-        if self.p["checkpoint_dir"]:
-            self.setup_checkpoints(Path(self.p["checkpoint_dir"]) / f"{self.get_name()}.npz")
+        if self.checkpoint is not None:
+            self.checkpoint.parent.mkdir(parents=True, exist_ok=True)
+            self.writer = CheckpointWriter(self.checkpoint, self.role.features_config,
+                                           self.p["checkpoint_period"],
+                                           on_error=self.get_logger().error)
 
-    def setup_checkpoints(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        config = self.role.features_config
-        if self.p["resume"] and path.exists():
-            try:
-                learner, extra = checkpoint.load_with_extra(path, config)
-                if not self.lockstep:
-                    extra.pop("x_prev", None)  # real time: the next sample is another moment
-                self.role.restore({"learner": learner, "extra": extra})
-                if extra.get("t_ns") is not None:  # go on with the step after it
-                    self.inputs.start_at(int(extra["t_ns"]) + self.dt_ns)
-                self.get_logger().info(f"resumed from {path} (step at {extra.get('t_ns')} ns)")
-            except CheckpointError as err:
-                self.get_logger().warning(f"not resuming: {err}")
-        self.writer = CheckpointWriter(path, config, self.p["checkpoint_period"],
-                                       on_error=self.get_logger().error)
+    def read_checkpoint(self, path: Path) -> dict:
+        try:
+            learner, extra = checkpoint.load_with_extra(path, self.role.features_config)
+        except CheckpointError as err:
+            raise ValueError(str(err)) from err
+        if not self.lockstep:
+            extra.pop("x_prev", None)  # real time: the next sample is another moment
+        return {"learner": learner, "extra": extra}
+
+    def resumed(self, state: dict) -> None:
+        t_ns = state["extra"].get("t_ns")
+        if t_ns is not None:  # go on with the step after it
+            self.inputs.start_at(int(t_ns) + self.dt_ns)
+        self.get_logger().info(f"resumed from {self.checkpoint} (step at {t_ns} ns)")
 
     def run(self, t_ns: int, values) -> None:
         super().run(t_ns, values)
