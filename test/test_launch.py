@@ -408,3 +408,22 @@ def test_the_messaging_floor_bench_runs_the_design_graph_and_the_recorded_one():
             assert out[key] > 0
     bad = bento("bench", "floor", "--steps", "0")
     assert bad.returncode == 2 and "--steps must be >= 1" in bad.stderr
+
+
+def test_the_soak_bench_watches_a_real_time_session_and_reports_per_window():
+    """``bento bench soak`` on a short session: every node's memory sampled, every command's
+    latency in windows (from the bag), nothing lost, the targets judged."""
+    r = bento("bench", "soak", "--minutes", "0.4", "--window", "0.1", "--sample", "2",
+              "--json", "--domain-id", DOMAIN)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert set(out["rss"]) == {"arm", "input", "controller", "learner", "predictor", "haptic",
+                               "recorder"}
+    assert all(v["start_mb"] > 0 and v["end_mb"] > 0 for v in out["rss"].values())
+    assert out["messages_lost"] == 0 and out["joint_states_repeated"] == 0 and out["restarts"] == 0
+    assert out["joint_states"] > 300  # ~24 s at 20 Hz
+    assert len(out["windows"]) >= 3 and sum(w["n"] for w in out["windows"]) > 200
+    assert all(0 < w["p50_ms"] <= w["p99_ms"] <= w["max_ms"] for w in out["windows"])
+    assert set(out["targets"]) == {"no_loss", "rss_growth", "p99_every_window"}
+    bad = bento("bench", "soak", "--minutes", "0")
+    assert bad.returncode == 2 and "must be > 0" in bad.stderr

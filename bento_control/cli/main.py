@@ -8,8 +8,8 @@
     bento evaluate BAG...       metrics and figures from bags (bento_control.cli.evaluate)
     bento experiment ...        the paper's Experiments 1 and 2 (bento_control.cli.experiment)
     bento topic|node ...        ros2-style introspection of the live graph (bento_control.introspect.cli)
-    bento bench graph|floor|bag|arm|engine  the graph, its messaging floor, the recorder, the arm,
-                                the in-process engine against the graph
+    bento bench graph|floor|bag|arm|engine|soak  the graph, its messaging floor, the recorder, the arm,
+                                the in-process engine against the graph, a long real-time soak
 
 Verbs are imported only when used, so ``bento --help`` is fast and ROS-free.
 """
@@ -35,7 +35,8 @@ VERBS = {
 #: ``bento bench WHAT``: the other benchmarks
 BENCHES = {"graph": "bento_control.bench.launch_speed", "bag": "bento_control.bench.bag",
            "arm": "bento_control.bench.arm",
-           "floor": "bento_control.bench.floor", "engine": "bento_control.bench.engine"}
+           "floor": "bento_control.bench.floor", "engine": "bento_control.bench.engine",
+           "soak": "bento_control.bench.soak"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,7 +16,9 @@ Topics:
     /diagnostics                 out  diagnostic_msgs/DiagnosticArray, once a second (real
                                       time: ``latency_p50_ms``/``latency_p99_ms`` of the last
                                       2000 commands, receipt minus header stamp, from 1 s
-                                      after the first command: not the history at matching)
+                                      after the first command: not the history at matching;
+                                      ``latency_us``: every command's since the last one, µs,
+                                      comma-separated, so a bag holds each command's latency)
 
 Parameters (``config/sim.yaml``): ``lockstep`` (false: real time on a wall-clock timer;
 true: simulated time), ``dt`` (s), ``substeps``, ``seed``, ``watchdog_timeout`` (s, real
@@ -71,6 +73,7 @@ class ArmSimNode(RoleNode):
         self.held = None  # (t_ns, inputs) of a step waiting for the recorder
         #: real time: command receipt minus its header stamp (the user command it answers), ns
         self.latency_ns: collections.deque[int] = collections.deque(maxlen=2000)
+        self.latency_new: list[int] = []  #: since the last diagnostics
         self.first_command: float | None = None  # monotonic s
         self.last_command = -math.inf  # monotonic s
         self.last_tick = None
@@ -102,6 +105,7 @@ class ArmSimNode(RoleNode):
             self.first_command = self.first_command or self.last_command
             if self.last_command - self.first_command > 1.0:  # not the history at matching
                 self.latency_ns.append(time.time_ns() - stamp)
+                self.latency_new.append(self.latency_ns[-1])
             return
         expected = self.inputs.next_ns - self.dt_ns if self.started else None
         if expected is None or stamp < expected:
@@ -197,7 +201,9 @@ class ArmSimNode(RoleNode):
             lat = sorted(self.latency_ns)
             values |= {"latency_p50_ms": f"{lat[len(lat) // 2] / 1e6:.3f}",
                        "latency_p99_ms": f"{lat[min(len(lat) - 1, int(0.99 * len(lat)))] / 1e6:.3f}",
-                       "latency_n": str(len(lat))}
+                       "latency_n": str(len(lat)),
+                       "latency_us": ",".join(str(v // 1000) for v in self.latency_new)}
+            self.latency_new = []
         bad = self.stats["rejected_commands"] or self.stats["missed_steps"]
         self.diag_pub.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, "arm_sim: simulated Bento Arm", values,

@@ -1,0 +1,203 @@
+"""``bento bench soak [--minutes M] [--json]``: a long real-time session, watched (prints numbers).
+
+A real-time ``bento launch`` of ``--minutes`` (default 30) with the simulated user, every
+node its own process as always. While it runs, the resident memory (RSS, MB) of every node
+process is sampled every ``--sample`` s; a progress line with the time left goes to stderr
+every minute. After it, from the launch summary and the bag alone:
+
+* ``rss``: per node its RSS at the start (after the first minute: imports, compiled
+  kernels and the first allocations are done) and at the end, and its growth in MB per
+  10 min (least-squares slope over the samples after the first minute);
+* ``lost``: messages the recorder counted lost, and the joint states missing from the
+  arm's 20 Hz sequence (stamp gaps of more than 1.5 steps) and repeated;
+* ``windows``: per ``--window`` minutes (default 5) the command latency p50/p99/max (ms):
+  the arm's receipt of each velocity command minus the header stamp of the user command it
+  answers (input -> controller -> arm), every command's value, as the arm reports them on
+  /diagnostics (``latency_us``);
+* ``bag_mb``, ``realtime_scheduling`` (whether the control path got SCHED_FIFO) and
+  ``targets``: no loss, growth <= 5 MB per node per 10 min, p99 <= 3 ms in every window.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bento_control.cli.args import OneLineParser, print_result
+from bento_control.graph import topics
+from bento_control.graph.codec import DIAGNOSTICS_TOPIC
+from bento_control.launch.procs import rss_mb
+
+#: node name -> the module its process runs
+MODULES = {"arm": "bento_control.ros.arm_node", "input": "bento_control.ros.input_node",
+           "controller": "bento_control.ros.controller_node",
+           "learner": "bento_control.ros.learner_node",
+           "predictor": "bento_control.ros.predictor_node",
+           "haptic": "bento_control.ros.haptic_node",
+           "recorder": "bento_control.bag.ros.recorder_node"}
+TARGET_GROWTH_MB_PER_10MIN, TARGET_P99_MS = 5.0, 3.0
+DT_NS = 50_000_000
+
+
+def node_pids(parent: int) -> dict[str, int]:
+    """The launcher's node processes, by node name (from /proc)."""
+    out = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            if int(stat.read_text().rsplit(")", 1)[1].split()[1]) != parent:
+                continue
+            argv = (stat.parent / "cmdline").read_bytes().split(b"\0")
+        except (OSError, IndexError, ValueError):
+            continue
+        for name, module in MODULES.items():
+            if module.encode() in argv:
+                out[name] = int(stat.parent.name)
+    return out
+
+
+def growth_per_10min(samples: list[tuple[float, float]], skip_s: float) -> tuple[float, float, float]:
+    """(RSS at the start, at the end, slope in MB per 10 min) of (s, MB) samples after
+    ``skip_s``."""
+    kept = [(t, m) for t, m in samples if t >= skip_s] or samples
+    t, m = np.array(kept).T
+    slope = float(np.polyfit(t, m, 1)[0]) * 600.0 if len(kept) > 2 and np.ptp(t) > 0 else 0.0
+    return float(m[0]), float(m[-1]), slope
+
+
+def latency_windows(bag_path: str, window_s: float) -> list[dict[str, float]]:
+    """Per window of ``window_s`` s from the first report: n, p50, p99, max (ms)."""
+    from bento_control.evaluation import recording
+    values: list[tuple[int, float]] = []
+    for _, msg, _ in recording.open_bag(bag_path).decoded([DIAGNOSTICS_TOPIC]):
+        for status in msg.status:
+            kv = {v.key: v.value for v in status.values}
+            if status.name.startswith("arm_sim") and kv.get("latency_us"):
+                stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+                values += [(stamp, int(u) / 1000.0) for u in kv["latency_us"].split(",")]
+    if not values:
+        return []
+    t0 = values[0][0]
+    by: dict[int, list[float]] = {}
+    for stamp, ms in values:
+        by.setdefault(int((stamp - t0) / 1e9 // window_s), []).append(ms)
+    return [{"window": k, "from_min": round(k * window_s / 60, 2), "n": len(v),
+             "p50_ms": round(float(np.percentile(v, 50)), 3),
+             "p99_ms": round(float(np.percentile(v, 99)), 3), "max_ms": round(max(v), 3)}
+            for k, v in sorted(by.items())]
+
+
+def joint_state_gaps(bag_path: str) -> tuple[int, int, int]:
+    """(joint states, missing from the 20 Hz sequence, repeated stamps) in the bag."""
+    from bento_control.bag.reader import open_bag
+    from bento_control.graph.codec import cdr_stamp_ns
+    stamps = sorted(cdr_stamp_ns(d) for _, d, _, _ in open_bag(bag_path).messages([topics.JOINT_STATES]))
+    diffs = np.diff(stamps) if len(stamps) > 1 else np.array([])
+    missing = int(sum(round(d / DT_NS) - 1 for d in diffs if d > 1.5 * DT_NS))
+    return len(stamps), missing, int((diffs == 0).sum())
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = OneLineParser(prog="bento bench soak", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--minutes", type=float, default=30.0, help="session length (default 30)")
+    ap.add_argument("--window", type=float, default=5.0, help="latency window, minutes (default 5)")
+    ap.add_argument("--sample", type=float, default=10.0, help="RSS sampling period, s")
+    ap.add_argument("--method", default="autonomous-feedback")
+    ap.add_argument("--bag-dir", default=None, help="keep the bag here (default: a temporary dir)")
+    ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    if not args.minutes > 0 or not args.window > 0 or not args.sample > 0:
+        ap.error("--minutes, --window and --sample must be > 0")
+    with tempfile.TemporaryDirectory(prefix="bento-soak-") as tmp:
+        bag_dir = Path(args.bag_dir or tmp)
+        cmd = [sys.executable, "-m", "bento_control.cli.main", "launch", "--real-time",
+               "--method", args.method, "--duration", f"{args.minutes * 60:g}", "--label", "soak",
+               "--bag-dir", str(bag_dir), "--json"]
+        cmd += [] if args.domain_id is None else ["--domain-id", str(args.domain_id)]
+        out = _watch(cmd, args)
+        if out is None:
+            return 1
+        summary, samples = out
+        bag = summary["bag"]
+        count, missing, repeated = joint_state_gaps(bag)
+        windows = latency_windows(bag, args.window * 60)
+        from bento_control.bag.reader import open_bag
+        b = open_bag(bag)
+        lost = int(b.custom_data.get("messages_lost", "0"))
+        skip = min(60.0, args.minutes * 60 / 4)
+        rss = {}
+        for name, s in sorted(samples.items()):
+            start, end, slope = growth_per_10min(s, skip)
+            rss[name] = {"start_mb": round(start, 1), "end_mb": round(end, 1),
+                         "growth_mb_per_10min": round(slope, 2)}
+        result = {
+            "minutes": args.minutes, "method": args.method,
+            "realtime_scheduling": summary.get("realtime_scheduling"),
+            "restarts": summary.get("restarts"),
+            "rss": rss, "messages_lost": lost, "joint_states": count,
+            "joint_states_missing": missing, "joint_states_repeated": repeated,
+            "windows": windows, "bag_mb": round(b.size_bytes / 2**20, 1),
+            "manual_switches": summary.get("manual_switches"),
+            "autonomous_switches": summary.get("autonomous_switches"),
+            "task_completions": summary.get("task_completions"),
+            "targets": {
+                "no_loss": lost == 0 and missing == 0 and repeated == 0,
+                "rss_growth": all(r["growth_mb_per_10min"] <= TARGET_GROWTH_MB_PER_10MIN
+                                  for r in rss.values()),
+                "p99_every_window": bool(windows) and all(w["p99_ms"] <= TARGET_P99_MS
+                                                          for w in windows)}}
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        flat = {k: v for k, v in result.items() if k not in ("rss", "windows", "targets")}
+        print_result(flat, False)
+        for name, r in rss.items():
+            print(f"rss {name}: {r['start_mb']} -> {r['end_mb']} MB, "
+                  f"{r['growth_mb_per_10min']:+.2f} MB/10 min")
+        for w in windows:
+            print(f"latency from {w['from_min']:g} min: p50 {w['p50_ms']} ms, p99 {w['p99_ms']} ms, "
+                  f"max {w['max_ms']} ms ({w['n']} commands)")
+        print("targets: " + ", ".join(f"{k} {'met' if v else 'MISSED'}"
+                                      for k, v in result["targets"].items()))
+    return 0
+
+
+def _watch(cmd: list[str], args) -> tuple[dict, dict[str, list[tuple[float, float]]]] | None:
+    """Run the launch, sampling RSS per node; (summary, node -> [(s, MB)])."""
+    samples: dict[str, list[tuple[float, float]]] = {}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0, next_sample, next_report = time.monotonic(), 0.0, 60.0
+    try:
+        while proc.poll() is None:
+            now = time.monotonic() - t0
+            if now >= next_sample:
+                for name, pid in node_pids(proc.pid).items():
+                    mb = rss_mb(pid)
+                    if mb:
+                        samples.setdefault(name, []).append((now, mb))
+                next_sample = now + args.sample
+            if now >= next_report:
+                left = max(0.0, args.minutes - now / 60)
+                total = sum(s[-1][1] for s in samples.values() if s)
+                print(f"bento bench soak: {now / 60:.1f} min, about {left:.1f} min left, "
+                      f"nodes {total:.0f} MB RSS", file=sys.stderr, flush=True)
+                next_report += 60.0
+            time.sleep(0.5)
+        out, err = proc.communicate()
+    except KeyboardInterrupt:
+        proc.send_signal(2)
+        out, err = proc.communicate()
+    if proc.returncode not in (0, 130) or not out.strip():
+        last = err.strip().splitlines()[-1] if err.strip() else f"exit {proc.returncode}"
+        print(f"bento bench soak: the session failed: {last}", file=sys.stderr)
+        return None
+    return json.loads(out), samples
+
+
+if __name__ == "__main__":
+    sys.exit(main())
