@@ -425,5 +425,6 @@ def test_the_soak_bench_watches_a_real_time_session_and_reports_per_window():
     assert len(out["windows"]) >= 3 and sum(w["n"] for w in out["windows"]) > 200
     assert all(0 < w["p50_ms"] <= w["p99_ms"] <= w["max_ms"] for w in out["windows"])
     assert set(out["targets"]) == {"no_loss", "rss_growth", "p99_every_window"}
+    assert {"arm_sim", "switching_controller", "input"} <= set(out["gc"])  # each node's pauses
     bad = bento("bench", "soak", "--minutes", "0")
     assert bad.returncode == 2 and "must be > 0" in bad.stderr

@@ -14,12 +14,15 @@ every minute. After it, from the launch summary and the bag alone:
   the arm's receipt of each velocity command minus the header stamp of the user command it
   answers (input -> controller -> arm), every command's value, as the arm reports them on
   /diagnostics (``latency_us``);
+* ``gc``: per node its garbage collections and the longest pause (ms), from the line each
+  node logs at exit (:mod:`bento_control.ros.pauses`);
 * ``bag_mb``, ``realtime_scheduling`` (whether the control path got SCHED_FIFO) and
   ``targets``: no loss, growth <= 5 MB per node per 10 min, p99 <= 3 ms in every window.
 """
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import tempfile
@@ -101,6 +104,22 @@ def joint_state_gaps(bag_path: str) -> tuple[int, int, int]:
     return len(stamps), missing, int((diffs == 0).sum())
 
 
+GC_LINE = re.compile(r"\[([a-z_]+)\]: gc: gen0 (\d+) collections \(max ([\d.]+) ms\), "
+                     r"gen1 (\d+) collections \(max ([\d.]+) ms\), gen2 (\d+) collections "
+                     r"\(max ([\d.]+) ms\)")
+
+
+def gc_pauses(logs: Path) -> dict[str, dict[str, float]]:
+    """Node -> collections and longest pause (ms) over the session, from the node logs."""
+    out = {}
+    for log in sorted(logs.glob("*.log")):
+        for m in GC_LINE.finditer(log.read_text(errors="replace")):
+            counts, maxes = [int(m.group(i)) for i in (2, 4, 6)], [float(m.group(i)) for i in (3, 5, 7)]
+            out[m.group(1)] = {"collections": sum(counts), "gen2": counts[2],
+                               "max_pause_ms": max(maxes)}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(prog="bento bench soak", description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=30.0, help="session length (default 30)")
@@ -142,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
             "rss": rss, "messages_lost": lost, "joint_states": count,
             "joint_states_missing": missing, "joint_states_repeated": repeated,
             "windows": windows, "bag_mb": round(b.size_bytes / 2**20, 1),
+            "gc": gc_pauses(Path(bag).with_name(Path(bag).name + ".logs")),
             "manual_switches": summary.get("manual_switches"),
             "autonomous_switches": summary.get("autonomous_switches"),
             "task_completions": summary.get("task_completions"),
@@ -154,11 +174,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        flat = {k: v for k, v in result.items() if k not in ("rss", "windows", "targets")}
+        flat = {k: v for k, v in result.items() if k not in ("rss", "windows", "targets", "gc")}
         print_result(flat, False)
         for name, r in rss.items():
             print(f"rss {name}: {r['start_mb']} -> {r['end_mb']} MB, "
                   f"{r['growth_mb_per_10min']:+.2f} MB/10 min")
+        for name, g in result["gc"].items():
+            print(f"gc {name}: {g['collections']} collections ({g['gen2']} full), longest "
+                  f"pause {g['max_pause_ms']} ms")
         for w in windows:
             print(f"latency from {w['from_min']:g} min: p50 {w['p50_ms']} ms, p99 {w['p99_ms']} ms, "
                   f"max {w['max_ms']} ms ({w['n']} commands)")

@@ -16,6 +16,8 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from bento_control.ros.pauses import GcPauses, freeze_startup
+
 #: Per-step topics: reliable with a deep queue, so lockstep consumers never lose a step, and
 #: transient-local, so a subscription that matches late still gets what it missed (the
 #: graph's nodes start in any order; a consumer drops stamps it can no longer use).
@@ -56,8 +58,11 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     rclpy.init(args=args)
     node = None
     code = 0
+    pauses = GcPauses()
     try:
         node = node_factory()
+        freeze_startup()  # later full collections scan only what the session allocates
+        pauses.install()
         # Not rclpy.experimental.EventsExecutor: on Jazzy it ignored SIGTERM and its
         # timers' publications never arrived here.
         executor = SingleThreadedExecutor()
@@ -73,7 +78,9 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         (node.get_logger().fatal if node else logging.getLogger(__name__).critical)(str(err))
         code = 1
     finally:
+        pauses.uninstall()
         if node is not None:
+            rclpy.logging.get_logger(node.get_name()).info(pauses.summary())
             node.destroy_node()
         rclpy.try_shutdown()
     return code
