@@ -119,6 +119,29 @@ def test_a_restarted_recorder_goes_on_in_the_same_bag_and_writes_each_message_on
     assert "Messages:          12" in info.stdout
 
 
+def test_bag_recover_mends_every_killed_file_of_a_split_bag(tmp_path):
+    """Two recorders killed in turn: `bento bag recover` rescues both files' flushed
+    messages and writes one metadata.yaml for the whole bag."""
+    qos = [profile_dict("keep_last", 1000, "reliable", "transient_local")]
+    bag_dir = tmp_path / "twice"
+    for i in range(2):
+        rec = Recorder(bag_dir, "system_time", append=i > 0)
+        rec.add_topic("/bento/x", "std_msgs/msg/String", qos)
+        for k in range(5):
+            rec.write("/bento/x", serialize_message(String(data=f"{i}-{k}")), 10 * i + k, time.time_ns())
+        rec.writer.flush()
+        rec.writer._fh.close()  # kill -9
+    out = subprocess.run(BENTO + ["bag", "recover", str(bag_dir)], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0 and "recovered 5 messages" in out.stdout, out.stderr
+    bag = open_bag(bag_dir)
+    assert [f.name for f in bag.files] == ["twice_0.mcap", "twice_1.mcap"]
+    assert bag.message_count == 10 and bag.custom_data["recovered_from"] == "twice_1.mcap"
+    assert sorted(p.name for p in bag_dir.iterdir()) == [
+        "metadata.yaml", "twice_0.mcap", "twice_0.mcap.damaged", "twice_1.mcap",
+        "twice_1.mcap.damaged"]
+
+
 # -- the recorder node ------------------------------------------------------------------------
 def recorder(tmp_path, name="bag", **params):
     return node_process("bento_control.bag.ros.recorder_node", {"path": str(tmp_path / name), **params},
