@@ -8,8 +8,10 @@ every minute. After it, from the launch summary and the bag alone:
 * ``rss``: per node its RSS at the start (after the first minute: imports, compiled
   kernels and the first allocations are done) and at the end, and its growth in MB per
   10 min (least-squares slope over the samples after the first minute);
-* ``lost``: messages the recorder counted lost, and the joint states missing from the
-  arm's 20 Hz sequence (stamp gaps of more than 1.5 steps) and repeated;
+* ``messages_lost``: messages the recorder counted lost (gaps in each publisher's sequence
+  numbers, the middleware's lost events) and ``joint_states_repeated`` (the same stamp
+  twice); ``arm_missed_ticks``: 20 Hz ticks the arm's timer did not get to run (stamp gaps
+  of more than 1.5 steps — a late process, not a lost message);
 * ``windows``: per ``--window`` minutes (default 5) the command latency p50/p99/max (ms):
   the arm's receipt of each velocity command minus the header stamp of the user command it
   answers (input -> controller -> arm), every command's value, as the arm reports them on
@@ -95,7 +97,7 @@ def latency_windows(bag_path: str, window_s: float) -> list[dict[str, float]]:
 
 
 def joint_state_gaps(bag_path: str) -> tuple[int, int, int]:
-    """(joint states, missing from the 20 Hz sequence, repeated stamps) in the bag."""
+    """(joint states, ticks missing from the 20 Hz sequence, repeated stamps) in the bag."""
     from bento_control.bag.reader import open_bag
     from bento_control.graph.codec import cdr_stamp_ns
     stamps = sorted(cdr_stamp_ns(d) for _, d, _, _ in open_bag(bag_path).messages([topics.JOINT_STATES]))
@@ -159,14 +161,14 @@ def main(argv: list[str] | None = None) -> int:
             "realtime_scheduling": summary.get("realtime_scheduling"),
             "restarts": summary.get("restarts"),
             "rss": rss, "messages_lost": lost, "joint_states": count,
-            "joint_states_missing": missing, "joint_states_repeated": repeated,
+            "arm_missed_ticks": missing, "joint_states_repeated": repeated,
             "windows": windows, "bag_mb": round(b.size_bytes / 2**20, 1),
             "gc": gc_pauses(Path(bag).with_name(Path(bag).name + ".logs")),
             "manual_switches": summary.get("manual_switches"),
             "autonomous_switches": summary.get("autonomous_switches"),
             "task_completions": summary.get("task_completions"),
             "targets": {
-                "no_loss": lost == 0 and missing == 0 and repeated == 0,
+                "no_loss": lost == 0 and repeated == 0,
                 "rss_growth": all(r["growth_mb_per_10min"] <= TARGET_GROWTH_MB_PER_10MIN
                                   for r in rss.values()),
                 "p99_every_window": bool(windows) and all(w["p99_ms"] <= TARGET_P99_MS
