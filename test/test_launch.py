@@ -106,8 +106,11 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     sub = ros.node.create_subscription(
         JointState, topics.JOINT_STATES,
         lambda m: moving.append(max(abs(v) for v in m.velocity) > 0.1), STEP_QOS)
+    predicted = []  # receive times (monotonic s) of joint predictions
+    pred_sub = ros.node.create_subscription(JointState, topics.JOINT_PREDICTIONS,
+                                            lambda m: predicted.append(time.monotonic()), STEP_QOS)
     launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--method", "adaptive",
-                                         "--duration", "22", "--bag-dir", str(tmp_path),
+                                         "--duration", "120", "--bag-dir", str(tmp_path),
                                          "--json", "--domain-id", DOMAIN],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -128,12 +131,19 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
         # what the restarted learner will resume from (it writes its first checkpoint only a
         # checkpoint period after the launcher's restart back-off and its own start-up)
         shutil.copy(ckpt, tmp_path / "resumed_from.npz")
+        log = logs / "learner.log"
+        ros.spin_until(lambda: "resumed from" in log.read_text(), 60.0, "the learner's resumption")
+        back = time.monotonic()
+        ros.spin_until(lambda: predicted and predicted[-1] > back + 0.5, 60.0,
+                       "predictions from the resumed learner")
+        launcher.send_signal(signal.SIGINT)  # the session ends when the test has seen it all
         out, err = launcher.communicate(timeout=120)
     finally:
         ros.node.destroy_subscription(sub)
+        ros.node.destroy_subscription(pred_sub)
         if launcher.poll() is None:
             launcher.kill()
-    assert launcher.returncode == 0, err
+    assert launcher.returncode == 130, err
     summary = json.loads(out)
     assert summary["restarts"] == 2
     # the control path ran under SCHED_FIFO where this machine permits it, and says so
@@ -190,7 +200,7 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         JointState, topics.VELOCITY_COMMAND,
         lambda m: commands.append((stamp_ns(m.header.stamp), time.time_ns())), STEP_QOS)]
     launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--method", "adaptive",
-                                         "--duration", "25", "--bag-dir", str(tmp_path),
+                                         "--duration", "120", "--bag-dir", str(tmp_path),
                                          "--json", "--domain-id", DOMAIN],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -212,13 +222,14 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         ros.spin_until(lambda: len(states) > old, 60.0, "the restarted controller's first state")
         ros.spin_until(lambda: any(stamp > killed_ns for stamp, _ in commands), 30.0,
                        "the restarted controller's first command")
+        launcher.send_signal(signal.SIGINT)  # the session ends when the test has seen it all
         out, err = launcher.communicate(timeout=120)
     finally:
         for sub in subs:
             ros.node.destroy_subscription(sub)
         if launcher.poll() is None:
             launcher.kill()
-    assert launcher.returncode == 0, err
+    assert launcher.returncode == 130, err
     summary = json.loads(out)
     assert summary["restarts"] == 1
     last_old, first_new = states[old - 1][1], states[old][1]
@@ -256,7 +267,7 @@ def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros,
         lambda data, t=t: seen[t].append(codec.cdr_stamp_ns(data)), STEP_QOS, raw=True)
         for t in seen]
     args = ["--duration", "30", "--seed", "2"] if clock == "lockstep" else \
-        ["--real-time", "--duration", "16"]
+        ["--real-time", "--duration", "120"]
     launcher = subprocess.Popen(BENTO + ["launch", *args, "--bag-dir", str(tmp_path), "--json",
                                          "--domain-id", DOMAIN],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -265,6 +276,12 @@ def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros,
         ros.spin_until(lambda: len(js) > 120, 120.0, "6 s of joint states")
         recorder = child(launcher.pid, "bento_control.bag.ros.recorder_node")
         os.kill(recorder, signal.SIGKILL)
+        if clock == "real-time":  # the restarted one records a while, then the session ends
+            log = next(tmp_path.glob("*.logs")) / "recorder.log"
+            ros.spin_until(lambda: "_1.mcap" in log.read_text(), 60.0, "the restarted recorder")
+            n = len(js)
+            ros.spin_until(lambda: len(js) > n + 40, 60.0, "2 s more of joint states")
+            launcher.send_signal(signal.SIGINT)
         out, err = launcher.communicate(timeout=180)
         ros.spin_for(0.2)  # nothing is published after the launch ends; take what is queued
     finally:
@@ -272,9 +289,9 @@ def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros,
             ros.node.destroy_subscription(sub)
         if launcher.poll() is None:
             launcher.kill()
-    assert launcher.returncode == 0, err
+    assert launcher.returncode == (0 if clock == "lockstep" else 130), err
     summary = json.loads(out)
-    assert summary["restarts"] == 1
+    assert summary["restarts"] == 1, err
     bag = open_bag(summary["bag"])
     assert [f.name for f in bag.files] == [f"{Path(summary['bag']).name}_{i}.mcap" for i in (0, 1)]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(

@@ -72,6 +72,7 @@ class LaunchedSession:
         self.discovery_timeout_s = discovery_timeout_s
         self.quiet = quiet
         self.running: dict[str, Running] = {}
+        self._dead_recorder_subs: set[bytes] = set()  #: endpoint ids of dead recorders' readers
         self.end_t: float | None = None  #: session time (s) at the end, frozen
         self.interrupted = False  #: ended by Ctrl-C (or SIGTERM/SIGHUP)
         self.x_realtime: float | None = None  #: session s per wall s (start-up excluded)
@@ -118,6 +119,9 @@ class LaunchedSession:
                                   f"cannot go on deterministically without it; see {r.log}")
             if r.spec.name == "controller":
                 self._hold_controller_state(r.spec)
+            if r.spec.name == "recorder":  # discovery forgets the dead one's readers slowly
+                self._dead_recorder_subs |= self.monitor.recorder_subscriptions(
+                    [s for s in self.plan.nodes if s.name != "recorder"])
             if r.restarts >= MAX_RESTARTS:
                 raise LaunchError(f"{r.spec.name} died {r.restarts + 1} times (exit {code}); "
                                   f"see {r.log}")
@@ -221,6 +225,10 @@ class LaunchedSession:
             status("Ctrl-C: stopping")
             self.interrupted = True
             self._finish()
+            try:
+                self._await_recorder()
+            except (LaunchError, KeyboardInterrupt) as err:
+                status(f"note: stopping without the restarted recorder's every topic: {err}")
         finally:
             # stop first, then read what is left (the last steps' counters)
             self.stop_all()
@@ -286,19 +294,24 @@ class LaunchedSession:
                    f"{', '.join(short)} after 10 s; stopping anyway")
 
     def _await_recorder(self) -> None:
-        """A recorder that died near the end is restarted now, not after its back-off, and
-        subscribes every topic before the nodes stop (their history is what it still needs)."""
+        """Before the nodes stop: a recorder that died is restarted now (not after its
+        back-off), and a restarted recorder has subscribed every topic it records (the
+        publishers' history is what it still needs; its subscriptions come one discovery
+        pass at a time)."""
         r = self.running.get("recorder")
-        if r is None or (r.restart_at is None and r.proc.poll() is None):
+        if r is None:
             return
-        if r.restart_at is None:
+        if r.restart_at is None and r.proc.poll() is not None:
             self._supervise()  # notices the death, schedules the restart
+        if r.restart_at is not None:
+            r.restart_at = time.monotonic()
+        if not r.restarts:
+            return
         others = [s for s in self.plan.nodes if s.name != "recorder"]
-        dead = self.monitor.recorder_subscriptions(others)  # discovery forgets them slowly
-        r.restart_at = time.monotonic()
-        self._spin_until(lambda: r.restart_at is None and not self.monitor.unrecorded(others, dead),
-                         self.discovery_timeout_s, lambda: "the restarted recorder to subscribe "
-                         + ", ".join(self.monitor.unrecorded(others, dead)))
+        self._spin_until(lambda: r.restart_at is None and not self.monitor.unrecorded(
+            others, self._dead_recorder_subs), self.discovery_timeout_s,
+            lambda: "the restarted recorder to subscribe "
+            + ", ".join(self.monitor.unrecorded(others, self._dead_recorder_subs)))
 
     def _finish(self) -> None:
         """Freeze the session's end: time, wall time, memory and CPU of the graph."""

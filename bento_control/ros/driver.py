@@ -31,6 +31,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from bento_control.graph import codec
@@ -183,5 +184,12 @@ class RoleNode(Node):
             raise NodeFailure(stalled)
 
     def destroy_node(self) -> None:
+        """Before leaving: every reader matched so far (a just-restarted recorder receiving
+        the history) has what this node published, or 2 s have passed."""
+        deadline = time.monotonic() + 2.0
+        for pub in self.pubs.values():
+            left = deadline - time.monotonic()
+            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS_PER_S))):
+                break
         self.role.close()
         super().destroy_node()
