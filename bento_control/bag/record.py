@@ -83,7 +83,7 @@ class Recorder:
         appending = append and Path(path).is_dir()
         if appending:
             files, self.recovered, _ = recover_files(Path(path), compression)
-            self._load_held([f.path for f in files], int(dedupe_window))
+            self._load_held(Path(path), int(dedupe_window))
             data["recorder_restarts"] = str(len(files))
         self.born_ns = time.time_ns()  #: wall ns: a message published before is history
         self.writer = BagWriter(path, compression=compression, custom_data=data,
@@ -98,10 +98,11 @@ class Recorder:
         self.duplicates = 0  #: replayed messages the bag already held (not written again)
         self._stamped: dict[str, bool] = {}
 
-    def _load_held(self, files: list[Path], window: int) -> None:
+    def _load_held(self, bag_dir: Path, window: int) -> None:
+        """The last ``window`` messages of each topic in the bag so far (in write order)."""
         from bento_control.bag.reader import open_bag
         last: dict[str, deque] = {}
-        for topic, data, _, publish_ns in open_bag(files[0].parent).messages(log_time_order=False):
+        for topic, data, _, publish_ns in open_bag(bag_dir).messages(log_time_order=False):
             last.setdefault(topic, deque(maxlen=window)).append((publish_ns, zlib.crc32(data)))
         self._held = {t: set(keys) for t, keys in last.items()}
         self._held_newest = {t: max(k[0] for k in keys) for t, keys in last.items()}
