@@ -7,18 +7,21 @@ log-time order. zstd, lz4 and uncompressed chunks are read.
 """
 from __future__ import annotations
 
+import contextlib
+import io
 import os
+import struct
+import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from bento_control.bag import qos
-from bento_control.bag.errors import BagError
+from bento_control.bag.errors import DAMAGED, BagError, damage
 
 
 @dataclass
@@ -58,26 +61,81 @@ class Bag:
         for path in self.files:
             try:
                 with open(path, "rb") as fh:
-                    for _, channel, message in make_reader(fh).iter_messages(
+                    reader = make_reader(fh, validate_crcs=True)
+                    for _, channel, message in reader.iter_messages(
                             topics=list(wanted) if wanted else None, log_time_order=log_time_order):
                         yield channel.topic, message.data, message.log_time, message.publish_time
-            except (McapError, OSError, ValueError) as err:
-                raise BagError(f"{path}: cannot read messages: {err}") from err
+            except DAMAGED as err:
+                raise BagError(f"{path}: cannot read messages: {damage(err)}"
+                               f"{RECOVER_HINT}") from err
 
 
     def decoded(self, topics: Sequence[str]) -> Iterator[tuple[str, Any, int]]:
         """(topic, decoded message, log_time ns) in log-time order, decoded from the bag's own
         ``ros2msg`` schemas (mcap-ros2-support; no ROS installation needed)."""
-        from mcap_ros2.decoder import DecoderFactory
         for path in self.files:
             try:
                 with open(path, "rb") as fh:
-                    reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+                    reader = make_reader(fh, validate_crcs=True, decoder_factories=[_decoders()])
                     for _, channel, message, msg in reader.iter_decoded_messages(
                             topics=list(topics), log_time_order=True):
                         yield channel.topic, msg, message.log_time
-            except (McapError, OSError, ValueError) as err:
-                raise BagError(f"{path}: cannot decode messages: {err}") from err
+            except DAMAGED as err:
+                raise BagError(f"{path}: cannot decode messages: {damage(err)}"
+                               f"{RECOVER_HINT}") from err
+
+
+#: the end of a damaged file's error: what may save its intact part
+RECOVER_HINT = " (the file is damaged: `bento bag recover` saves the messages before the damage)"
+
+
+def _decoders():
+    """mcap-ros2's decoder factory, failing with a ValueError that names the schema instead
+    of printing to stderr (its schema parser does) or raising whatever a damaged schema
+    text or CDR payload makes the parser raise."""
+    from mcap_ros2.decoder import DecoderFactory
+
+    class Decoders(DecoderFactory):
+        def decoder_for(self, message_encoding, schema):
+            try:
+                with contextlib.redirect_stderr(io.StringIO()):
+                    decode = super().decoder_for(message_encoding, schema)
+            except Exception as err:  # the schema text is the file's data: any failure is damage
+                raise ValueError(f"schema {schema.name!r} does not parse: {damage(err)}") from err
+            if decode is None:
+                return None
+
+            def checked(data: bytes):
+                try:
+                    return decode(data)
+                except Exception as err:  # a damaged CDR payload
+                    raise ValueError(f"a {schema.name} message does not decode: "
+                                     f"{damage(err)}") from err
+            return checked
+    return Decoders()
+
+
+def _check_summary(fh, path: Path) -> None:
+    """:class:`BagError` if the file's summary section (channels, schemas, statistics, chunk
+    indexes) does not match the footer's CRC: the seeking reader trusts it unchecked."""
+    fh.seek(0, io.SEEK_END)
+    size = fh.tell()
+    if size < 8 + FOOTER_SIZE + 8:
+        raise BagError(f"{path}: {size} bytes, too short for an MCAP file{RECOVER_HINT}")
+    fh.seek(size - 8 - FOOTER_SIZE)
+    opcode, _, summary_start, _, crc = struct.unpack("<BQQQI", fh.read(FOOTER_SIZE))
+    if opcode != FOOTER_OPCODE or crc == 0 or summary_start == 0:
+        return  # no footer (the reader says so), or no summary or no CRC to check
+    if not 8 <= summary_start <= size - 8 - FOOTER_SIZE:
+        raise BagError(f"{path}: the footer points outside the file{RECOVER_HINT}")
+    fh.seek(summary_start)
+    data = fh.read(size - 8 - 4 - summary_start)  # up to the footer's summary CRC
+    if zlib.crc32(data) != crc:
+        raise BagError(f"{path}: the summary section is damaged (CRC mismatch){RECOVER_HINT}")
+    fh.seek(0)
+
+
+FOOTER_OPCODE, FOOTER_SIZE = 0x02, 1 + 8 + 8 + 8 + 4
 
 
 def _mcap_files(path: Path) -> list[Path]:
@@ -97,10 +155,31 @@ def _mcap_files(path: Path) -> list[Path]:
 
 
 def _load_yaml(path: Path) -> dict[str, Any]:
+    """metadata.yaml, its ``rosbag2_bagfile_information`` checked by :func:`_checked_info`."""
     try:
-        return yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as err:
-        raise BagError(f"{path}: unreadable metadata: {err}") from err
+        data = yaml.safe_load(path.read_text()) or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"a {type(data).__name__}, not a mapping")
+        key = "rosbag2_bagfile_information"
+        data[key] = _checked_info(data.get(key) or {})
+        return data
+    except (OSError, ValueError, yaml.YAMLError) as err:  # ValueError: also not UTF-8
+        raise BagError(f"{path}: unreadable metadata: {damage(err)}") from err
+
+
+def _checked_info(info: Any) -> dict[str, Any]:
+    """rosbag2 bag information (metadata.yaml's, or the MCAP's ``rosbag2`` record); a
+    ValueError unless the fields read here have their types."""
+    if not isinstance(info, dict):
+        raise ValueError(f"bag information is a {type(info).__name__}, not a mapping")
+    names = info.get("relative_file_paths") or []
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise ValueError(f"relative_file_paths is not a list of names: {names!r:.80}")
+    if not isinstance(info.get("custom_data") or {}, dict):
+        raise ValueError(f"custom_data is not a mapping: {info['custom_data']!r:.80}")
+    if not isinstance(info.get("ros_distro") or "", str):
+        raise ValueError(f"ros_distro is not a name: {info['ros_distro']!r:.80}")
+    return info
 
 
 def open_bag(path: str | os.PathLike) -> Bag:
@@ -115,6 +194,7 @@ def open_bag(path: str | os.PathLike) -> Bag:
         try:
             with open(f, "rb") as fh:
                 reader = make_reader(fh)
+                _check_summary(fh, f)
                 summary = reader.get_summary()
                 if summary is None:
                     raise BagError(f"{f}: no summary (a recorder that was killed?): "
@@ -132,12 +212,13 @@ def open_bag(path: str | os.PathLike) -> Bag:
                     count += stats.message_count
                 for record in reader.iter_metadata():
                     if record.name == "rosbag2":
-                        meta = yaml.safe_load(record.metadata.get("serialized_metadata", "")) or {}
+                        meta = _checked_info(yaml.safe_load(
+                            record.metadata.get("serialized_metadata", "")) or {})
                         custom.update(meta.get("custom_data") or {})
                         distro = meta.get("ros_distro", distro) or distro
-        except (McapError, OSError, ValueError, yaml.YAMLError) as err:
-            raise BagError(f"{f}: not a readable MCAP file ({err}); if its writer was killed, "
-                           f"`bento bag recover {path}` saves what it wrote") from err
+        except DAMAGED as err:
+            raise BagError(f"{f}: not a readable MCAP file ({damage(err)}); if its writer was "
+                           f"killed, `bento bag recover {path}` saves what it wrote") from err
     meta_path = path / "metadata.yaml" if path.is_dir() else None
     if meta_path and meta_path.is_file():
         info = _load_yaml(meta_path).get("rosbag2_bagfile_information", {})

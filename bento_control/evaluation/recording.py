@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from bento_control.bag.errors import BagError
+from bento_control.bag.errors import BagError, damage
 from bento_control.bag.reader import Bag, open_bag
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import topics
@@ -55,12 +55,26 @@ class Recording:
         """The controller's motion thresholds the session ran with (recorded by the
         launcher; else config/controller.yaml's)."""
         text = self.custom.get("move_threshold")
-        return np.array([float(v) for v in text.split(",")]) if text else move_threshold()
+        if not text:
+            return move_threshold()
+        try:
+            values = np.array([float(v) for v in text.split(",")])
+        except ValueError:
+            values = np.zeros(0)
+        if len(values) != len(STATIC_ORDER):
+            raise BagError(f"{self.path}: custom data move_threshold={text!r} is not "
+                           f"{len(STATIC_ORDER)} numbers")
+        return values
 
     @property
     def switch_threshold(self) -> float:
         """The autonomous-switch threshold the session ran with (else 0.3)."""
-        return float(self.custom.get("switch_threshold", THRESHOLD))
+        text = self.custom.get("switch_threshold", THRESHOLD)
+        try:
+            return float(text)
+        except ValueError:
+            raise BagError(f"{self.path}: custom data switch_threshold={text!r} "
+                           "is not a number") from None
 
     def phase_at(self, t: float) -> int | None:
         """The simulated user's task phase at ``t`` (None without task reports)."""
@@ -86,6 +100,36 @@ def _stamp(msg) -> float:
     return _stamp_ns(msg) / NS
 
 
+def _field(kv: dict[str, str], key: str, parse=str):
+    """``parse(kv[key])``; a ValueError that names the key if it is missing or unparsable."""
+    if key not in kv:
+        raise ValueError(f"no {key!r} among {sorted(kv)}")
+    try:
+        return parse(kv[key])
+    except ValueError:
+        raise ValueError(f"{key}={kv[key]!r}") from None
+
+
+def _switch(msg) -> tuple[float, str, str, str, int]:
+    """(t, kind, from, to, stamp ns) of a switch event, its values checked."""
+    kv = key_values(msg)
+    t = _field(kv, "t", float)
+    kind, a, b = _field(kv, "kind"), _field(kv, "from"), _field(kv, "to")
+    if (not math.isfinite(t) or kind not in ("manual", "auto") or a not in STATIC_ORDER
+            or b not in STATIC_ORDER):
+        raise ValueError(f"a switch {kind!r} from {a!r} to {b!r} at t={t}")
+    return t, kind, a, b, _stamp_ns(msg)
+
+
+def _task(msg) -> tuple[float, dict[str, str]]:
+    """(stamp s, key/values) of a task report whose phase, completions and repetitions parse."""
+    kv = key_values(msg)
+    _field(kv, "phase", int)
+    _field(kv, "completions", int)
+    _field(kv, "repetitions", lambda text: [int(r) for r in text.split(",")])
+    return _stamp(msg), kv
+
+
 def load(path: str | Path) -> Recording:
     """Read one session bag; :class:`BagError` if it has no switching topics."""
     bag: Bag = open_bag(path)
@@ -96,30 +140,38 @@ def load(path: str | Path) -> Recording:
     vib_t, vib, t_ns = [], [], []
     wanted = [topics.JOINT_STATES, topics.SWITCHING_EVENT, topics.AUTONOMOUS_SWITCH,
               topics.USER_TASK, topics.LAUNCH_EVENT, topics.VIBRATION]
-    for topic, msg, _ in bag.decoded([w for w in wanted if w in bag.topics]):
-        if topic == topics.JOINT_STATES:
-            if list(msg.name) != list(STATIC_ORDER):
-                raise BagError(f"{bag.path}: joint_states with joints {list(msg.name)}")
-            t_ns.append(_stamp_ns(msg))
-            pos.append(msg.position)
-            vel.append(msg.velocity)
-            eff.append(msg.effort)
-        elif topic == topics.SWITCHING_EVENT:
-            kv = key_values(msg)
-            if msg.status[0].name == "switch":
-                switches.append((float(kv["t"]), kv["kind"], kv["from"], kv["to"], _stamp_ns(msg)))
-            elif msg.status[0].name == "sequence":
-                seqs.append(kv)
-        elif topic == topics.AUTONOMOUS_SWITCH:
-            dt_.append(_stamp(msg))
-            dec.append(msg.axes[0] if len(msg.axes) else math.nan)
-        elif topic == topics.USER_TASK:
-            task.append((_stamp(msg), key_values(msg)))
-        elif topic == topics.LAUNCH_EVENT:
-            launch.append(key_values(msg))
-        elif topic == topics.VIBRATION:
-            vib_t.append(_stamp(msg))
-            vib.append(msg.axes[0] if len(msg.axes) else math.nan)
+    for topic, msg, log_ns in bag.decoded([w for w in wanted if w in bag.topics]):
+        try:
+            if topic == topics.JOINT_STATES:
+                if list(msg.name) != list(STATIC_ORDER):
+                    raise BagError(f"{bag.path}: joint_states with joints {list(msg.name)}")
+                sizes = {len(msg.position), len(msg.velocity), len(msg.effort)}
+                if sizes != {len(STATIC_ORDER)}:
+                    raise ValueError(f"position/velocity/effort of {len(msg.position)}/"
+                                     f"{len(msg.velocity)}/{len(msg.effort)} values")
+                t_ns.append(_stamp_ns(msg))
+                pos.append(msg.position)
+                vel.append(msg.velocity)
+                eff.append(msg.effort)
+            elif topic == topics.SWITCHING_EVENT:
+                name = msg.status[0].name if msg.status else None
+                if name == "switch":
+                    switches.append(_switch(msg))
+                elif name == "sequence":
+                    seqs.append(key_values(msg))
+            elif topic == topics.AUTONOMOUS_SWITCH:
+                dt_.append(_stamp(msg))
+                dec.append(msg.axes[0] if len(msg.axes) else math.nan)
+            elif topic == topics.USER_TASK:
+                task.append(_task(msg))
+            elif topic == topics.LAUNCH_EVENT:
+                launch.append(key_values(msg))
+            elif topic == topics.VIBRATION:
+                vib_t.append(_stamp(msg))
+                vib.append(msg.axes[0] if len(msg.axes) else math.nan)
+        except ValueError as err:  # a message that decodes but makes no sense: a damaged bag
+            raise BagError(f"{bag.path}: the {topic} message logged at {log_ns} ns: "
+                           f"{damage(err)}") from err
     order = np.argsort(t_ns, kind="stable")
     arr = lambda rows: np.asarray(rows, float).reshape(-1, len(STATIC_ORDER))[order]
     switches.sort(key=lambda s: s[4])  # stable: a step's switches keep their order
