@@ -133,7 +133,7 @@ def test_bag_recover_mends_every_killed_file_of_a_split_bag(tmp_path):
         rec.writer._fh.close()  # kill -9
     out = subprocess.run(BENTO + ["bag", "recover", str(bag_dir)], capture_output=True,
                          text=True, timeout=60)
-    assert out.returncode == 0 and "recovered 5 messages" in out.stdout, out.stderr
+    assert out.returncode == 0 and "recovered 10 messages" in out.stdout, out.stderr
     bag = open_bag(bag_dir)
     assert [f.name for f in bag.files] == ["twice_0.mcap", "twice_1.mcap"]
     assert bag.message_count == 10 and bag.custom_data["recovered_from"] == "twice_1.mcap"

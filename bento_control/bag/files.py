@@ -8,16 +8,44 @@ summary: :func:`file_stats`.
 """
 from __future__ import annotations
 
+import io
 import re
+import struct
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from bento_control.bag import qos
-from bento_control.bag.errors import BagError
+from bento_control.bag.errors import DAMAGED, BagError, damage
+
+#: the end of a damaged file's error: what may save its intact part
+RECOVER_HINT = " (the file is damaged: `bento bag recover` saves the messages before the damage)"
+
+
+def check_summary(fh, path: Path) -> None:
+    """:class:`BagError` if the file's summary section (channels, schemas, statistics, chunk
+    indexes) does not match the footer's CRC: the seeking reader trusts it unchecked."""
+    fh.seek(0, io.SEEK_END)
+    size = fh.tell()
+    if size < 8 + FOOTER_SIZE + 8:
+        raise BagError(f"{path}: {size} bytes, too short for an MCAP file{RECOVER_HINT}")
+    fh.seek(size - 8 - FOOTER_SIZE)
+    opcode, _, summary_start, _, crc = struct.unpack("<BQQQI", fh.read(FOOTER_SIZE))
+    if opcode != FOOTER_OPCODE or crc == 0 or summary_start == 0:
+        return  # no footer (the reader says so), or no summary or no CRC to check
+    if not 8 <= summary_start <= size - 8 - FOOTER_SIZE:
+        raise BagError(f"{path}: the footer points outside the file{RECOVER_HINT}")
+    fh.seek(summary_start)
+    data = fh.read(size - 8 - 4 - summary_start)  # up to the footer's summary CRC
+    if zlib.crc32(data) != crc:
+        raise BagError(f"{path}: the summary section is damaged (CRC mismatch){RECOVER_HINT}")
+    fh.seek(0)
+
+
+FOOTER_OPCODE, FOOTER_SIZE = 0x02, 1 + 8 + 8 + 8 + 4
 
 
 def file_name(bag_dir: Path, index: int) -> str:
@@ -52,6 +80,7 @@ def file_stats(path: Path) -> FileStats:
     try:
         with open(path, "rb") as fh:
             reader = make_reader(fh)
+            check_summary(fh, Path(path))
             summary = reader.get_summary()
             if summary is None:
                 raise BagError(f"{path}: no summary (a recorder that was killed?)")
@@ -68,6 +97,6 @@ def file_stats(path: Path) -> FileStats:
             for record in reader.iter_metadata():
                 if record.name == "bento_session":
                     out.custom_data.update(record.metadata)
-    except (McapError, OSError, ValueError, KeyError) as err:
-        raise BagError(f"{path}: not a readable MCAP file: {err}") from err
+    except DAMAGED as err:
+        raise BagError(f"{path}: not a readable MCAP file: {damage(err)}{RECOVER_HINT}") from err
     return out

@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             from bento_control.bag.recover import recover
             bag, saved = recover(args.path, args.compression)
-            print(f"{bag}: recovered {saved} messages (the damaged file is kept as *.damaged)")
+            print(f"{bag}: recovered {saved} messages (a damaged file is kept as *.damaged)")
     except BagError as err:
         print(f"bento bag {args.verb}: {err}", file=sys.stderr)
         return 1
