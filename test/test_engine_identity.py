@@ -19,7 +19,7 @@ BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 DOMAIN = os.environ["ROS_DOMAIN_ID"]
 #: wall-clock or per-engine keys of the summary (everything else must agree)
 MACHINE = ("wall_s", "x_realtime", "graph_rss_mb", "graph_rss_sum_mb", "cpu_s", "bag",
-           "engine")
+           "engine", "shm_segments_removed")
 CASES = [(method, seed) for method in ("autonomous-feedback", "adaptive") for seed in (7, 41)]
 
 

@@ -38,7 +38,8 @@ GRAPH_TOPICS = {topics.JOINT_STATES, topics.VELOCITY_COMMAND, topics.USER_COMMAN
                 topics.SWITCHING_EVENT, topics.JOINT_PREDICTIONS, topics.RANKING,
                 topics.SWITCH_PREDICTION, topics.AUTONOMOUS_SWITCH, topics.HAPTIC,
                 topics.VIBRATION, topics.RECORDER_PROGRESS, "/diagnostics"}
-MACHINE = ("wall_s", "x_realtime", "graph_rss_mb", "graph_rss_sum_mb", "cpu_s", "bag")
+MACHINE = ("wall_s", "x_realtime", "graph_rss_mb", "graph_rss_sum_mb", "cpu_s", "bag",
+           "shm_segments_removed")
 
 
 def bento(*args, timeout=300):

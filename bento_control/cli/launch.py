@@ -51,6 +51,9 @@ def format_summary(s: dict) -> str:
     if s["x_realtime"]:
         lines.append(f"  speed:           {s['x_realtime']:.1f}x real time "
                      f"({s['wall_s']:.1f} s wall, start-up excluded), graph {s['graph_rss_mb']:.0f} MB")
+    if s.get("shm_segments_removed"):
+        lines.append(f"  shm cleaned:     {s['shm_segments_removed']} stale Fast DDS files "
+                     "(/dev/shm) left by killed nodes")
     lines.append(f"  bag:             {s['bag'] or '(not recorded)'}")
     return "\n".join(lines)
 

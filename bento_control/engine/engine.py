@@ -228,6 +228,6 @@ def session_summary(plan: Plan, result: EngineResult) -> dict:
             "realtime_scheduling": None, "interrupted": result.interrupted,
             "graph_rss_mb": round(pss_mb(os.getpid()), 1),
             "graph_rss_sum_mb": round(rss_mb(os.getpid()), 1),
-            "cpu_s": {"engine": round(result.cpu_s, 2)},
+            "cpu_s": {"engine": round(result.cpu_s, 2)}, "shm_segments_removed": 0,
             "bag": str(result.bag) if result.bag else None}
     return out

@@ -22,6 +22,7 @@ from pathlib import Path
 from bento_control.graph import step, topics
 from bento_control.graph.plan import NodeSpec, Plan, summary
 from bento_control.graph.step import NODE_OF
+from bento_control.launch import shm
 from bento_control.launch.monitor import Monitor
 from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
                                         start_node)
@@ -87,6 +88,8 @@ class LaunchedSession:
         self.rss_mb: float | None = None
         self.rss_sum_mb: float | None = None
         self.cpu_s: dict[str, float] = {}  #: CPU s of each node process during the session
+        self.shm_before = shm.snapshot()  #: Fast DDS files in /dev/shm before the session
+        self.shm_removed: list[str] = []  #: the stale ones of the session removed at its end
 
     # -- processes ------------------------------------------------------------------------
     def _start(self, spec: NodeSpec, restarts: int = 0,
@@ -233,6 +236,9 @@ class LaunchedSession:
             # stop first, then read what is left (the last steps' counters)
             self.stop_all()
             self.monitor.close()
+            self.shm_removed = shm.clean(self.shm_before)  # what killed nodes left
+            if self.shm_removed:
+                status(f"removed {len(self.shm_removed)} stale Fast DDS files from /dev/shm")
         return self.result()
 
     def _check_scheduling(self) -> None:
@@ -346,5 +352,6 @@ class LaunchedSession:
                 "graph_rss_mb": None if self.rss_mb is None else round(self.rss_mb, 1),
                 "graph_rss_sum_mb": None if self.rss_sum_mb is None else round(self.rss_sum_mb, 1),
                 "cpu_s": self.cpu_s,
+                "shm_segments_removed": len(self.shm_removed),
                 "bag": str(self.bag) if self.bag else None}
         return out
