@@ -137,7 +137,7 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
         back = time.monotonic()
         ros.spin_until(lambda: predicted and predicted[-1] > back + 0.5, 60.0,
                        "predictions from the resumed learner")
-        launcher.send_signal(signal.SIGINT)  # the session ends when the test has seen it all
+        launcher.send_signal(signal.SIGTERM)  # the session ends when the test has seen it all
         out, err = launcher.communicate(timeout=120)
     finally:
         ros.node.destroy_subscription(sub)
@@ -223,7 +223,7 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         ros.spin_until(lambda: len(states) > old, 60.0, "the restarted controller's first state")
         ros.spin_until(lambda: any(stamp > killed_ns for stamp, _ in commands), 30.0,
                        "the restarted controller's first command")
-        launcher.send_signal(signal.SIGINT)  # the session ends when the test has seen it all
+        launcher.send_signal(signal.SIGTERM)  # the session ends when the test has seen it all
         out, err = launcher.communicate(timeout=120)
     finally:
         for sub in subs:
@@ -282,7 +282,7 @@ def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros,
             ros.spin_until(lambda: "_1.mcap" in log.read_text(), 60.0, "the restarted recorder")
             n = len(js)
             ros.spin_until(lambda: len(js) > n + 40, 60.0, "2 s more of joint states")
-            launcher.send_signal(signal.SIGINT)
+            launcher.send_signal(signal.SIGTERM)
         out, err = launcher.communicate(timeout=180)
         ros.spin_for(0.2)  # nothing is published after the launch ends; take what is queued
     finally:
