@@ -2,7 +2,9 @@
 
 The domain id is claimed with an exclusive lock file (bento_control.launch.domains) and held until
 this process ends, so two pytest processes on one machine never share a domain."""
+import atexit
 import os
+import shutil
 import tempfile
 
 from bento_control.launch import domains
@@ -11,6 +13,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 DOMAIN_CLAIM = domains.claim()  # held for the life of this process
 os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_CLAIM.domain_id)
 os.environ["ROS_LOG_DIR"] = tempfile.mkdtemp(prefix="bento-test-roslog-")
+atexit.register(shutil.rmtree, os.environ["ROS_LOG_DIR"], True)  # no leftovers in /tmp
 
 from hypothesis import settings  # noqa: E402
 

@@ -444,5 +444,6 @@ def test_the_soak_bench_watches_a_real_time_session_and_reports_per_window():
     assert all(0 < w["p50_ms"] <= w["p99_ms"] <= w["max_ms"] for w in out["windows"])
     assert set(out["targets"]) == {"no_loss", "rss_growth", "p99_every_window"}
     assert {"arm_sim", "switching_controller", "input"} <= set(out["gc"])  # each node's pauses
+    assert {"arm_sim", "switching_controller", "input"} <= set(out["step_ms"])  # and steps
     bad = bento("bench", "soak", "--minutes", "0")
     assert bad.returncode == 2 and "must be > 0" in bad.stderr

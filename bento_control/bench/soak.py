@@ -16,8 +16,9 @@ every minute. After it, from the launch summary and the bag alone:
   the arm's receipt of each velocity command minus the header stamp of the user command it
   answers (input -> controller -> arm), every command's value, as the arm reports them on
   /diagnostics (``latency_us``);
-* ``gc``: per node its garbage collections and the longest pause (ms), from the line each
-  node logs at exit (:mod:`bento_control.ros.pauses`);
+* ``gc``: per node its garbage collections and the longest pause (ms), and ``step_ms``:
+  its step durations (p50/p99/max, ms), from the lines each node logs at exit
+  (:mod:`bento_control.ros.pauses`, :meth:`bento_control.ros.driver.RoleNode.step_summary`);
 * ``bag_mb``, ``realtime_scheduling`` (whether the control path got SCHED_FIFO) and
   ``targets``: no loss, growth <= 5 MB per node per 10 min, p99 <= 3 ms in every window.
 """
@@ -122,6 +123,20 @@ def gc_pauses(logs: Path) -> dict[str, dict[str, float]]:
     return out
 
 
+STEP_LINE = re.compile(r"\[([a-z_]+)\]: steps: (\d+) timed, p50 ([\d.]+) ms, p99 ([\d.]+) ms, "
+                       r"max ([\d.]+) ms")
+
+
+def step_times(logs: Path) -> dict[str, dict[str, float]]:
+    """Node -> its step durations (role step + publishing, ms) over its last 10000 steps."""
+    out = {}
+    for log in sorted(logs.glob("*.log")):
+        for m in STEP_LINE.finditer(log.read_text(errors="replace")):
+            out[m.group(1)] = {"steps": int(m.group(2)), "p50_ms": float(m.group(3)),
+                               "p99_ms": float(m.group(4)), "max_ms": float(m.group(5))}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(prog="bento bench soak", description=__doc__.split("\n\n")[0])
     ap.add_argument("--minutes", type=float, default=30.0, help="session length (default 30)")
@@ -164,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
             "arm_missed_ticks": missing, "joint_states_repeated": repeated,
             "windows": windows, "bag_mb": round(b.size_bytes / 2**20, 1),
             "gc": gc_pauses(Path(bag).with_name(Path(bag).name + ".logs")),
+            "step_ms": step_times(Path(bag).with_name(Path(bag).name + ".logs")),
             "manual_switches": summary.get("manual_switches"),
             "autonomous_switches": summary.get("autonomous_switches"),
             "task_completions": summary.get("task_completions"),
@@ -176,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        flat = {k: v for k, v in result.items() if k not in ("rss", "windows", "targets", "gc")}
+        flat = {k: v for k, v in result.items() if k not in ("rss", "windows", "targets", "gc", "step_ms")}
         print_result(flat, False)
         for name, r in rss.items():
             print(f"rss {name}: {r['start_mb']} -> {r['end_mb']} MB, "
@@ -184,6 +200,8 @@ def main(argv: list[str] | None = None) -> int:
         for name, g in result["gc"].items():
             print(f"gc {name}: {g['collections']} collections ({g['gen2']} full), longest "
                   f"pause {g['max_pause_ms']} ms")
+        for name, st in result["step_ms"].items():
+            print(f"step {name}: p50 {st['p50_ms']} ms, p99 {st['p99_ms']} ms, max {st['max_ms']} ms")
         for w in windows:
             print(f"latency from {w['from_min']:g} min: p50 {w['p50_ms']} ms, p99 {w['p99_ms']} ms, "
                   f"max {w['max_ms']} ms ({w['n']} commands)")

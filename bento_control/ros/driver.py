@@ -24,6 +24,7 @@ Node names, topics and QoS are those of the design (docs/topics.md).
 """
 from __future__ import annotations
 
+import collections
 import functools
 import json
 import time
@@ -78,6 +79,7 @@ class RoleNode(Node):
         self.inputs = StepInputs.of(self.spec, self.dt_ns) if self.spec.inputs else None
         self.latest: dict[str, Any] = {}
         self.last_trigger = time.monotonic()
+        self.step_ns: collections.deque[int] = collections.deque(maxlen=10000)
         folder = self.p.get("checkpoint_dir")
         self.checkpoint = (Path(folder) / f"{self.get_name()}{self.CHECKPOINT_SUFFIX}"
                            if folder else None)
@@ -158,8 +160,19 @@ class RoleNode(Node):
 
     # -- steps ----------------------------------------------------------------------------
     def run(self, t_ns: int, values: Mapping[str, Any]) -> None:
-        """One step at ``t_ns``: the role's outputs published, stamped ``t_ns``."""
+        """One step at ``t_ns``: the role's outputs published, stamped ``t_ns``; its duration
+        (the role's step and the publishing, wall ns) kept for the exit log."""
+        start = time.perf_counter_ns()
         self.publish(t_ns, self.role.step(t_ns, values))
+        self.step_ns.append(time.perf_counter_ns() - start)
+
+    def step_summary(self) -> str:
+        """One line: this node's step durations (ms), p50/p99/max over the last 10000 steps."""
+        if not self.step_ns:
+            return "steps: none"
+        d = sorted(self.step_ns)
+        return (f"steps: {len(d)} timed, p50 {d[len(d) // 2] / 1e6:.3f} ms, "
+                f"p99 {d[min(len(d) - 1, int(0.99 * len(d)))] / 1e6:.3f} ms, max {d[-1] / 1e6:.3f} ms")
 
     def run_real_time(self, t_ns: int) -> None:
         values = {t: self.latest.get(t) for t in self.spec.inputs}
@@ -186,6 +199,7 @@ class RoleNode(Node):
     def destroy_node(self) -> None:
         """Before leaving: every reader matched so far (a just-restarted recorder receiving
         the history) has what this node published, or 2 s have passed."""
+        self.get_logger().info(self.step_summary())
         deadline = time.monotonic() + 2.0
         for pub in self.pubs.values():
             left = deadline - time.monotonic()
