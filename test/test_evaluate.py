@@ -44,9 +44,10 @@ def hand_built(path, method="autonomous", switch_offset_ns=0, custom=None):
             w.add_topic(topic, type_name, QOS)
         for k in range(10):
             t = k * DT
-            vel = [1.0 if moving.get(k) == j else 0.0 for j in STATIC_ORDER]
+            vel = [(0.2 if j == "gripper" else 1.0) if moving.get(k) == j else 0.0
+                   for j in STATIC_ORDER]  # within the joints' limits (the gripper's 0.29 m/s)
             w.write(JS, serialize_message(joint_array(t, STATIC_ORDER, [0.0] * 5, vel, [0.0] * 5)), t, t)
-            auto = Joy(axes=[0.1 * k], buttons=[int(k == 7)])
+            auto = Joy(axes=[0.1 * k, 0.3], buttons=[int(k == 7), 0])  # as the predictor
             auto.header.stamp.sec, auto.header.stamp.nanosec = divmod(t, 1_000_000_000)
             w.write(AUTO, serialize_message(auto), t, t)
             w.write(topics.SWITCHING_STATE, serialize_message(diagnostic_array(

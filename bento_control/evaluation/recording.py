@@ -2,11 +2,13 @@
 their own schemas).
 
 :func:`load` reads what a session bag holds (:class:`Recording`): joint states, the
-controller's switching state, the learners' predictions, the simulated user's task.
+controller's switching state, the learners' predictions, the simulated user's task; what
+no node would have used (bad input recorded beside the session's own, e.g. from a foreign
+publisher) is left out and counted (:func:`usable`).
 """
 from __future__ import annotations
 
-import math
+import collections
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,7 +18,8 @@ import yaml
 from bento_control.bag.errors import BagError
 from bento_control.bag.reader import Bag, open_bag
 from bento_control.core.switching import STATIC_ORDER
-from bento_control.graph import topics
+from bento_control.graph import codec, topics, validate
+from bento_control.graph.codec import InputError
 from bento_control.paths import config_file
 
 NS = 1e9
@@ -45,6 +48,8 @@ class Recording:
     switch_ns: list[int] = field(default_factory=list)  #: header stamp (ns) of each switch event
     vibration_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: vibration stamps
     vibration: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: axes[0], 0..1
+    #: (topic, kind) -> recorded messages left out: no node would have used them
+    skipped: collections.Counter = field(default_factory=collections.Counter)
 
     @property
     def method(self) -> str:
@@ -78,16 +83,37 @@ def key_values(msg) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}
 
 
-def _stamp_ns(msg) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+#: topics whose messages may share a stamp (a step's switch and sequence events)
+SHARED_STAMPS = (topics.SWITCHING_EVENT,)
 
 
-def _stamp(msg) -> float:
-    return _stamp_ns(msg) / NS
+def usable(bag: Bag, wanted: list[str], skipped: collections.Counter):
+    """(topic, stamp ns, value) of each message of ``wanted``, in the order it was recorded,
+    that a node would have used: it decodes with the graph's codec, keeps the topic's rules
+    (:mod:`bento_control.graph.validate`), is stamped after the topic's previous one kept
+    and, in a real-time bag, at most ``AHEAD_NS`` after it was recorded. The others are
+    counted in ``skipped`` by (topic, kind)."""
+    realtime = bag.custom_data.get("clock") == "system_time"
+    last: dict[str, int] = {}
+    for topic, data, log_ns, _ in bag.messages(wanted, log_time_order=False):
+        try:
+            t, value = codec.decode(topic, data)
+            validate.value(topic, value)
+            if realtime and t > log_ns + validate.AHEAD_NS:
+                raise InputError(codec.FUTURE_STAMP, "stamped after it was recorded")
+            prev = last.get(topic)
+            if prev is not None and (t < prev or (t == prev and topic not in SHARED_STAMPS)):
+                raise InputError(codec.OUT_OF_ORDER, "not after the topic's previous stamp")
+        except ValueError as err:
+            skipped[(topic, getattr(err, "kind", codec.MALFORMED))] += 1
+            continue
+        last[topic] = t
+        yield topic, t, value
 
 
 def load(path: str | Path) -> Recording:
-    """Read one session bag; :class:`BagError` if it has no switching topics."""
+    """Read one session bag; :class:`BagError` if it has no switching topics. Messages no
+    node would have used (:func:`usable`) are left out and counted in ``skipped``."""
     bag: Bag = open_bag(path)
     missing = [t for t in NEEDED if t not in bag.topics or not bag.topics[t].count]
     if missing:
@@ -96,30 +122,32 @@ def load(path: str | Path) -> Recording:
     vib_t, vib, t_ns = [], [], []
     wanted = [topics.JOINT_STATES, topics.SWITCHING_EVENT, topics.AUTONOMOUS_SWITCH,
               topics.USER_TASK, topics.LAUNCH_EVENT, topics.VIBRATION]
-    for topic, msg, _ in bag.decoded([w for w in wanted if w in bag.topics]):
+    skipped: collections.Counter[tuple[str, str]] = collections.Counter()
+    for topic, stamp, v in usable(bag, [w for w in wanted if w in bag.topics], skipped):
         if topic == topics.JOINT_STATES:
-            if list(msg.name) != list(STATIC_ORDER):
-                raise BagError(f"{bag.path}: joint_states with joints {list(msg.name)}")
-            t_ns.append(_stamp_ns(msg))
-            pos.append(msg.position)
-            vel.append(msg.velocity)
-            eff.append(msg.effort)
+            t_ns.append(stamp)
+            pos.append(v.position)
+            vel.append(v.velocity)
+            eff.append(v.effort)
         elif topic == topics.SWITCHING_EVENT:
-            kv = key_values(msg)
-            if msg.status[0].name == "switch":
-                switches.append((float(kv["t"]), kv["kind"], kv["from"], kv["to"], _stamp_ns(msg)))
-            elif msg.status[0].name == "sequence":
-                seqs.append(kv)
+            if v.name == "switch":
+                switches.append((float(v.get("t")), v.get("kind"), v.get("from"), v.get("to"),
+                                 stamp))
+            elif v.name == "sequence":
+                seqs.append(dict(v.values))
         elif topic == topics.AUTONOMOUS_SWITCH:
-            dt_.append(_stamp(msg))
-            dec.append(msg.axes[0] if len(msg.axes) else math.nan)
+            dt_.append(stamp / NS)
+            dec.append(v.axes[0])
         elif topic == topics.USER_TASK:
-            task.append((_stamp(msg), key_values(msg)))
+            task.append((stamp / NS, dict(v.values)))
         elif topic == topics.LAUNCH_EVENT:
-            launch.append(key_values(msg))
+            launch.append(dict(v.values))
         elif topic == topics.VIBRATION:
-            vib_t.append(_stamp(msg))
-            vib.append(msg.axes[0] if len(msg.axes) else math.nan)
+            vib_t.append(stamp / NS)
+            vib.append(v.axes[0])
+    if not t_ns:
+        raise BagError(f"{bag.path}: not a switching session (no usable joint_states; "
+                       f"skipped {dict(skipped)})")
     order = np.argsort(t_ns, kind="stable")
     arr = lambda rows: np.asarray(rows, float).reshape(-1, len(STATIC_ORDER))[order]
     switches.sort(key=lambda s: s[4])  # stable: a step's switches keep their order
@@ -128,7 +156,7 @@ def load(path: str | Path) -> Recording:
                      [s[:4] for s in switches], seqs, np.asarray(dt_), np.asarray(dec),
                      sorted(task, key=lambda x: x[0]), launch,
                      stamps, [s[4] for s in switches],
-                     np.asarray(vib_t), np.asarray(vib))
+                     np.asarray(vib_t), np.asarray(vib), skipped)
 
 
 def move_threshold() -> np.ndarray:

@@ -48,8 +48,30 @@ UNSTAMPED = {topics.HAPTIC, JOY_FEEDBACK_TOPIC}
 _HEADER = b"\x00\x01\x00\x00"  # CDR, little endian
 
 
-class CodecError(ValueError):
+#: Why an input is bad (:attr:`InputError.kind`): short, machine-readable, one per rule
+#: (docs/topics.md, "Bad input"). The value's kinds (:mod:`bento_control.graph.validate`):
+UNDECODABLE, EMPTY, WRONG_LENGTH = "undecodable", "empty", "wrong length"
+UNKNOWN_JOINT, REPEATED_JOINT, JOINT_ORDER = "unknown joint", "repeated joint", "joint order"
+NON_FINITE, OUT_OF_RANGE, MALFORMED = "non-finite", "out of range", "malformed"
+#: ... and the stamp's, in real time (a node's clock, its maximum input age)
+FUTURE_STAMP, OLD_STAMP, OUT_OF_ORDER = "future stamp", "old stamp", "out of order"
+KINDS = (UNDECODABLE, EMPTY, WRONG_LENGTH, UNKNOWN_JOINT, REPEATED_JOINT, JOINT_ORDER,
+         NON_FINITE, OUT_OF_RANGE, MALFORMED, FUTURE_STAMP, OLD_STAMP, OUT_OF_ORDER)
+
+
+class InputError(ValueError):
+    """An input its consumer must not use; :attr:`kind` (one of :data:`KINDS`) says why."""
+
+    def __init__(self, kind: str, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
+
+
+class CodecError(InputError):
     """Bytes that are not the topic's message (or a value that does not fit it)."""
+
+    def __init__(self, message: str, kind: str = UNDECODABLE) -> None:
+        super().__init__(kind, message)
 
 
 def message_class(type_name: str):

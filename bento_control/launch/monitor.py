@@ -4,8 +4,11 @@ session.
 It announces the plan (the nodes' names and the topics they publish) once on
 /bento/launch/plan, transient local, so that ``bento node list`` and ``bento topic list``
 can wait until all of it is discovered. It keeps the controller's switching state, the
-simulated user's task and the last predictions as raw bytes (the stamp read from them) and
-deserialises them only when read, so that watching a session costs the graph little CPU.
+simulated user's task and the last predictions as raw bytes and deserialises them with
+rclpy only when read, so that watching a session costs the graph little CPU; what it keeps
+must decode with the graph's codec and keep its rules (:mod:`bento_control.graph.validate`,
+a stamp at most ``AHEAD_NS`` ahead of the clock), so bad input on a session's topics cannot
+end the launcher or stand in for the session's last state.
 """
 from __future__ import annotations
 
@@ -19,7 +22,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, wanted
-from bento_control.graph import codec, topics
+from bento_control.graph import codec, topics, validate
 from bento_control.graph.announce import LAUNCHER_NODE, LaunchPlan, plan_contents
 from bento_control.graph.plan import NodeSpec, Plan
 from bento_control.ros.common import (PLAN_QOS, STEP_QOS, SubscriptionPump, cdr_stamp_ns,
@@ -68,7 +71,8 @@ class Monitor:
         latest: dict[str, int] = {}
 
         def seen(topic: str, data: bytes) -> None:
-            latest[topic] = max(latest.get(topic, -1), cdr_stamp_ns(data))
+            if (t := self._usable(topic, data)) is not None:
+                latest[topic] = max(latest.get(topic, -1), t)
         wanted = list(topics_)
         subs = [self.node.create_subscription(codec.message_class(codec.TYPES[t]), t, functools.partial(seen, t),
                                               STEP_QOS, raw=True) for t in wanted]
@@ -95,8 +99,20 @@ class Monitor:
         self.event_pub.publish(diagnostic_array(time.time_ns(), "launch", dict(values), level=1))
 
     # -- what the session's nodes publish -------------------------------------------------
+    @staticmethod
+    def _usable(topic: str, data: bytes) -> int | None:
+        """The stamp of a message the graph's rules let a reader use now, else None (bad
+        input on a session's topic must not end or mislead the launcher)."""
+        try:
+            t, value = codec.decode(topic, data)
+            validate.value(topic, value)
+        except ValueError:
+            return None
+        return t if t <= time.time_ns() + validate.AHEAD_NS else None
+
     def _on_state(self, data: bytes) -> None:
-        t = cdr_stamp_ns(data)
+        if (t := self._usable(topics.SWITCHING_STATE, data)) is None:
+            return
         if self.first_state is None:
             self.first_state = (time.monotonic(), t)
         if t >= self.state_ns:
@@ -104,11 +120,14 @@ class Monitor:
 
     def _on_prediction(self, topic: str, data: bytes) -> None:
         old = self._raw_predictions.get(topic)
-        if old is None or cdr_stamp_ns(data) >= cdr_stamp_ns(old):
+        if (t := self._usable(topic, data)) is None:
+            return
+        if old is None or t >= cdr_stamp_ns(old):
             self._raw_predictions[topic] = data
 
     def _on_task(self, data: bytes) -> None:
-        self.task = key_values(deserialize_message(data, DiagnosticArray))
+        if self._usable(topics.USER_TASK, data) is not None:
+            self.task = key_values(deserialize_message(data, DiagnosticArray))
 
     @property
     def state(self) -> dict[str, str]:

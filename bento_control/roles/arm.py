@@ -54,6 +54,7 @@ class ArmRole(Role):
         self.started = False
 
     def check(self, topic: str, value) -> None:
+        super().check(topic, value)  # the graph's rules: joints, lengths, finite, in range
         parse_command(value)
 
     def step(self, t_ns: int, inputs: Mapping[str, object]) -> Outputs:

@@ -14,6 +14,7 @@ import logging
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+from bento_control.graph import validate
 from bento_control.graph.step import RoleStep
 
 NS_PER_S = 1_000_000_000
@@ -46,8 +47,12 @@ class Role:
         """One step at ``t_ns``: the inputs of the step spec -> (topic, value) outputs."""
         raise NotImplementedError
 
-    def check(self, topic: str, value: Any) -> None:
-        """ValueError if ``value`` on ``topic`` must not be used at all (the driver drops it)."""
+    def check(self, topic: str, value: Any) -> str | None:
+        """:class:`~bento_control.graph.codec.InputError` (a ValueError with a ``kind``) if
+        ``value`` on ``topic`` must not be used at all (the driver drops it and counts it);
+        else None, or the kind of a defect the role answers itself (the driver counts it and
+        passes the value on). Default: the graph's rules (:func:`bento_control.graph.validate.value`)."""
+        return validate.value(topic, value)
 
     def wants_step(self, topic: str, value: Any) -> bool:
         """Real time: whether this arrival of a trigger input runs a step."""

@@ -16,7 +16,9 @@ Topics:
     /diagnostics                 out  diagnostic_msgs/DiagnosticArray, once a second (real
                                       time: ``latency_p50_ms``/``latency_p99_ms`` of the last
                                       2000 commands, receipt minus header stamp, from 1 s
-                                      after the first command: not the history at matching)
+                                      after the first command: not the history at matching;
+                                      ``bad_inputs``: kind=count of the commands dropped,
+                                      docs/topics.md "Bad input")
 
 Parameters (``config/sim.yaml``): ``lockstep`` (false: real time on a wall-clock timer;
 true: simulated time), ``dt`` (s), ``substeps``, ``seed``, ``watchdog_timeout`` (s, real
@@ -89,14 +91,15 @@ class ArmSimNode(RoleNode):
 
     # -- messages ---------------------------------------------------------------------------
     def reject(self, topic: str, err: Exception) -> None:
-        self.stats["rejected_commands"] += 1
-        self.get_logger().warning(f"rejected velocity command: {err}")
+        stale = getattr(err, "kind", None) == codec.OLD_STAMP  # e.g. a publisher's history
+        self.stats["stale_commands" if stale else "rejected_commands"] += 1
+        super().reject(topic, err)
+
+    def input_name(self, topic: str) -> str:
+        return f"velocity command ({topic})"
 
     def on_input(self, topic: str, stamp: int, value) -> None:
         if not self.lockstep:
-            if self.too_old(stamp):
-                self.stats["stale_commands"] += 1  # e.g. a publisher's history: never act on it
-                return
             self.latest[topic], self.last_command = value, time.monotonic()
             self.first_command = self.first_command or self.last_command
             if self.last_command - self.first_command > 1.0:  # not the history at matching
@@ -104,13 +107,13 @@ class ArmSimNode(RoleNode):
             return
         expected = self.inputs.next_ns - self.dt_ns if self.started else None
         if expected is None or stamp < expected:
-            self.stats["stale_commands"] += 1
+            self.reject(topic, codec.InputError(codec.OLD_STAMP, f"stamped {stamp} ns, before "
+                                                "the step the arm waits for"))
             return
         if stamp > expected:
-            self.stats["rejected_commands"] += 1
-            self.get_logger().warning(f"rejected velocity command stamped {stamp} ns: "
-                                      f"step {expected // self.dt_ns} (t = {expected} ns) has "
-                                      f"not run yet")
+            self.reject(topic, codec.InputError(
+                codec.FUTURE_STAMP, f"stamped {stamp} ns: step {expected // self.dt_ns} "
+                f"(t = {expected} ns) has not run yet"))
             return
         super().on_input(topic, stamp, value)
 
@@ -196,6 +199,7 @@ class ArmSimNode(RoleNode):
                   "sim_time_s": f"{self.t_ns / NS_PER_S:.3f}" if self.lockstep else f"{sim.t:.3f}",
                   "nonfinite_commands": str(sim.nonfinite_commands)}
         values |= {k: str(v) for k, v in self.stats.items()}
+        values["bad_inputs"] = ",".join(f"{k}={n}" for (_, k), n in sorted(self.bad_inputs.items()))
         if self.latency_ns:
             lat = sorted(self.latency_ns)
             values |= {"latency_p50_ms": f"{lat[len(lat) // 2] / 1e6:.3f}",

@@ -9,16 +9,28 @@ codec's bytes, stamped t_k. The mode is the driver's, not the role's:
   :class:`~bento_control.graph.lockstep.StepInputs`; step k runs when those of t_k and
   t_{k-1} are in; a step that waits longer than ``lockstep_timeout`` s ends the node loudly.
 * **real time**: the newest value of every input is kept (an event input, such as the
-  switching state's switches, accumulates until a step consumes it); an input stamped
-  before the node started or older than the node's maximum age is dropped; the arrival of a
+  switching state's switches, accumulates until a step consumes it); an input whose stamp
+  is ahead of the node's clock by more than the node's maximum age, before the node
+  started, not after the last one used of its topic, or older than the maximum age is
+  dropped (:func:`bento_control.graph.validate.stamp`); the arrival of a
   trigger input runs a step stamped like it, or, for a role without one, a timer every
   ``dt``; while the trigger input has not come for the maximum age the role's
   :meth:`~bento_control.roles.base.Role.stale` outputs are published every ``dt``.
+
+Bad input (both modes): a message that does not decode, breaks the graph's rules for its
+topic (:mod:`bento_control.graph.validate`, through ``role.check``) or, in real time, has a
+stamp it cannot use is dropped and counted by (topic, kind) (:attr:`RoleNode.bad_inputs`);
+the first of each (topic, kind) is logged as a warning, the rest only counted, and the
+counts are logged at shutdown (``bad inputs at shutdown: <topic> [<kind>]=<n>, ...``, beside
+``published at shutdown: <topic>=<n>, ...``). A defect the role answers itself (a non-finite
+stick: the controller stops) is counted the same way and the value passed on. The kinds and
+the rules: docs/topics.md, "Bad input".
 
 Node names, topics and QoS are those of the design (docs/topics.md).
 """
 from __future__ import annotations
 
+import collections
 import functools
 import time
 from collections.abc import Mapping
@@ -26,7 +38,7 @@ from typing import Any, ClassVar
 
 from rclpy.node import Node
 
-from bento_control.graph import codec
+from bento_control.graph import codec, validate
 from bento_control.graph.lockstep import StepInputs
 from bento_control.graph.step import NODE_OF
 from bento_control.graph.values import merge_events
@@ -57,6 +69,10 @@ class RoleNode(Node):
         self.role.log = self.get_logger()
         self.spec = self.role.step_spec
         self.counters = {"rejected_inputs": 0, "old_inputs": 0}
+        #: (topic, kind) -> how many inputs were dropped (or, tolerated, used) for it
+        self.bad_inputs: collections.Counter[tuple[str, str]] = collections.Counter()
+        self.newest: dict[str, int] = {}  #: real time: the last stamp used, by topic
+        self.published: collections.Counter[str] = collections.Counter()
         self.pubs = {t: self.create_publisher(codec.message_class(codec.TYPES[t]), t,
                                               self.qos_of(t))
                      for t in self.spec.every_output()}
@@ -87,25 +103,52 @@ class RoleNode(Node):
     def _on_bytes(self, topic: str, data: bytes) -> None:
         try:
             stamp, value = codec.decode(topic, data)
-            self.role.check(topic, value)
-        except ValueError as err:  # CodecError, or a value the role cannot use
-            self.reject(topic, err)
+            tolerated = self.role.check(topic, value)
+            if not self.lockstep:
+                self.admit(topic, stamp)
+        except ValueError as err:  # InputError (CodecError, a broken rule, a stamp), or a
+            self.reject(topic, err)  # value the role cannot use
             return
+        if tolerated:
+            self.count_bad(topic, tolerated, "used", "passed on: the role answers it itself")
         self.on_input(topic, stamp, value)
 
+    def admit(self, topic: str, stamp: int) -> None:
+        """Real time: InputError unless ``stamp`` is one this node may use now (the newest
+        used of the topic from then on)."""
+        validate.stamp(stamp, time.time_ns(), self.born_ns, self.newest.get(topic),
+                       self.max_age_ns)
+        self.newest[topic] = stamp
+
     def reject(self, topic: str, err: Exception) -> None:
-        """An input that cannot be used at all: counted, logged, dropped."""
+        """An input that cannot be used at all: counted by (topic, kind), dropped."""
+        kind = getattr(err, "kind", codec.MALFORMED)
         self.counters["rejected_inputs"] += 1
-        self.get_logger().warning(f"rejected {topic}: {err}")
+        self.counters["old_inputs"] += kind == codec.OLD_STAMP
+        self.count_bad(topic, kind, "rejected", str(err))
+
+    def count_bad(self, topic: str, kind: str, what: str, detail: str) -> None:
+        """Count a bad input of ``kind`` on ``topic``; a warning the first time only."""
+        self.bad_inputs[(topic, kind)] += 1
+        if self.bad_inputs[(topic, kind)] == 1:
+            self.get_logger().warning(
+                f"{what} {self.input_name(topic)} [{kind}]: {detail} (the first; more "
+                f"[{kind}] on {topic} are only counted)")
+
+    def input_name(self, topic: str) -> str:
+        """How the bad-input warning names an input topic."""
+        return topic
+
+    def bad_input_summary(self) -> str:
+        """``<topic> [<kind>]=<n>, ...`` (``none``): what :attr:`bad_inputs` counted."""
+        return ", ".join(f"{t} [{k}]={n}" for (t, k), n in sorted(self.bad_inputs.items())) \
+            or "none"
 
     def on_input(self, topic: str, stamp: int, value: Any) -> None:
-        """One decoded input (stamp ns): into the step inputs, or the newest values."""
+        """One decoded, checked input (stamp ns): into the step inputs, or the newest values."""
         if self.lockstep:
             for t_ns, values in self.inputs.feed(topic, stamp, value):
                 self.run(t_ns, values)
-            return
-        if self.too_old(stamp):
-            self.counters["old_inputs"] += 1  # e.g. a publisher's history: never act on it
             return
         events = self.spec.events
         self.latest[topic] = merge_events(self.latest.get(topic), value) \
@@ -113,10 +156,6 @@ class RoleNode(Node):
         if topic in self.spec.trigger and self.role.wants_step(topic, value):
             self.last_trigger = time.monotonic()
             self.run_real_time(stamp)
-
-    def too_old(self, stamp: int) -> bool:
-        """Real time: an input stamped before this node started or older than its maximum age."""
-        return stamp < self.born_ns or time.time_ns() - stamp > self.max_age_ns
 
     # -- steps ----------------------------------------------------------------------------
     def run(self, t_ns: int, values: Mapping[str, Any]) -> None:
@@ -132,6 +171,7 @@ class RoleNode(Node):
     def publish(self, t_ns: int, outputs) -> None:
         for topic, value in outputs:
             self.pubs[topic].publish(codec.encode(topic, t_ns, value))
+            self.published[topic] += 1
 
     def real_time_tick(self) -> None:
         """Every dt in real time: the step of a timer role; the stale outputs of the others."""
@@ -146,5 +186,9 @@ class RoleNode(Node):
             raise NodeFailure(stalled)
 
     def destroy_node(self) -> None:
+        log = self.get_logger()
+        log.info(f"bad inputs at shutdown: {self.bad_input_summary()}")
+        log.info("published at shutdown: " + (", ".join(
+            f"{t}={n}" for t, n in sorted(self.published.items())) or "none"))
         self.role.close()
         super().destroy_node()
