@@ -7,6 +7,8 @@ arm never drives a joint faster than its limit or on past a position limit, what
 sent; the stamp rules; evaluation leaves bad recorded messages out, counted."""
 import collections
 import math
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -219,3 +221,6 @@ def test_evaluation_leaves_bad_recorded_messages_out_and_counts_them(tmp_path):
     assert not c.skipped
     assert {**metrics.metrics(s), "bag": ""} == {**metrics.metrics(c), "bag": ""}
     assert (s.t == c.t).all() and (s.position == c.position).all()
+    r = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "evaluate", "--json",
+                        str(tmp_path / "mixed")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "left out 4 messages no node would have used" in r.stderr, r.stderr

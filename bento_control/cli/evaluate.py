@@ -91,6 +91,10 @@ def _evaluate(path: str, params: dict | None, plots_dir: str | None) -> dict:
     """One bag's row (and figures)."""
     from bento_control.evaluation import metrics, recording, relearn
     s = recording.load(path)
+    if s.skipped:  # bad input recorded beside the session's own (docs/evaluation.md)
+        print(f"bento evaluate: {Path(s.path).name}: left out {sum(s.skipped.values())} messages "
+              f"no node would have used: " + ", ".join(
+                  f"{t} [{k}]={n}" for (t, k), n in sorted(s.skipped.items())), file=sys.stderr)
     row = metrics.metrics(s)
     if params is not None:
         row["relearn"] = relearn.relearn(s, params)
