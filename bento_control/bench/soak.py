@@ -19,6 +19,7 @@ every minute. After it, from the launch summary and the bag alone:
 * ``gc``: per node its garbage collections and the longest pause (ms), and ``step_ms``:
   its step durations (p50/p99/max, ms), from the lines each node logs at exit
   (:mod:`bento_control.ros.pauses`, :meth:`bento_control.ros.driver.RoleNode.step_summary`);
+* the RSS samples also go to ``<bag dir>/soak-rss.csv`` as they are taken;
 * ``bag_mb``, ``realtime_scheduling`` (whether the control path got SCHED_FIFO) and
   ``targets``: no loss, growth <= 5 MB per node per 10 min, p99 <= 3 ms in every window.
 """
@@ -147,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    from bento_control.bag.reader import open_bag  # noqa: F401  (loaded now, not in 30 min)
+    from bento_control.evaluation import recording  # noqa: F401
     if not args.minutes > 0 or not args.window > 0 or not args.sample > 0:
         ap.error("--minutes, --window and --sample must be > 0")
     with tempfile.TemporaryDirectory(prefix="bento-soak-") as tmp:
@@ -155,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
                "--method", args.method, "--duration", f"{args.minutes * 60:g}", "--label", "soak",
                "--bag-dir", str(bag_dir), "--json"]
         cmd += [] if args.domain_id is None else ["--domain-id", str(args.domain_id)]
-        out = _watch(cmd, args)
+        out = _watch(cmd, args, bag_dir / "soak-rss.csv")
         if out is None:
             return 1
         summary, samples = out
@@ -210,9 +213,12 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _watch(cmd: list[str], args) -> tuple[dict, dict[str, list[tuple[float, float]]]] | None:
-    """Run the launch, sampling RSS per node; (summary, node -> [(s, MB)])."""
+def _watch(cmd: list[str], args, csv: Path) -> tuple[dict, dict[str, list[tuple[float, float]]]] | None:
+    """Run the launch, sampling RSS per node (also appended to ``csv`` as it goes, so a
+    failed analysis loses no sample); (summary, node -> [(s, MB)])."""
     samples: dict[str, list[tuple[float, float]]] = {}
+    out_csv = open(csv, "a", buffering=1)
+    out_csv.write("t_s,node,rss_mb\n")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0, next_sample, next_report = time.monotonic(), 0.0, 60.0
     try:
@@ -223,6 +229,7 @@ def _watch(cmd: list[str], args) -> tuple[dict, dict[str, list[tuple[float, floa
                     mb = rss_mb(pid)
                     if mb:
                         samples.setdefault(name, []).append((now, mb))
+                        out_csv.write(f"{now:.1f},{name},{mb:.2f}\n")
                 next_sample = now + args.sample
             if now >= next_report:
                 left = max(0.0, args.minutes - now / 60)
@@ -235,6 +242,8 @@ def _watch(cmd: list[str], args) -> tuple[dict, dict[str, list[tuple[float, floa
     except KeyboardInterrupt:
         proc.send_signal(2)
         out, err = proc.communicate()
+    finally:
+        out_csv.close()
     if proc.returncode not in (0, 130) or not out.strip():
         last = err.strip().splitlines()[-1] if err.strip() else f"exit {proc.returncode}"
         print(f"bento bench soak: the session failed: {last}", file=sys.stderr)
