@@ -35,9 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
+# imported up front, not after a 30 min session (the code may have changed meanwhile)
+from bento_control.bag.reader import open_bag
 from bento_control.cli.args import OneLineParser, print_result
+from bento_control.evaluation import recording
 from bento_control.graph import topics
-from bento_control.graph.codec import DIAGNOSTICS_TOPIC
+from bento_control.graph.codec import DIAGNOSTICS_TOPIC, cdr_stamp_ns
 from bento_control.launch.procs import rss_mb
 
 #: node name -> the module its process runs
@@ -78,7 +81,6 @@ def growth_per_10min(samples: list[tuple[float, float]], skip_s: float) -> tuple
 
 def latency_windows(bag_path: str, window_s: float) -> list[dict[str, float]]:
     """Per window of ``window_s`` s from the first report: n, p50, p99, max (ms)."""
-    from bento_control.evaluation import recording
     values: list[tuple[int, float]] = []
     for _, msg, _ in recording.open_bag(bag_path).decoded([DIAGNOSTICS_TOPIC]):
         for status in msg.status:
@@ -100,8 +102,6 @@ def latency_windows(bag_path: str, window_s: float) -> list[dict[str, float]]:
 
 def joint_state_gaps(bag_path: str) -> tuple[int, int, int]:
     """(joint states, ticks missing from the 20 Hz sequence, repeated stamps) in the bag."""
-    from bento_control.bag.reader import open_bag
-    from bento_control.graph.codec import cdr_stamp_ns
     stamps = sorted(cdr_stamp_ns(d) for _, d, _, _ in open_bag(bag_path).messages([topics.JOINT_STATES]))
     diffs = np.diff(stamps) if len(stamps) > 1 else np.array([])
     missing = int(sum(round(d / DT_NS) - 1 for d in diffs if d > 1.5 * DT_NS))
@@ -148,8 +148,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    from bento_control.bag.reader import open_bag  # noqa: F401  (loaded now, not in 30 min)
-    from bento_control.evaluation import recording  # noqa: F401
     if not args.minutes > 0 or not args.window > 0 or not args.sample > 0:
         ap.error("--minutes, --window and --sample must be > 0")
     with tempfile.TemporaryDirectory(prefix="bento-soak-") as tmp:
@@ -165,7 +163,6 @@ def main(argv: list[str] | None = None) -> int:
         bag = summary["bag"]
         count, missing, repeated = joint_state_gaps(bag)
         windows = latency_windows(bag, args.window * 60)
-        from bento_control.bag.reader import open_bag
         b = open_bag(bag)
         lost = int(b.custom_data.get("messages_lost", "0"))
         skip = min(60.0, args.minutes * 60 / 4)
