@@ -279,7 +279,10 @@ def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros,
         os.kill(recorder, signal.SIGKILL)
         if clock == "real-time":  # the restarted one records a while, then the session ends
             log = next(tmp_path.glob("*.logs")) / "recorder.log"
-            ros.spin_until(lambda: "_1.mcap" in log.read_text(), 60.0, "the restarted recorder")
+            wanted = [*seen, topics.SWITCHING_EVENT]  # each subscribed by both recorders
+            ros.spin_until(lambda: all(log.read_text().count(f"recording {t} [") == 2
+                                       for t in wanted), 60.0,
+                           "the restarted recorder's subscriptions")
             n = len(js)
             ros.spin_until(lambda: len(js) > n + 40, 60.0, "2 s more of joint states")
             end_ns = time.time_ns()  # what is published while the nodes stop: not asserted
