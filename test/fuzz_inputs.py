@@ -99,8 +99,8 @@ def axes(draw, good: Axes) -> Axes:
             a[draw(st.integers(0, len(a) - 1))] = draw(FLOAT32)
         elif edit == "button" and b:
             b[draw(st.integers(0, len(b) - 1))] = draw(INT32)
-        elif edit == "drop":
-            (a if draw(st.booleans()) or not b else b).pop() if (a or b) else None
+        elif edit == "drop" and (a or b):
+            (a if a and (draw(st.booleans()) or not b) else b).pop()
         elif edit == "extend":
             a.append(draw(FLOAT32)) if draw(st.booleans()) else b.append(draw(INT32))
         elif edit == "empty":

@@ -222,7 +222,8 @@ def test_lockstep_zero_commands_hold_the_arm_still_for_60_s(ros, probe, tmp_path
         ros.spin_until(lambda: probe.states, DISCOVERY_S, "joint_states(0)")
         for k in range(20 + 5 + HOLD_STEPS):
             ros.spin_until(lambda: len(probe.states) > k, 10.0, f"joint_states({k})")
-            probe.send({"wrist_flexion": 0.5} if k < 20 else {}, stamp=probe.states[k][1].header.stamp)
+            probe.send({"wrist_flexion": 0.5} if k < 20 else {j: 0.0 for j in JOINTS},
+                       stamp=probe.states[k][1].header.stamp)
         ros.spin_until(lambda: len(probe.states) == 26 + HOLD_STEPS, 10.0, "the last state")
     stopped = probe.states[25][1].position[WRIST]
     assert stopped > 0.4  # it was raised

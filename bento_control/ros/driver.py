@@ -43,7 +43,6 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
-from rclpy.duration import Duration
 from rclpy.node import Node
 
 from bento_control.graph import codec, validate
@@ -236,14 +235,7 @@ class RoleNode(Node):
             raise NodeFailure(stalled)
 
     def destroy_node(self) -> None:
-        """Before leaving: every reader matched so far (a just-restarted recorder receiving
-        the history) has what this node published, or 2 s have passed."""
         self.get_logger().info(self.step_summary())
-        deadline = time.monotonic() + 2.0
-        for pub in self.pubs.values():
-            left = deadline - time.monotonic()
-            if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS_PER_S))):
-                break
         log = self.get_logger()
         log.info(f"bad inputs at shutdown: {self.bad_input_summary()}")
         log.info("published at shutdown: " + (", ".join(
