@@ -51,6 +51,7 @@ from bento_control.graph.values import Stamp
 from bento_control.ros.common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
                                       diagnostic_array, main_for, stamp_ns, steady_timer)
 from bento_control.ros.driver import RoleNode
+from bento_control.ros.pauses import p50_p99_max
 
 
 class ArmSimNode(RoleNode):
@@ -202,10 +203,9 @@ class ArmSimNode(RoleNode):
         values |= {k: str(v) for k, v in self.stats.items()}
         values["bad_inputs"] = ",".join(f"{k}={n}" for (_, k), n in sorted(self.bad_inputs.items()))
         if self.latency_ns:
-            lat = sorted(self.latency_ns)
-            values |= {"latency_p50_ms": f"{lat[len(lat) // 2] / 1e6:.3f}",
-                       "latency_p99_ms": f"{lat[min(len(lat) - 1, int(0.99 * len(lat)))] / 1e6:.3f}",
-                       "latency_n": str(len(lat)),
+            p50, p99, _ = p50_p99_max(self.latency_ns)
+            values |= {"latency_p50_ms": f"{p50:.3f}", "latency_p99_ms": f"{p99:.3f}",
+                       "latency_n": str(len(self.latency_ns)),
                        "latency_us": ",".join(str(v // 1000) for v in self.latency_new)}
             self.latency_new = []
         bad = self.stats["rejected_commands"] or self.stats["missed_steps"]

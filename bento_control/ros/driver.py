@@ -51,6 +51,7 @@ from bento_control.graph.step import NODE_OF
 from bento_control.graph.values import merge_events
 from bento_control.roles import Role, role_class
 from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
+from bento_control.ros.pauses import p50_p99_max
 
 
 class RoleNode(Node):
@@ -207,9 +208,9 @@ class RoleNode(Node):
         """One line: this node's step durations (ms), p50/p99/max over the last 10000 steps."""
         if not self.step_ns:
             return "steps: none"
-        d = sorted(self.step_ns)
-        return (f"steps: {len(d)} timed, p50 {d[len(d) // 2] / 1e6:.3f} ms, "
-                f"p99 {d[min(len(d) - 1, int(0.99 * len(d)))] / 1e6:.3f} ms, max {d[-1] / 1e6:.3f} ms")
+        p50, p99, top = p50_p99_max(self.step_ns)
+        return (f"steps: {len(self.step_ns)} timed, p50 {p50:.3f} ms, p99 {p99:.3f} ms, "
+                f"max {top:.3f} ms")
 
     def run_real_time(self, t_ns: int) -> None:
         values = {t: self.latest.get(t) for t in self.spec.inputs}
@@ -235,8 +236,8 @@ class RoleNode(Node):
             raise NodeFailure(stalled)
 
     def destroy_node(self) -> None:
-        self.get_logger().info(self.step_summary())
         log = self.get_logger()
+        log.info(self.step_summary())
         log.info(f"bad inputs at shutdown: {self.bad_input_summary()}")
         log.info("published at shutdown: " + (", ".join(
             f"{t}={n}" for t, n in sorted(self.published.items())) or "none"))

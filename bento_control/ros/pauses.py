@@ -1,4 +1,5 @@
-"""Garbage-collector pauses of a node process: frozen start-up, measured collections.
+"""Garbage-collector pauses of a node process: frozen start-up, measured collections; and
+the p50/p99/max of the durations a node reports (:func:`p50_p99_max`).
 
 A node's start-up leaves tens of thousands of long-lived objects (rclpy, numpy, the
 role); a full (generation 2) collection scans them all — 8–20 ms here — and stops the
@@ -11,6 +12,12 @@ from __future__ import annotations
 
 import gc
 import time
+
+
+def p50_p99_max(values_ns) -> tuple[float, float, float]:
+    """p50, p99 and max of durations in ns, as ms (the nearest-rank values; non-empty)."""
+    d = sorted(values_ns)
+    return (d[len(d) // 2] / 1e6, d[min(len(d) - 1, int(0.99 * len(d)))] / 1e6, d[-1] / 1e6)
 
 
 def freeze_startup() -> None:
