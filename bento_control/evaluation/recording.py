@@ -112,8 +112,7 @@ def usable(bag: Bag, wanted: list[str], skipped: collections.Counter):
     last: dict[str, int] = {}
     for topic, data, log_ns, _ in bag.messages(wanted, log_time_order=False):
         try:
-            t, value = codec.decode(topic, data)
-            validate.value(topic, value)
+            t, value = validate.decoded(topic, data)
             if topic in EVALUATED:
                 EVALUATED[topic](value)
             if realtime and t > log_ns + validate.AHEAD_NS:

@@ -32,6 +32,7 @@ from bento_control.graph import topics
 from bento_control.graph.codec import (EMPTY, FUTURE_STAMP, JOINT_ORDER, MALFORMED, NON_FINITE,
                                        OLD_STAMP, OUT_OF_ORDER, OUT_OF_RANGE, REPEATED_JOINT,
                                        UNKNOWN_JOINT, WRONG_LENGTH, InputError)
+from bento_control.graph.codec import decode as codec_decode
 from bento_control.graph.values import Axes, Named, Status, parse_switches
 from bento_sim.joints import EFFORT_LIMIT, JOINTS, POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT
 
@@ -209,6 +210,14 @@ RULES: dict[str, tuple[type, Callable]] = {
     topics.AUTONOMOUS_SWITCH: (Axes, autonomous_switch),
     topics.SWITCHING_STATE: (Status, switching_state),
 }
+
+
+def decoded(topic: str, data: bytes):
+    """(stamp ns, value) of a message that decodes and keeps its topic's rules;
+    :class:`InputError` (a ValueError) otherwise (tolerated defects pass)."""
+    t, v = codec_decode(topic, data)
+    value(topic, v)
+    return t, v
 
 
 def value(topic: str, v) -> str | None:

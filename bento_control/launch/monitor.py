@@ -101,8 +101,7 @@ class Monitor:
         """The stamp of a message the graph's rules let a reader use now, else None (bad
         input on a session's topic must not end or mislead the launcher)."""
         try:
-            t, value = codec.decode(topic, data)
-            validate.value(topic, value)
+            t, _ = validate.decoded(topic, data)
         except ValueError:
             return None
         return t if t <= time.time_ns() + validate.AHEAD_NS else None
