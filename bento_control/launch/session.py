@@ -123,8 +123,7 @@ class LaunchedSession:
             if r.spec.name == "controller":
                 self._hold_controller_state(r.spec)
             if r.spec.name == "recorder":  # discovery forgets the dead one's readers slowly
-                self._dead_recorder_subs |= self.monitor.recorder_subscriptions(
-                    [s for s in self.plan.nodes if s.name != "recorder"])
+                self._dead_recorder_subs |= self.monitor.recorder_subscriptions(self._recorded())
             if r.restarts >= MAX_RESTARTS:
                 raise LaunchError(f"{r.spec.name} died {r.restarts + 1} times (exit {code}); "
                                   f"see {r.log}")
@@ -132,6 +131,10 @@ class LaunchedSession:
             r.restarts += 1
             r.restart_at = now + backoff
             self._event("died", r.spec.name, exit_code=code, restart_in_s=backoff)
+
+    def _recorded(self) -> list[NodeSpec]:
+        """The nodes whose topics the recorder records: every node but itself."""
+        return [s for s in self.plan.nodes if s.name != "recorder"]
 
     def _hold_controller_state(self, spec: NodeSpec) -> None:
         """The dead controller's last published snapshot becomes its checkpoint, which the
@@ -313,7 +316,7 @@ class LaunchedSession:
             r.restart_at = time.monotonic()
         if not r.restarts:
             return
-        others = [s for s in self.plan.nodes if s.name != "recorder"]
+        others = self._recorded()
         self._spin_until(lambda: r.restart_at is None and not self.monitor.unrecorded(
             others, self._dead_recorder_subs), self.discovery_timeout_s,
             lambda: "the restarted recorder to subscribe "
