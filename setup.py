@@ -18,7 +18,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml")) + ["config/lsl_api.cfg"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml")) + ["config/lsl_api.cfg", "config/fastdds.xml"]),
         (f"share/{PACKAGE}/urdf", sorted(glob("bento_sim/urdf/*.urdf"))),
     ],
     install_requires=[

@@ -149,6 +149,8 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     assert summary["restarts"] == 2
     # the control path ran under SCHED_FIFO where this machine permits it, and says so
     assert summary["realtime_scheduling"] is fifo_permitted()
+    # and the CPUs were kept out of deep idle states where /dev/cpu_dma_latency is writable
+    assert summary["cpu_latency_held"] is os.access("/dev/cpu_dma_latency", os.W_OK)
     s = recording.load(summary["bag"])
     restarted = [e for e in s.launch_events if e["event"] == "restarted"]
     assert [e["node"] for e in restarted] == ["controller", "learner"]
@@ -450,6 +452,8 @@ def test_the_soak_bench_watches_a_real_time_session_and_reports_per_window():
     assert len(out["windows"]) >= 3 and sum(w["n"] for w in out["windows"]) > 200
     assert all(0 < w["p50_ms"] <= w["p99_ms"] <= w["max_ms"] for w in out["windows"])
     assert set(out["targets"]) == {"no_loss", "rss_growth", "p99_every_window"}
+    phase = out["command_phase_ms"]  # the input ticks half a period (25 ms) after the arm
+    assert 15.0 <= phase["p5_ms"] <= phase["p50_ms"] <= phase["p95_ms"] <= 35.0, phase
     assert {"arm_sim", "switching_controller", "input"} <= set(out["gc"])  # each node's pauses
     assert {"arm_sim", "switching_controller", "input"} <= set(out["step_ms"])  # and steps
     bad = bento("bench", "soak", "--minutes", "0")

@@ -78,6 +78,20 @@ def test_bento_cli_usage(args, code, text):
     assert text in r.stdout + r.stderr
 
 
+def test_what_a_c_library_prints_on_stdout_goes_to_stderr_and_results_stay_clean():
+    """Fast DDS logs its errors on file descriptor 1: a `--json` line must survive that."""
+    code = ("import os, subprocess, sys\n"
+            "from bento_control.cli.args import keep_stdout_for_results\n"
+            "keep_stdout_for_results()\n"
+            "os.write(1, b'[RTPS_TRANSPORT_SHM Error] Failed init_port\\n')\n"
+            "subprocess.run([sys.executable, '-c', 'print(\"child\")'])\n"
+            "print('{\"ok\": true}')\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == '{"ok": true}\n'
+    assert "Failed init_port" in r.stderr and "child" in r.stderr
+
+
 def test_sim_bench_is_rosfree_and_measures_armsim_alone():
     r = subprocess.run([sys.executable, "-m", "bento_sim.bench", "--steps", "100", "--json"],
                        capture_output=True, text=True, timeout=300)
@@ -99,6 +113,15 @@ def test_node_processes_get_a_host_local_environment():
     assert env["ROS_DOMAIN_ID"] == "7" and env["ROS_LOG_DIR"] == "/tmp/x"
     with pytest.raises(ValueError, match="0..232"):
         ros_env(233)
+    # our Fast DDS defaults (heartbeat 100 ms), unless the user names a profiles file
+    xml = Path(env["FASTRTPS_DEFAULT_PROFILES_FILE"])
+    assert xml.name == "fastdds.xml" and env["FASTDDS_DEFAULT_PROFILES_FILE"] == str(xml)
+    period = ET.parse(xml).getroot().find(".//{*}data_writer[@is_default_profile='true']"
+                                          "/{*}times/{*}heartbeatPeriod")
+    assert (period.findtext("{*}sec"), period.findtext("{*}nanosec")) == ("0", "100000000")
+    own = ros_env(base={"FASTRTPS_DEFAULT_PROFILES_FILE": "/lab/profiles.xml"})
+    assert own["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/lab/profiles.xml"
+    assert "FASTDDS_DEFAULT_PROFILES_FILE" not in own
     argv = node_command("bento_control.ros.arm_node", {"lockstep": True, "dt": 0.05}, "p.yaml")
     assert argv[0] == sys.executable and "-S" not in argv
     assert argv[3:] == ["--ros-args", "--params-file", "p.yaml", "-p", "lockstep:=true",

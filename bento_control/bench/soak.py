@@ -20,7 +20,11 @@ every minute. After it, from the launch summary and the bag alone:
   its step durations (p50/p99/max, ms), from the lines each node logs at exit
   (:mod:`bento_control.ros.pauses`, :meth:`bento_control.ros.driver.RoleNode.step_summary`);
 * the RSS samples also go to ``<bag dir>/soak-rss.csv`` as they are taken;
-* ``bag_mb``, ``realtime_scheduling`` (whether the control path got SCHED_FIFO) and
+* ``command_phase_ms``: how long after the arm's tick the user commands were stamped
+  (p5/p50/p95): the input node keeps its ticks half a period after the arm's
+  (``tick_phase``), so the command path never races the arm's step;
+* ``bag_mb``, ``realtime_scheduling`` (whether the control path got SCHED_FIFO),
+  ``cpu_latency_held`` (whether the CPUs were kept from deep idle states) and
   ``targets``: no loss, growth <= 5 MB per node per 10 min, p99 <= 3 ms in every window.
 """
 from __future__ import annotations
@@ -108,6 +112,22 @@ def joint_state_gaps(bag_path: str) -> tuple[int, int, int]:
     return len(stamps), missing, int((diffs == 0).sum())
 
 
+def command_phase(bag_path: str) -> dict[str, float] | None:
+    """How long after the arm's last tick each user command was stamped (ms; p5/p50/p95):
+    where the command path runs in the arm's 50 ms period (``tick_phase`` of the input
+    node). None without both topics."""
+    js, uc = [], []
+    for topic, data, _, _ in open_bag(bag_path).messages([topics.JOINT_STATES, topics.USER_COMMAND]):
+        (js if topic == topics.JOINT_STATES else uc).append(cdr_stamp_ns(data))
+    js, uc = np.sort(js), np.asarray(uc)
+    last = np.searchsorted(js, uc, side="right") - 1
+    after = (uc[last >= 0] - js[last[last >= 0]]) / 1e6
+    if not len(after):
+        return None
+    p5, p50, p95 = np.percentile(after, [5, 50, 95])
+    return {"p5_ms": round(float(p5), 2), "p50_ms": round(float(p50), 2), "p95_ms": round(float(p95), 2)}
+
+
 GC_LINE = re.compile(r"\[([a-z_]+)\]: gc: gen0 (\d+) collections \(max ([\d.]+) ms\), "
                      r"gen1 (\d+) collections \(max ([\d.]+) ms\), gen2 (\d+) collections "
                      r"\(max ([\d.]+) ms\)")
@@ -146,6 +166,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--method", default="autonomous-feedback")
     ap.add_argument("--bag-dir", default=None, help="keep the bag here (default: a temporary dir)")
     ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--config", action="append", default=[], metavar="FILE",
+                    help="more parameter files for the launch (repeatable), as `bento launch --config`")
+    ap.add_argument("--let-cpus-idle", action="store_true",
+                    help="as `bento launch --let-cpus-idle` (to measure what the hold gives)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     if not args.minutes > 0 or not args.window > 0 or not args.sample > 0:
@@ -156,6 +180,8 @@ def main(argv: list[str] | None = None) -> int:
                "--method", args.method, "--duration", f"{args.minutes * 60:g}", "--label", "soak",
                "--bag-dir", str(bag_dir), "--json"]
         cmd += [] if args.domain_id is None else ["--domain-id", str(args.domain_id)]
+        cmd += [a for c in args.config for a in ("--config", c)]
+        cmd += ["--let-cpus-idle"] if args.let_cpus_idle else []
         out = _watch(cmd, args, bag_dir / "soak-rss.csv")
         if out is None:
             return 1
@@ -174,10 +200,11 @@ def main(argv: list[str] | None = None) -> int:
         result = {
             "minutes": args.minutes, "method": args.method,
             "realtime_scheduling": summary.get("realtime_scheduling"),
+            "cpu_latency_held": summary.get("cpu_latency_held"),
             "restarts": summary.get("restarts"),
             "rss": rss, "messages_lost": lost, "joint_states": count,
             "arm_missed_ticks": missing, "joint_states_repeated": repeated,
-            "windows": windows, "bag_mb": round(b.size_bytes / 2**20, 1),
+            "windows": windows, "command_phase_ms": command_phase(bag), "bag_mb": round(b.size_bytes / 2**20, 1),
             "gc": gc_pauses(Path(bag).with_name(Path(bag).name + ".logs")),
             "step_ms": step_times(Path(bag).with_name(Path(bag).name + ".logs")),
             "manual_switches": summary.get("manual_switches"),
@@ -192,7 +219,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        flat = {k: v for k, v in result.items() if k not in ("rss", "windows", "targets", "gc", "step_ms")}
+        flat = {k: v for k, v in result.items()
+                if k not in ("rss", "windows", "targets", "gc", "step_ms", "command_phase_ms")}
         print_result(flat, False)
         for name, r in rss.items():
             print(f"rss {name}: {r['start_mb']} -> {r['end_mb']} MB, "
@@ -202,6 +230,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"pause {g['max_pause_ms']} ms")
         for name, st in result["step_ms"].items():
             print(f"step {name}: p50 {st['p50_ms']} ms, p99 {st['p99_ms']} ms, max {st['max_ms']} ms")
+        if result["command_phase_ms"]:
+            print("user commands stamped after the arm's tick: p5 {p5_ms} ms, p50 {p50_ms} ms, "
+                  "p95 {p95_ms} ms".format(**result["command_phase_ms"]))
         for w in windows:
             print(f"latency from {w['from_min']:g} min: p50 {w['p50_ms']} ms, p99 {w['p99_ms']} ms, "
                   f"max {w['max_ms']} ms ({w['n']} commands)")

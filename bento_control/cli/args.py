@@ -4,8 +4,24 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Mapping
+
+
+def keep_stdout_for_results() -> None:
+    """Only our results on stdout: file descriptor 1 is pointed at stderr and ``sys.stdout``
+    at a copy of the real stdout, so that what a C library prints (Fast DDS logs its errors
+    on stdout, in colour) cannot corrupt a ``--json`` line; child processes inherit stderr
+    as their stdout. Does nothing when stdout is closed."""
+    try:
+        real = os.dup(1)
+    except OSError:
+        return
+    sys.stdout.flush()
+    os.dup2(2, 1)
+    sys.stdout = os.fdopen(real, "w", encoding=sys.stdout.encoding, errors=sys.stdout.errors,
+                           buffering=1)  # a line at a time, for `bento topic echo | ...`
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -4,7 +4,7 @@
                  [--input sim_user|gamepad|emg_lsl|emg_synthetic] [--duration S]
                  [--sim-time|--real-time] [--seed N] [--bag-dir DIR] [--label L]
                  [--no-record] [--domain-id N] [--nodes a,b,...] [--network]
-                 [--engine graph|inproc] [--json]
+                 [--let-cpus-idle] [--engine graph|inproc] [--json]
 
 Plans the session (:mod:`bento_control.graph.plan`), runs it — on the graph, one process per
 node (:class:`~bento_control.launch.session.LaunchedSession`, the default), or on the
@@ -84,6 +84,9 @@ def parser() -> argparse.ArgumentParser:
                          "controller, input, arm): one graph over two machines")
     ap.add_argument("--network", action="store_true",
                     help="let DDS discovery leave this host (two-machine graphs)")
+    ap.add_argument("--let-cpus-idle", action="store_true",
+                    help="real time: do not hold /dev/cpu_dma_latency at 0 (by default the "
+                         "CPUs poll instead of idling deeply while a session runs, as root)")
     ap.add_argument("--engine", default="graph", choices=("graph", "inproc"),
                     help="graph: one process per node (default); inproc: the same roles and "
                          "steps in this process (simulated time, much faster)")
@@ -109,7 +112,8 @@ def launch(args: argparse.Namespace) -> dict:
     if args.engine == "inproc":
         return run_inproc(session_plan, session_dir if record else None, quiet=args.json)
     session = LaunchedSession(session_plan, session_dir, session_dir if record else None,
-                              args.domain_id, args.network, quiet=args.json)
+                              args.domain_id, args.network, quiet=args.json,
+                              hold_cpu_latency=not args.let_cpus_idle)
     return session.run()
 
 

@@ -20,6 +20,8 @@ import importlib
 import signal
 import sys
 
+from bento_control.cli.args import keep_stdout_for_results
+
 #: verb -> (module with ``main(argv) -> int``, one-line help)
 VERBS = {
     "bench": ("bento_learning.tools.bench", "time one full learning tick against a dense reference"),
@@ -42,6 +44,7 @@ BENCHES = {"graph": "bento_control.bench.launch_speed", "bag": "bento_control.be
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `bento ... | head` ends quietly
+    keep_stdout_for_results()
     parser = argparse.ArgumentParser(
         prog="bento", description="bento_switching: adaptive and autonomous switching.",
         epilog="Run 'bento VERB --help' for a verb's options.")

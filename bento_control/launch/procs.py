@@ -12,12 +12,22 @@ import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from bento_control.paths import share_dir
+
+#: the variables naming a Fast DDS XML profiles file: 2.x (Jazzy's 2.14), 3.x
+FASTDDS_PROFILES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
 
 def ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | None = None,
             base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment for a node process: localhost discovery, optional domain and log dir."""
+    """Environment for a node process: localhost discovery, optional domain and log dir,
+    and our Fast DDS defaults (``config/fastdds.xml``: reliable writers' heartbeat every
+    100 ms) unless the environment names a profiles file of its own."""
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    if not env.get(FASTDDS_PROFILES[0]) and not env.get(FASTDDS_PROFILES[1]):
+        for name in FASTDDS_PROFILES:
+            env[name] = str(share_dir() / "config" / "fastdds.xml")
     if domain_id is not None:
         if not 0 <= int(domain_id) <= 232:
             raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, got {domain_id}")

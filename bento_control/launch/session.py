@@ -22,7 +22,7 @@ from pathlib import Path
 from bento_control.graph import step, topics
 from bento_control.graph.plan import NodeSpec, Plan, summary
 from bento_control.graph.step import NODE_OF
-from bento_control.launch import shm
+from bento_control.launch import cpu_latency, shm
 from bento_control.launch.monitor import Monitor
 from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
                                         start_node)
@@ -60,8 +60,9 @@ class LaunchedSession:
 
     def __init__(self, plan: Plan, session_dir: Path, bag: Path | None, domain_id: int | None,
                  network: bool = False, discovery_timeout_s: float = 30.0,
-                 quiet: bool = False) -> None:
+                 quiet: bool = False, hold_cpu_latency: bool = True) -> None:
         self.plan, self.bag = plan, bag
+        self.hold_cpu_latency = hold_cpu_latency
         self.logs = session_dir.with_name(session_dir.name + ".logs")
         self.logs.mkdir(parents=True, exist_ok=True)
         self.env = ros_env(domain_id, self.logs / "ros")
@@ -89,6 +90,9 @@ class LaunchedSession:
         self.rss_sum_mb: float | None = None
         self.cpu_s: dict[str, float] = {}  #: CPU s of each node process during the session
         self.shm_before = shm.snapshot()  #: Fast DDS files in /dev/shm before the session
+        #: real time with a SCHED_FIFO control path: the CPUs kept out of deep idle states
+        #: (/dev/cpu_dma_latency held at 0 µs, where permitted) while the session runs
+        self.cpu_hold: cpu_latency.Hold | None = None
         self.shm_removed: list[str] = []  #: the stale ones of the session removed at its end
 
     # -- processes ------------------------------------------------------------------------
@@ -196,6 +200,9 @@ class LaunchedSession:
     # -- the session ----------------------------------------------------------------------
     def run(self) -> dict:
         self.monitor = Monitor(self.plan, self.env)
+        if self.hold_cpu_latency and not self.plan.sim_time and \
+                any(n.rt_priority for n in self.plan.nodes):
+            self.cpu_hold = cpu_latency.hold(0)
         try:
             specs = {s.name: s for s in self.plan.nodes}
             if "recorder" in specs:
@@ -239,6 +246,8 @@ class LaunchedSession:
             # stop first, then read what is left (the last steps' counters)
             self.stop_all()
             self.monitor.close()
+            if self.cpu_hold is not None:
+                self.cpu_hold.release()
             self.shm_removed = shm.clean(self.shm_before)  # what killed nodes left
             if self.shm_removed:
                 status(f"removed {len(self.shm_removed)} stale Fast DDS files from /dev/shm")
@@ -351,6 +360,7 @@ class LaunchedSession:
                 "wall_s": None if self.wall_s is None else round(self.wall_s, 3),
                 "x_realtime": self.x_realtime,
                 "realtime_scheduling": self.realtime_scheduling,
+                "cpu_latency_held": None if self.plan.sim_time else self.cpu_hold is not None,
                 "interrupted": self.interrupted,
                 "graph_rss_mb": None if self.rss_mb is None else round(self.rss_mb, 1),
                 "graph_rss_sum_mb": None if self.rss_sum_mb is None else round(self.rss_sum_mb, 1),

@@ -109,6 +109,7 @@ class SubscriptionPump:
         from rclpy.signals import SignalHandlerGuardCondition
         self.node, self.subs = node, list(subscriptions)
         self.tick = tick  #: (period s, callback): a steady periodic callback run on time
+        self.next_tick = time.monotonic()  #: monotonic s of the next tick (may be moved)
         self._wait_set = _rclpy.WaitSet(len(self.subs), 1, 0, 0, 0, 0, node.context.handle)
         self._sigint = SignalHandlerGuardCondition(context=node.context)
 
@@ -136,17 +137,16 @@ class SubscriptionPump:
         """Pump forever; every ``housekeeping_period_s`` let ``executor`` run what is ready;
         run the ``tick`` callback every period (steady clock, no drift)."""
         next_housekeeping = 0.0
-        next_tick = time.monotonic()
         while self.node.context.ok():
             wait = housekeeping_period_s
             if self.tick is not None:
                 now = time.monotonic()
-                if now >= next_tick:
+                if now >= self.next_tick:
                     self.tick[1]()
-                    next_tick += self.tick[0]
-                    if next_tick < now:  # fell behind by more than a period: skip ticks on
-                        next_tick += self.tick[0] * math.ceil((now - next_tick) / self.tick[0])
-                wait = max(0.0, min(wait, next_tick - time.monotonic()))
+                    self.next_tick += self.tick[0]
+                    if self.next_tick < now:  # fell behind by more than a period: skip ticks
+                        self.next_tick += self.tick[0] * math.ceil((now - self.next_tick) / self.tick[0])
+                wait = max(0.0, min(wait, self.next_tick - time.monotonic()))
             self.pump(wait)
             now = time.monotonic()
             if now >= next_housekeeping:

@@ -45,7 +45,7 @@ from typing import Any, ClassVar
 
 from rclpy.node import Node
 
-from bento_control.graph import codec, validate
+from bento_control.graph import codec, topics, validate
 from bento_control.graph.lockstep import StepInputs
 from bento_control.graph.step import NODE_OF
 from bento_control.graph.values import merge_events
@@ -93,6 +93,8 @@ class RoleNode(Node):
         self.born_ns = time.time_ns()
         self.inputs = StepInputs.of(self.spec, self.dt_ns) if self.spec.inputs else None
         self.latest: dict[str, Any] = {}
+        self.phase_ns: int | None = None  #: real time: ticks this long after the arm's (ns)
+        self.off_phase = 0  #: joint states in a row that found the ticks off that phase
         self.last_trigger = time.monotonic()
         self.step_ns: collections.deque[int] = collections.deque(maxlen=10000)
         folder = self.p.get("checkpoint_dir")
@@ -105,6 +107,9 @@ class RoleNode(Node):
             self.lockstep_timer = steady_timer(self, 0.5, self.check_lockstep)
         elif self.subs:
             self.pump = SubscriptionPump(self, self.subs, tick=(self.p["dt"], self.real_time_tick))
+            phase = self.p.get("tick_phase", -1.0)
+            if not self.spec.trigger and topics.JOINT_STATES in self.spec.current and phase >= 0:
+                self.phase_ns = round(phase * self.dt_ns) % self.dt_ns
         else:
             self.timer = steady_timer(self, self.p["dt"], self.real_time_tick)
 
@@ -189,12 +194,30 @@ class RoleNode(Node):
             for t_ns, values in self.inputs.feed(topic, stamp, value):
                 self.run(t_ns, values)
             return
+        if topic == topics.JOINT_STATES and self.phase_ns is not None:
+            self.align_ticks(stamp)
         events = self.spec.events
         self.latest[topic] = merge_events(self.latest.get(topic), value) \
             if topic in events else value
         if topic in self.spec.trigger and self.role.wants_step(topic, value):
             self.last_trigger = time.monotonic()
             self.run_real_time(stamp)
+
+    def align_ticks(self, arm_tick_ns: int) -> None:
+        """Real time, a timer role that reads the arm's joint states: keep its ticks
+        ``tick_phase`` of a period after the arm's (the joint states' stamp, wall ns), so its
+        step's outputs never race the arm's own step; moved when more than a tenth of a
+        period off for 5 joint states in a row (the start, a restarted arm; not one late
+        tick of the arm's)."""
+        now_mono, now_ns = time.monotonic(), time.time_ns()
+        due = now_mono + ((arm_tick_ns + self.phase_ns - now_ns) % self.dt_ns) / NS_PER_S
+        period = self.dt_ns / NS_PER_S
+        off = (self.pump.next_tick - due + period / 2) % period - period / 2
+        self.off_phase = self.off_phase + 1 if abs(off) > period / 10 else 0
+        if self.off_phase >= 5:
+            self.pump.next_tick, self.off_phase = due, 0
+            self.get_logger().info(f"ticks moved by {off * -1e3:+.1f} ms: now "
+                                   f"{self.phase_ns / 1e6:.1f} ms after the arm's")
 
     # -- steps ----------------------------------------------------------------------------
     def run(self, t_ns: int, values: Mapping[str, Any]) -> None:
