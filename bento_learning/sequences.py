@@ -44,6 +44,7 @@ class SequenceTracker:
         self.done: list[Sequence] = []
         #: ended sequences and their total duration (s) before :meth:`restore`
         self.done_before, self.time_before = 0, 0.0
+        self._done_time = 0.0  #: total duration (s) of ``done``, summed as they end
 
     @property
     def in_sequence(self) -> bool:
@@ -56,8 +57,8 @@ class SequenceTracker:
 
     @property
     def total_time(self) -> float:
-        """Their total duration (s)."""
-        return self.time_before + sum(q.duration for q in self.done)
+        """Their total duration (s); O(1), asked every step (the sum is kept as they end)."""
+        return self.time_before + self._done_time
 
     def snapshot(self) -> dict:
         """The open sequence and the totals, as plain values (JSON)."""
@@ -69,7 +70,7 @@ class SequenceTracker:
 
     def restore(self, state: dict) -> None:
         """Go on from a :meth:`snapshot` (the ended sequences themselves are not kept)."""
-        self.done, self.done_before = [], int(state["count"])
+        self.done, self.done_before, self._done_time = [], int(state["count"]), 0.0
         self.time_before = float(state["total_time"])
         c = state["current"]
         self.current = None if c is None else Sequence(
@@ -97,4 +98,5 @@ class SequenceTracker:
         seq, self.current = self.current, None
         seq.end_t, seq.end_joint = t, selected
         self.done.append(seq)
+        self._done_time += seq.duration
         return seq

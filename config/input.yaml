@@ -6,6 +6,7 @@ input:
     task: experiment2           # experiment1 | experiment2 (simulated sources)
     seed: 0
     dt: 0.05
+    tick_phase: 0.2             # real time, simulated sources: ticks this fraction of dt after the arm's (10 ms)
     feedback: false             # true: the user feels /bento/feedback/vibration
     reconnect_period: 1.0       # s between reconnect attempts of a lost gamepad / LSL stream
     joint_lower: [-1.2, -0.05, -1.6, -1.0, 0.0]   # what the user knows of the arm's range

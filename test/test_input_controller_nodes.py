@@ -212,3 +212,40 @@ def check_closed_loop(joints, states, events, commands):
     assert all(s["kind"] == "manual" for s in switches)
     # command k answers joint_states k
     assert [stamp_ns(m.header.stamp) for _, m in commands.items[:800]] == stamps[:800]
+
+
+@pytest.mark.parametrize("phase", [0.5, 0.8])
+def test_a_real_time_simulated_user_ticks_its_phase_after_the_arm(ros, collect, tmp_path, phase):
+    """Real time: the input's ticks (its commands' stamps) sit ``tick_phase`` x 50 ms after the
+    arm's ticks (the joint states' stamps), wherever each node's start put its timer."""
+    joints = collect(JointState, topics.JOINT_STATES)
+    commands = collect(Joy, topics.USER_COMMAND)
+    with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm",
+                      params_file=config_file("sim")), \
+            node_process("bento_control.ros.input_node", {"lockstep": False, "tick_phase": phase},
+                         tmp_path, "input", params_file=config_file("input")) as (_, log):
+        ros.spin_until(lambda: "ticks moved" in log.read_text() and len(commands.items) > 0,
+                       DISCOVERY_S + 10.0, "the input to align its ticks")
+        n = len(commands.items)
+        ros.spin_until(lambda: len(commands.items) >= n + 40, 30.0, "2 s more of commands")
+    arm = np.sort([stamp_ns(m.header.stamp) for _, m in joints.items])
+    user = np.array([stamp_ns(m.header.stamp) for _, m in commands.items[n:n + 40]])
+    after_ms = (user - arm[np.searchsorted(arm, user) - 1]) / 1e6
+    assert np.median(after_ms) == pytest.approx(phase * 50.0, abs=5.0), after_ms
+
+
+def test_the_tick_phase_error_is_hand_computed():
+    from bento_control.ros.driver import tick_phase_error
+    dt = 50_000_000
+    # arm ticked at wall 1000.000 s; now is wall 1000.030 s = monotonic 5.000 s; phase 25 ms:
+    # the next tick is due at wall 1000.075 s = monotonic 5.045 s
+    due, off = tick_phase_error(5.045, 5.0, 1000_030_000_000, 1000_000_000_000, 25_000_000, dt)
+    assert due == pytest.approx(5.045) and off == pytest.approx(0.0)
+    # a tick scheduled 10 ms late is +10 ms off; one 40 ms late is 10 ms early for the next
+    assert tick_phase_error(5.055, 5.0, 1000_030_000_000, 1000_000_000_000, 25_000_000, dt)[1] \
+        == pytest.approx(0.010)
+    assert tick_phase_error(5.085, 5.0, 1000_030_000_000, 1000_000_000_000, 25_000_000, dt)[1] \
+        == pytest.approx(-0.010)
+    # an older arm tick on the same grid gives the same answer
+    assert tick_phase_error(5.045, 5.0, 1000_030_000_000, 999_000_000_000, 25_000_000, dt)[0] \
+        == pytest.approx(5.045)

@@ -256,10 +256,7 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         assert metrics[key] == summary[key], key
 
 
-@pytest.mark.parametrize("clock", ["lockstep", pytest.param("real-time", marks=pytest.mark.xfail(
-    strict=False, reason="known defect (issue 14 note): in about 1 of 6 runs here a restarted "
-    "real-time recorder misses a few seconds of one topic's history (110 joint states; once "
-    "4 switch events), cause not found; lockstep holds every run"))])
+@pytest.mark.parametrize("clock", ["lockstep", "real-time"])
 def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros, tmp_path, clock):
     """kill -9 the recorder mid-session: the restarted one adds the next file to the same
     bag; every message of every step topic that this test received is in it exactly once
@@ -452,8 +449,8 @@ def test_the_soak_bench_watches_a_real_time_session_and_reports_per_window():
     assert len(out["windows"]) >= 3 and sum(w["n"] for w in out["windows"]) > 200
     assert all(0 < w["p50_ms"] <= w["p99_ms"] <= w["max_ms"] for w in out["windows"])
     assert set(out["targets"]) == {"no_loss", "rss_growth", "p99_every_window"}
-    phase = out["command_phase_ms"]  # the input ticks half a period (25 ms) after the arm
-    assert 15.0 <= phase["p5_ms"] <= phase["p50_ms"] <= phase["p95_ms"] <= 35.0, phase
+    phase = out["command_phase_ms"]  # the input ticks 0.2 of a period (10 ms) after the arm
+    assert 5.0 <= phase["p5_ms"] <= phase["p50_ms"] <= phase["p95_ms"] <= 15.0, phase
     assert {"arm_sim", "switching_controller", "input"} <= set(out["gc"])  # each node's pauses
     assert {"arm_sim", "switching_controller", "input"} <= set(out["step_ms"])  # and steps
     bad = bento("bench", "soak", "--minutes", "0")

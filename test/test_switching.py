@@ -103,6 +103,32 @@ def test_tracker_on_a_scripted_stream():
     assert (b.start_joint, b.end_joint, b.manual, b.auto) == ("gripper", "shoulder", 0, 1)
     with pytest.raises(ValueError, match="manual"):
         tr.switch("magic", "a", "b", 0.0)
+    assert tr.count == 2 and tr.total_time == (2.0 - 1.0) + (3.5 - 3.0)
+
+
+def test_the_total_switching_time_is_kept_not_summed_each_step():
+    """The controller asks for it every step: over a long session it must not grow with the
+    sequences (it once made the controller's step grow from 0.5 to 0.9 ms in 30 min)."""
+    tr = SequenceTracker()
+    durations = []
+    for k in range(500):
+        tr.switch("manual", "shoulder", "elbow", k + 0.1)
+        tr.motion("elbow", True, k + 0.1 + 0.01 * (k % 7))
+        durations.append(0.01 * (k % 7))
+    assert tr.count == 500
+    assert tr.total_time == pytest.approx(sum(durations), abs=1e-9)
+
+    class NotIterated(list):
+        def __iter__(self):
+            raise AssertionError("total_time went through every ended sequence")
+    tr.done = NotIterated(tr.done)
+    assert tr.total_time == pytest.approx(sum(durations), abs=1e-9)
+    state = tr.snapshot()
+    restored = SequenceTracker()
+    restored.restore(state)
+    restored.switch("auto", "elbow", "gripper", 600.0)
+    restored.motion("gripper", True, 600.5)
+    assert restored.count == 501 and restored.total_time == pytest.approx(sum(durations) + 0.5)
 
 
 def test_static_order_is_the_papers():

@@ -21,8 +21,9 @@ every minute. After it, from the launch summary and the bag alone:
   (:mod:`bento_control.ros.pauses`, :meth:`bento_control.ros.driver.RoleNode.step_summary`);
 * the RSS samples also go to ``<bag dir>/soak-rss.csv`` as they are taken;
 * ``command_phase_ms``: how long after the arm's tick the user commands were stamped
-  (p5/p50/p95): the input node keeps its ticks half a period after the arm's
-  (``tick_phase``), so the command path never races the arm's step;
+  (p5/p50/p95): the input node keeps its ticks 0.2 of a period (10 ms) after the
+  arm's (``tick_phase``): the command path runs while the CPUs are awake from the arm's
+  step and never races the next one;
 * ``bag_mb``, ``realtime_scheduling`` (whether the control path got SCHED_FIFO),
   ``cpu_latency_held`` (whether the CPUs were kept from deep idle states) and
   ``targets``: no loss, growth <= 5 MB per node per 10 min, p99 <= 3 ms in every window.

@@ -54,6 +54,17 @@ from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, Subscripti
 from bento_control.ros.pauses import p50_p99_max
 
 
+def tick_phase_error(next_tick_s: float, now_s: float, now_ns: int, arm_tick_ns: int,
+                     phase_ns: int, dt_ns: int) -> tuple[float, float]:
+    """(when the next tick is due, monotonic s; how far the scheduled one, ``next_tick_s``,
+    is from it, s in [-dt/2, dt/2)) for ticks ``phase_ns`` after the arm's tick at
+    ``arm_tick_ns`` (wall ns) on its ``dt_ns`` grid; ``now_s``/``now_ns``: the same instant
+    on the monotonic (s) and wall (ns) clocks."""
+    due = now_s + ((arm_tick_ns + phase_ns - now_ns) % dt_ns) / NS_PER_S
+    period = dt_ns / NS_PER_S
+    return due, (next_tick_s - due + period / 2) % period - period / 2
+
+
 class RoleNode(Node):
     """A role of the graph as a ROS node (subclasses name it and add ROS-only extras)."""
 
@@ -205,15 +216,14 @@ class RoleNode(Node):
 
     def align_ticks(self, arm_tick_ns: int) -> None:
         """Real time, a timer role that reads the arm's joint states: keep its ticks
-        ``tick_phase`` of a period after the arm's (the joint states' stamp, wall ns), so its
-        step's outputs never race the arm's own step; moved when more than a tenth of a
+        ``tick_phase`` of a period after the arm's (the joint states' stamp, wall ns), so the
+        command path runs where its latency is lowest (docs/control.md: CPUs awake, clear of
+        the arm's next step), not where the nodes' start put it; moved when more than a tenth of a
         period off for 5 joint states in a row (the start, a restarted arm; not one late
         tick of the arm's)."""
-        now_mono, now_ns = time.monotonic(), time.time_ns()
-        due = now_mono + ((arm_tick_ns + self.phase_ns - now_ns) % self.dt_ns) / NS_PER_S
-        period = self.dt_ns / NS_PER_S
-        off = (self.pump.next_tick - due + period / 2) % period - period / 2
-        self.off_phase = self.off_phase + 1 if abs(off) > period / 10 else 0
+        due, off = tick_phase_error(self.pump.next_tick, time.monotonic(), time.time_ns(),
+                                    arm_tick_ns, self.phase_ns, self.dt_ns)
+        self.off_phase = self.off_phase + 1 if abs(off) > self.dt_ns / NS_PER_S / 10 else 0
         if self.off_phase >= 5:
             self.pump.next_tick, self.off_phase = due, 0
             self.get_logger().info(f"ticks moved by {off * -1e3:+.1f} ms: now "

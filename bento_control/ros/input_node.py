@@ -26,7 +26,7 @@ class InputNode(RoleNode):
     ROLE = "input"
     #: ``tick_phase``: real time, a simulated user's ticks this fraction of a period after
     #: the arm's (its joint states' stamps); negative: wherever the node's start put them
-    DRIVER_PARAMS = {**RoleNode.DRIVER_PARAMS, "tick_phase": 0.5}
+    DRIVER_PARAMS = {**RoleNode.DRIVER_PARAMS, "tick_phase": 0.2}
 
     def decide_lockstep(self, p) -> bool:
         """Lockstep only for a simulated source (hardware runs on the wall clock)."""
