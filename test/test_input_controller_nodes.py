@@ -223,9 +223,10 @@ def test_a_real_time_simulated_user_ticks_its_phase_after_the_arm(ros, collect, 
     with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm",
                       params_file=config_file("sim")), \
             node_process("bento_control.ros.input_node", {"lockstep": False, "tick_phase": phase},
-                         tmp_path, "input", params_file=config_file("input")) as (_, log):
-        ros.spin_until(lambda: "ticks moved" in log.read_text() and len(commands.items) > 0,
-                       DISCOVERY_S + 10.0, "the input to align its ticks")
+                         tmp_path, "input", params_file=config_file("input")):
+        # the input steps once it has joint states, and aligns within 5 of them (unless
+        # its start put it within the tolerance already: then no "ticks moved" line)
+        ros.spin_until(lambda: len(commands.items) > 20, DISCOVERY_S + 10.0, "1 s of commands")
         n = len(commands.items)
         ros.spin_until(lambda: len(commands.items) >= n + 40, 30.0, "2 s more of commands")
     arm = np.sort([stamp_ns(m.header.stamp) for _, m in joints.items])

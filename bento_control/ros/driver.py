@@ -53,6 +53,9 @@ from bento_control.roles import Role, role_class
 from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
 from bento_control.ros.pauses import p50_p99_max
 
+#: how far (fraction of a period) a timer role's ticks may sit from their ``tick_phase``
+PHASE_TOLERANCE = 0.04
+
 
 def tick_phase_error(next_tick_s: float, now_s: float, now_ns: int, arm_tick_ns: int,
                      phase_ns: int, dt_ns: int) -> tuple[float, float]:
@@ -218,12 +221,13 @@ class RoleNode(Node):
         """Real time, a timer role that reads the arm's joint states: keep its ticks
         ``tick_phase`` of a period after the arm's (the joint states' stamp, wall ns), so the
         command path runs where its latency is lowest (docs/control.md: CPUs awake, clear of
-        the arm's next step), not where the nodes' start put it; moved when more than a tenth of a
-        period off for 5 joint states in a row (the start, a restarted arm; not one late
-        tick of the arm's)."""
+        the arm's next step), not where the nodes' start put it; moved when more than
+        :data:`PHASE_TOLERANCE` of a period (2 ms) off for 5 joint states in a row (the
+        start, a restarted arm; not one late tick of the arm's)."""
         due, off = tick_phase_error(self.pump.next_tick, time.monotonic(), time.time_ns(),
                                     arm_tick_ns, self.phase_ns, self.dt_ns)
-        self.off_phase = self.off_phase + 1 if abs(off) > self.dt_ns / NS_PER_S / 10 else 0
+        self.off_phase = self.off_phase + 1 if abs(off) > PHASE_TOLERANCE * self.dt_ns / NS_PER_S \
+            else 0
         if self.off_phase >= 5:
             self.pump.next_tick, self.off_phase = due, 0
             self.get_logger().info(f"ticks moved by {off * -1e3:+.1f} ms: now "
