@@ -105,24 +105,29 @@ def latency_windows(bag_path: str, window_s: float) -> list[dict[str, float]]:
             for k, v in sorted(by.items())]
 
 
-def joint_state_gaps(bag_path: str) -> tuple[int, int, int]:
-    """(joint states, ticks missing from the 20 Hz sequence, repeated stamps) in the bag."""
-    stamps = sorted(cdr_stamp_ns(d) for _, d, _, _ in open_bag(bag_path).messages([topics.JOINT_STATES]))
-    diffs = np.diff(stamps) if len(stamps) > 1 else np.array([])
+def step_stamps(bag_path: str) -> dict[str, np.ndarray]:
+    """The header stamps (ns, sorted) of the joint states and the user commands, one read
+    of the bag for :func:`joint_state_gaps` and :func:`command_phase`."""
+    stamps: dict[str, list[int]] = {topics.JOINT_STATES: [], topics.USER_COMMAND: []}
+    for topic, data, _, _ in open_bag(bag_path).messages(list(stamps)):
+        stamps[topic].append(cdr_stamp_ns(data))
+    return {t: np.sort(np.asarray(v, dtype=np.int64)) for t, v in stamps.items()}
+
+
+def joint_state_gaps(joint_stamps: np.ndarray) -> tuple[int, int, int]:
+    """(joint states, ticks missing from the 20 Hz sequence, repeated stamps), from their
+    sorted stamps (ns)."""
+    diffs = np.diff(joint_stamps) if len(joint_stamps) > 1 else np.array([])
     missing = int(sum(round(d / DT_NS) - 1 for d in diffs if d > 1.5 * DT_NS))
-    return len(stamps), missing, int((diffs == 0).sum())
+    return len(joint_stamps), missing, int((diffs == 0).sum())
 
 
-def command_phase(bag_path: str) -> dict[str, float] | None:
+def command_phase(joint_stamps: np.ndarray, user_stamps: np.ndarray) -> dict[str, float] | None:
     """How long after the arm's last tick each user command was stamped (ms; p5/p50/p95):
     where the command path runs in the arm's 50 ms period (``tick_phase`` of the input
-    node). None without both topics."""
-    js, uc = [], []
-    for topic, data, _, _ in open_bag(bag_path).messages([topics.JOINT_STATES, topics.USER_COMMAND]):
-        (js if topic == topics.JOINT_STATES else uc).append(cdr_stamp_ns(data))
-    js, uc = np.sort(js), np.asarray(uc)
-    last = np.searchsorted(js, uc, side="right") - 1
-    after = (uc[last >= 0] - js[last[last >= 0]]) / 1e6
+    node), from the sorted stamps (ns). None without both topics."""
+    last = np.searchsorted(joint_stamps, user_stamps, side="right") - 1
+    after = (user_stamps[last >= 0] - joint_stamps[last[last >= 0]]) / 1e6
     if not len(after):
         return None
     p5, p50, p95 = np.percentile(after, [5, 50, 95])
@@ -188,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         summary, samples = out
         bag = summary["bag"]
-        count, missing, repeated = joint_state_gaps(bag)
+        stamps = step_stamps(bag)
+        count, missing, repeated = joint_state_gaps(stamps[topics.JOINT_STATES])
         windows = latency_windows(bag, args.window * 60)
         b = open_bag(bag)
         lost = int(b.custom_data.get("messages_lost", "0"))
@@ -205,7 +211,10 @@ def main(argv: list[str] | None = None) -> int:
             "restarts": summary.get("restarts"),
             "rss": rss, "messages_lost": lost, "joint_states": count,
             "arm_missed_ticks": missing, "joint_states_repeated": repeated,
-            "windows": windows, "command_phase_ms": command_phase(bag), "bag_mb": round(b.size_bytes / 2**20, 1),
+            "windows": windows,
+            "command_phase_ms": command_phase(stamps[topics.JOINT_STATES],
+                                              stamps[topics.USER_COMMAND]),
+            "bag_mb": round(b.size_bytes / 2**20, 1),
             "gc": gc_pauses(Path(bag).with_name(Path(bag).name + ".logs")),
             "step_ms": step_times(Path(bag).with_name(Path(bag).name + ".logs")),
             "manual_switches": summary.get("manual_switches"),
