@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bento_sim._quiet import connect
+from bento_sim._quiet import connect, release
 from bento_sim._quiet import pybullet as p
 from bento_sim.joints import JOINTS
 
@@ -87,6 +87,7 @@ class ArmSim:
             raise FileNotFoundError(f"ArmSim: no URDF at {self.urdf}")
         self.position_noise = float(position_noise)
         self._seed = int(seed)
+        self._gui = bool(gui)
         self._client = connect(gui)
         self.nonfinite_commands = 0  #: command values that were NaN/inf (that joint was stopped)
         self.reset(seed)
@@ -210,12 +211,10 @@ class ArmSim:
                         self.t)
 
     def close(self) -> None:
-        """Disconnect the physics client (also done when the object is collected)."""
+        """Hand the physics client back for the next arm of this process (its world emptied;
+        :func:`bento_sim._quiet.release`); a collected arm's client is disconnected."""
         if getattr(self, "_client", None) is not None:
-            try:
-                self._client.disconnect()
-            except p.error:
-                pass
+            release(self._client, self._gui)
             self._client = None
 
     def __enter__(self) -> ArmSim:

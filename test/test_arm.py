@@ -207,3 +207,29 @@ def test_a_held_position_survives_snapshot_and_restore():
     finally:
         a.close()
         b.close()
+
+
+def test_a_released_physics_client_is_reused_and_replays_a_new_clients_trajectory():
+    """A closed arm's client goes back to this process's pool (its world emptied) and the
+    next arm takes it: a worker running many sessions connects once, and the reused client
+    gives the trajectory a new one gives, bit for bit, whatever the last arm did in it."""
+    from bento_sim import _quiet
+    while _quiet._idle:  # start from a new client
+        _quiet._idle.pop().disconnect()
+    commands = [{"shoulder": math.sin(k / 7), "gripper": -0.3, "elbow": 0.4} for k in range(150)]
+    with ArmSim(seed=5, position_noise=1e-3) as fresh:
+        client = fresh._client
+        expected = [fresh.step(c) for c in commands]
+    assert _quiet._idle == [client]
+    with ArmSim(seed=9) as other:  # dirties the world: a grasp, other joints at their limits
+        assert other._client is client
+        drive(other, {"wrist_flexion": 2.0, "gripper": -1.0, "elbow": -1.0}, 200)
+    with ArmSim(seed=5, position_noise=1e-3) as reused:
+        assert reused._client is client
+        for a, c in zip(expected, commands):
+            b = reused.step(c)
+            for field in ("position", "velocity", "effort"):
+                np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    with ArmSim(), ArmSim(), ArmSim():  # three closed at once: the pool keeps IDLE_MAX
+        pass
+    assert len(_quiet._idle) == _quiet.IDLE_MAX
