@@ -1,39 +1,42 @@
-"""``bento experiment unlearning|compare``: the paper's Experiments 1 and 2, from bags.
+"""``bento experiment unlearning|compare|sweep``: the paper's experiments and parameter
+sweeps, many sessions on worker processes, each evaluated from its bag.
 
-Every session is a launched, recorded graph (``bento launch``) with the simulated user of
-``config/input.yaml``, evaluated afterwards from its bag only (``bento evaluate``).
+    bento experiment unlearning [--seed N] [--method M] [--max-duration S] [OPTIONS]
+    bento experiment compare [--trials T] [--duration S] [--seed N] [--seeds K] [OPTIONS]
+    bento experiment sweep --method M [--task experiment1|experiment2]
+                           --set NODE.PARAM=V1,V2,... [--set ...] --seeds K [--trials T]
+                           [--duration S] [--seed N] [OPTIONS]
+    OPTIONS: [--engine inproc|graph] [--workers N] [--scheduler tcp://HOST:PORT]
+             [--return-bags] [--out DIR] [--bag-dir DIR] [--json]
 
-    bento experiment unlearning [--seed N] [--method M] [--json] [--out DIR]
-    bento experiment compare [--trials T] [--duration S] [--seed N] [--seeds K] [--json]
-                             [--out DIR]
+Every session is recorded (the in-process engine by default; ``--engine graph``: a launched
+graph per session, each in a ROS domain of its own) and evaluated from its bag only
+(:mod:`bento_control.experiments`). Sessions run on ``--workers`` local worker processes
+(default: one per CPU core) or on a Dask cluster (``--scheduler``); the table is the same
+whatever the number of workers or the order sessions finish in. ``--out`` (default
+``experiments/<stamp>-<experiment>``) gets ``manifest.json``, the table, the per-session
+JSON, the figures and (unless ``--bag-dir``) the bags under ``bags/``.
 """
 from __future__ import annotations
 
 import json
+import os
 import sys
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
 
 from bento_control.bag.errors import BagError
 from bento_control.cli.args import OneLineParser, print_result
-from bento_control.cli.launch import end_sessions_on_termination, run_session
-from bento_control.evaluation.stats import Progress, mean_interval
-from bento_control.graph.plan import METHODS, PlanError
-from bento_control.launch.session import LaunchError
+from bento_control.cli.launch import end_sessions_on_termination
+from bento_control.experiments import tables
+from bento_control.experiments.manifest import NAME, Manifest
+from bento_control.experiments.sessions import ENGINES, Session
+from bento_control.experiments.sweep import SweepError
+from bento_control.graph.plan import METHODS
 
-COMPARE_KEYS = ("manual_switches_per_sequence", "autonomous_switches", "seconds_per_sequence",
-                "time_switching_s", "task_completions", "duration_s")
-
-
-def _session(bag_dir: str, domain_id: int | None, **kw) -> dict:
-    """Launch one recorded simulated session (quiet); returns the launch summary."""
-    argv = ["--bag-dir", bag_dir, "--json"]
-    if domain_id is not None:
-        argv += ["--domain-id", str(domain_id)]
-    for k, v in kw.items():
-        argv += [f"--{k.replace('_', '-')}", str(v)]
-    return run_session(argv)
+UNLEARNING_METHODS = ("autonomous", "autonomous-feedback")
 
 
 def trial_orders(trials: int, seed: int) -> list[list[str]]:
@@ -44,122 +47,240 @@ def trial_orders(trials: int, seed: int) -> list[list[str]]:
     return [list(METHODS[s:] + METHODS[:s]) for s in starts]
 
 
-def unlearning(args) -> dict:
-    from bento_control.evaluation import metrics, plots, recording
-    result = _session(args.bag_dir, args.domain_id, method=args.method, task="experiment1",
-                      duration=args.max_duration, seed=args.seed,
-                      label=f"unlearning-seed{args.seed}")
-    s = recording.load(result["bag"])
-    out = metrics.unlearning(s)
-    if args.out:
-        d = Path(args.out)
-        out["figures"] = [str(plots.predictions(s, d / f"fig2-predictions-seed{args.seed}.png")),
-                          str(plots.visit_predictions(metrics.visits(s),
-                                                      d / f"fig3-visits-seed{args.seed}.png"))]
-    return out
+def seeds_of(args) -> list[int]:
+    return [args.seed + i for i in range(max(args.seeds, 1))]
 
 
-def compare(args) -> dict:
-    from bento_control.evaluation import metrics, plots, recording
-    seeds = [args.seed + i for i in range(args.seeds or 1)]
-    plan = [(seed, trial, method) for seed in seeds
-            for trial, order in enumerate(trial_orders(args.trials, seed)) for method in order]
-    progress = Progress(len(plan), "compare")
-    rows = []
-    for seed, trial, method in plan:
+def plan_sessions(args) -> tuple[list[Session], dict]:
+    """The experiment's sessions, in table order, and what its table needs."""
+    if args.which == "unlearning":
+        return [Session(f"unlearning-{args.method}-seed{args.seed}", args.method, "experiment1",
+                        args.max_duration, args.seed)], {}
+    if args.which == "compare":
         # trial i of every method sees the same simulated user (seed) and arm
-        launched = _session(args.bag_dir, args.domain_id, method=method, duration=args.duration,
-                            seed=seed * 1000 + trial, label=f"compare-{method}-s{seed}-t{trial}")
-        row = metrics.metrics(recording.load(launched["bag"])) | {"seed_group": seed, "trial": trial}
-        rows.append(row)
-        progress.step(f"{method} seed {seed} trial {trial}")
-    methods: dict[str, dict] = {}
-    for m in METHODS:
-        mine = [r for r in rows if r["method"] == m]
-        entry = {k: _mean([r[k] for r in mine]) for k in COMPARE_KEYS}
-        if args.seeds:
-            per_seed = {k: [_mean([r[k] for r in mine if r["seed_group"] == s]) for s in seeds]
-                        for k in COMPARE_KEYS}
-            entry["intervals"] = {k: [round(x, 4) for x in mean_interval(
-                [v for v in vals if v is not None])[1]] for k, vals in per_seed.items()}
-        methods[m] = entry
-    out = {"methods": methods, "bags": [r["bag"] for r in rows]}
-    if args.out:
-        d = Path(args.out)
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "compare.md").write_text(markdown(methods))
-        (d / "compare-sessions.json").write_text(json.dumps(rows, indent=1))
-        figs = [str(plots.method_means(rows, d / "fig5-method-means.png"))]
-        first = {r["method"]: r for r in reversed(rows) if r["trial"] == 0 and r["seed_group"] == seeds[0]}
+        return [Session(f"{method}-s{seed}-t{trial}", method, "experiment2", args.duration,
+                        seed * 1000 + trial, tags=(("seed_group", seed), ("trial", trial)))
+                for seed in seeds_of(args)
+                for trial, order in enumerate(trial_orders(args.trials, seed))
+                for method in order], {}
+    from bento_control.experiments import sweep
+    settings = [sweep.parse(text, args.method) for text in args.set]
+    points = sweep.grid(settings)
+    sweep.check_grid(points, args.method, args.task)
+    duration = args.duration or (1500.0 if args.task == "experiment1" else 180.0)
+    sessions = [Session(f"p{i}-s{seed}-t{trial}", args.method, args.task, duration,
+                        seed * 1000 + trial, point,
+                        (("point", i), ("seed_group", seed), ("trial", trial)))
+                for i, point in enumerate(points) for seed in seeds_of(args)
+                for trial in range(args.trials)]
+    named = [{f"{sweep.ROLE_OF[n]}.{p}": v for n, p, v in point} for point in points]
+    return sessions, {"settings": [s.name for s in settings], "points": named}
+
+
+def flat(row: dict) -> dict:
+    """A row for the tables: its metrics and tags (a failed one: its error)."""
+    s = row["session"]
+    out = {"label": row["label"], "method": s["method"], "seed": s["seed"], **s["tags"]}
+    if "error" in row:
+        return out | {"error": row["error"]}
+    return out | row["metrics"] | {"bag": row["bag"], "attempt": row["attempt"]}
+
+
+def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
+            out_dir: Path) -> dict:
+    """The experiment's JSON result, and its files under ``out_dir``."""
+    from bento_control.evaluation import metrics, plots, recording
+    done = [flat(r) for r in rows if r is not None]
+    ok = [r for r in done if "error" not in r]
+    failed = [{"label": r["label"], "error": r["error"]} for r in done if "error" in r]
+    out: dict = {}
+    if args.which == "unlearning":
+        if ok:
+            s = recording.load(ok[0]["bag"])
+            out = metrics.unlearning(s)
+            out["figures"] = [
+                str(plots.predictions(s, out_dir / f"fig2-predictions-seed{args.seed}.png")),
+                str(plots.visit_predictions(metrics.visits(s),
+                                            out_dir / f"fig3-visits-seed{args.seed}.png"))]
+    elif args.which == "compare":
+        out["methods"] = tables.by_method(done, METHODS, bool(args.seeds))
+        labels = [[m] for m in METHODS]
+        table = tables.markdown(["method"], labels, out["methods"].values(), tables.COMPARE_KEYS)
+        (out_dir / "compare.md").write_text(table)
+        out["table"] = table
+        figs = [str(plots.method_means(ok, out_dir / "fig5-method-means.png"))] if ok else []
+        first = {r["method"]: r for r in reversed(ok)
+                 if r["trial"] == 0 and r["seed_group"] == args.seed}
         for m, r in first.items():
-            figs.append(str(plots.sequence_costs(recording.load(r["bag"]), d / f"fig4-sequences-{m}.png")))
+            figs.append(str(plots.sequence_costs(recording.load(r["bag"]),
+                                                 out_dir / f"fig4-sequences-{m}.png")))
         out["figures"] = figs
+    else:
+        keys = tables.COMPARE_KEYS
+        if args.task == "experiment1" and args.method in UNLEARNING_METHODS:
+            keys += tables.UNLEARNING_KEYS
+        out |= {"method": args.method, "task": args.task, "parameters": extra["settings"],
+                "points": tables.by_point(done, extra["points"], keys)}
+        labels = [[json.dumps(v) for v in e["point"].values()] for e in out["points"]]
+        table = tables.markdown(extra["settings"], labels, out["points"], keys)
+        (out_dir / "sweep.md").write_text(table)
+        out["table"] = table
+        out["figures"] = [str(plots.sweep(out["points"], name, keys,
+                                          out_dir / f"sweep-{name}.png"))
+                          for name in extra["settings"]] if ok else []
+    (out_dir / f"{args.which}-sessions.json").write_text(json.dumps(done, indent=1))
+    out |= {"sessions": done, "bags": [r["bag"] for r in ok], "failed": failed,
+            "unfinished": [s.label for s, r in zip(sessions, rows) if r is None]}
     return out
 
 
-def _mean(values) -> float | None:
-    vals = [v for v in values if v is not None]
-    return round(float(np.mean(vals)), 4) if vals else None
+def keep_bag(row: dict, bag_dir: Path) -> None:
+    """Write a returned session's files under ``bag_dir`` and point its row at them."""
+    files = row.pop("bag_files", None)
+    if files is None:
+        return
+    for rel, data in files.items():
+        path = bag_dir / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
+    row["bag"] = row["summary"]["bag"] = str(bag_dir / Path(row["bag"]).name)
+    if row.get("params_file"):
+        row["params_file"] = str(bag_dir / Path(row["params_file"]).name)
 
 
-def markdown(methods: dict) -> str:
-    """The four-method table (means over trials; 95% intervals over seeds when run)."""
-    head = ["method", *COMPARE_KEYS]
-    lines = ["| " + " | ".join(h.replace("_", " ") for h in head) + " |",
-             "|" + "---|" * len(head)]
-    for m, e in methods.items():
-        cells = []
-        for k in COMPARE_KEYS:
-            v = e[k]
-            cell = "-" if v is None else f"{v:.2f}"
-            if "intervals" in e and v is not None:
-                lo, hi = e["intervals"][k]
-                cell += f" [{lo:.2f}, {hi:.2f}]"
-            cells.append(cell)
-        lines.append(f"| {m} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+def run(args, argv: list[str]) -> tuple[dict, int]:
+    """Plan, run and tabulate the experiment; (its JSON result, the exit status)."""
+    from tqdm import tqdm
+
+    from bento_control.experiments import pool
+    sessions, extra = plan_sessions(args)
+    which = args.which
+    out_dir = Path(args.out or Path("experiments") / f"{datetime.now():%Y%m%d-%H%M%S}-{which}")
+    if (out_dir / NAME).exists():
+        raise OSError(f"{out_dir / NAME} exists already: give another --out (not overwriting)")
+    bag_dir = Path(args.bag_dir) if args.bag_dir else out_dir / "bags"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    manifest = Manifest(out_dir / NAME, which, argv, {
+        "engine": args.engine, "workers": None if args.scheduler else args.workers,
+        "scheduler": args.scheduler, "return_bags": args.return_bags,
+        "seeds": seeds_of(args), "bag_dir": str(bag_dir.resolve()), "out": str(out_dir)})
+    manifest.write(sessions, [None] * len(sessions), args.engine, "running")
+    bar = tqdm(total=len(sessions), desc=which, unit="session", file=sys.stderr,
+               mininterval=0.5 if sys.stderr.isatty() else 15.0, dynamic_ncols=True)
+    failures = 0
+
+    def done(i: int, row: dict) -> None:
+        nonlocal failures
+        keep_bag(row, bag_dir)
+        failures += "error" in row
+        bar.set_postfix_str(f"{failures} failed" if failures else sessions[i].label,
+                            refresh=False)
+        bar.update()
+    status = "done"
+    try:
+        with pool.client(args.workers, args.scheduler) as client:
+            rows = pool.run_all(sessions, args.engine, str(bag_dir.resolve()), client, done,
+                                args.return_bags)
+    except pool.Interrupted as stop:
+        rows, status = stop.rows, "interrupted"
+    finally:
+        bar.close()
+    if status == "done" and failures:
+        status = "failed"
+    out = results(args, sessions, rows, extra, out_dir)
+    out["manifest"] = str(manifest.write(sessions, rows, args.engine, status))
+    out["status"] = status
+    return out, {"done": 0, "failed": 1, "interrupted": 130}[status]
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> OneLineParser:
     ap = OneLineParser(prog="bento experiment", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="which", required=True, metavar="EXPERIMENT")
     u = sub.add_parser("unlearning", help="Experiment 1: learning, then unlearning, a switch")
     u.add_argument("--seed", type=int, default=0)
-    u.add_argument("--method", default="autonomous", choices=("autonomous", "autonomous-feedback"))
+    u.add_argument("--method", default="autonomous", choices=UNLEARNING_METHODS)
     u.add_argument("--max-duration", type=float, default=1500.0, metavar="S",
                    help="simulated s at most (the task normally ends first)")
     c = sub.add_parser("compare", help="Experiment 2: the four methods in semi-random trials")
     c.add_argument("--trials", type=int, default=4)
     c.add_argument("--duration", type=float, default=180.0, metavar="S")
-    c.add_argument("--seed", type=int, default=0)
     c.add_argument("--seeds", type=int, default=0, metavar="K",
                    help="repeat over K seeds and give 95%% intervals over seeds")
-    for p in (u, c):
+    w = sub.add_parser("sweep", help="one method over a grid of parameter values x seeds")
+    w.add_argument("--method", required=True, choices=METHODS)
+    w.add_argument("--task", default="experiment2", choices=("experiment1", "experiment2"))
+    w.add_argument("--set", action="append", required=True, metavar="NODE.PARAM=V1,V2,...",
+                   help="a parameter and its values (repeatable: the grid of all of them)")
+    w.add_argument("--seeds", type=int, required=True, metavar="K")
+    w.add_argument("--trials", type=int, default=1, help="sessions per seed and grid point")
+    w.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="simulated s (default: 180; Experiment 1: 1500, its task ends first)")
+    for p in (c, w):
+        p.add_argument("--seed", type=int, default=0, help="the first seed")
+    for p in (u, c, w):
+        p.add_argument("--engine", default="inproc", choices=ENGINES,
+                       help="inproc: the in-process engine (default); graph: a launched graph")
+        p.add_argument("--workers", type=int, default=len(os.sched_getaffinity(0)), metavar="N",
+                       help="local worker processes (default: the CPU cores, here %(default)s)")
+        p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run on this Dask cluster's workers instead")
+        p.add_argument("--return-bags", action="store_true",
+                       help="workers send the bags back (when --out is not shared with them)")
         p.add_argument("--json", action="store_true", help="one JSON line")
-        p.add_argument("--out", metavar="DIR", help="figures (and the table) go here")
-        p.add_argument("--bag-dir", default="bags", metavar="DIR")
-        p.add_argument("--domain-id", type=int, default=None, metavar="N")
-    args = ap.parse_args(argv)
-    if args.which == "compare" and (args.trials < 1 or args.seeds < 0):
-        print("bento experiment compare: --trials must be >= 1 and --seeds >= 0", file=sys.stderr)
+        p.add_argument("--out", metavar="DIR", help="manifest, table, figures (and bags) here")
+        p.add_argument("--bag-dir", metavar="DIR", help="the bags here (default: OUT/bags)")
+    return ap
+
+
+def check(args) -> str | None:
+    """A usage error (one line), or None."""
+    if getattr(args, "trials", 1) < 1 or getattr(args, "seeds", 0) < 0:
+        return "--trials must be >= 1 and --seeds >= 0"
+    if args.which == "sweep" and args.seeds < 1:
+        return "--seeds must be >= 1"
+    if args.workers < 1:
+        return "--workers must be >= 1"
+    if args.scheduler and "://" not in args.scheduler:
+        return f"--scheduler: expected tcp://HOST:PORT, got {args.scheduler!r}"
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    args = parser().parse_args(argv)
+    problem = check(args)
+    if problem:
+        print(f"bento experiment {args.which}: {problem}", file=sys.stderr)
         return 2
     end_sessions_on_termination()
+    from bento_control.experiments.pool import PoolError
     try:
-        out = unlearning(args) if args.which == "unlearning" else compare(args)
-    except (PlanError, LaunchError, BagError, OSError) as err:
+        out, code = run(args, list(argv))
+    except SweepError as err:
+        print(f"bento experiment {args.which}: {err}", file=sys.stderr)
+        return 2
+    except (PoolError, BagError, OSError) as err:
         print(f"bento experiment {args.which}: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"\nbento experiment {args.which}: interrupted; the bags so far are in "
-              f"{args.bag_dir}", file=sys.stderr)
+        print(f"\nbento experiment {args.which}: interrupted", file=sys.stderr)
         return 130
-    if args.which == "compare" and not args.json:
-        print(markdown(out["methods"]), end="")
-        print(f"{len(out['bags'])} sessions; bags under {args.bag_dir}"
-              + (f"; table and figures in {args.out}" if args.out else ""))
+    if code == 130:
+        print(f"bento experiment {args.which}: interrupted: {len(out['sessions'])} of "
+              f"{len(out['sessions']) + len(out['unfinished'])} sessions finished; the partial "
+              f"table and the manifest are in {Path(out['manifest']).parent}", file=sys.stderr)
+    for f in out["failed"]:
+        print(f"bento experiment {args.which}: session {f['label']} FAILED: {f['error']}",
+              file=sys.stderr)
+    if args.json:
+        print_result(out, True)
+    elif "table" in out:
+        print(out["table"], end="")
+        print(f"{len(out['bags'])} sessions; manifest, table and figures in "
+              f"{Path(out['manifest']).parent}")
     else:
-        print_result(out, args.json)
-    return 0
+        print_result(out, False)
+    return code
 
 
 if __name__ == "__main__":

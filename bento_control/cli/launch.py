@@ -131,21 +131,19 @@ def inproc_choices(args: argparse.Namespace) -> None:
 
 def run_inproc(session_plan, bag: Path | None, quiet: bool = False) -> dict:
     """One session on the in-process engine; the summary has the launch's keys."""
-    from bento_control.engine.engine import Engine, EngineError, bag_metadata, session_summary
+    from bento_control.engine.engine import EngineError, run_planned
 
     def progress(t: float, state: dict) -> None:
         if not quiet:
             status(f"t = {t:.1f} / {session_plan.duration_s:g} s, "
                    f"{state.get('manual_switches', 0)} manual / "
                    f"{state.get('autonomous_switches', 0)} automatic switches")
+    if not quiet:
+        status("in-process engine: session running (Ctrl-C ends it)")
     try:
-        with Engine(session_plan) as engine:
-            if not quiet:
-                status("in-process engine up; session running (Ctrl-C ends it)")
-            result = engine.run(bag, bag_metadata(session_plan), progress)
+        return run_planned(session_plan, bag, progress)
     except EngineError as err:
         raise PlanError(str(err)) from err
-    return session_summary(session_plan, result)
 
 
 def end_sessions_on_termination() -> None:

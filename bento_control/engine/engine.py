@@ -210,6 +210,14 @@ def simulate(task: str = "experiment2", seconds: float = 60.0, seed: int = 0,
         return engine.run(bag, bag_metadata(session))
 
 
+def run_planned(plan: Plan, bag: Path | None = None,
+                progress: Callable[[float, dict], None] | None = None) -> dict:
+    """One planned session on the engine, recorded to ``bag`` (None: not recorded), with
+    the recorder's metadata; returns :func:`session_summary` (``bento launch --json``'s keys)."""
+    with Engine(plan) as engine:
+        return session_summary(plan, engine.run(bag, bag_metadata(plan), progress))
+
+
 def bag_metadata(plan: Plan) -> dict[str, str] | None:
     """The custom data the plan's recorder writes into the bag (None: not recorded)."""
     recorder = next((n for n in plan.nodes if n.name == "recorder"), None)

@@ -1,6 +1,7 @@
 """Figures in the style of the paper's Figs 2-5 (matplotlib, Agg; evaluation code only)."""
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -91,6 +92,38 @@ def method_means(rows: Sequence[dict], path: Path,
                capsize=4, color=["0.6", "tab:blue", "tab:orange", "tab:red"][:len(methods)])
         ax.set_xticks(range(len(methods)), [SHORT.get(m, m) for m in methods], fontsize=8)
         ax.set_title(key.replace("_", " "), fontsize=9)
+    return _save(fig, path)
+
+
+def sweep(points: Sequence[dict], param: str, keys: Sequence[str], path: Path) -> Path:
+    """A sweep's figure for one parameter: each key's mean against the parameter's value,
+    95 % intervals over seeds as error bars; one line per combination of the other swept
+    parameters (``points``: :func:`bento_control.experiments.tables.by_point`'s entries)."""
+    plt = _plt()
+    lines: dict[tuple, list[dict]] = {}
+    for e in points:
+        others = tuple((k, json.dumps(v)) for k, v in e["point"].items() if k != param)
+        lines.setdefault(others, []).append(e)
+    values = list(dict.fromkeys(json.dumps(e["point"][param]) for e in points))
+    numeric = all(isinstance(e["point"][param], int | float) and
+                  not isinstance(e["point"][param], bool) for e in points)
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.2), squeeze=False)
+    for ax, key in zip(axes[0], keys):
+        for others, es in lines.items():
+            xs = [e["point"][param] if numeric else values.index(json.dumps(e["point"][param]))
+                  for e in es]
+            ys = [np.nan if e[key] is None else e[key] for e in es]
+            lo_hi = [e["intervals"][key] for e in es]
+            err = [[0 if y != y or lo is None else y - lo for y, (lo, _) in zip(ys, lo_hi)],
+                   [0 if y != y or hi is None else hi - y for y, (_, hi) in zip(ys, lo_hi)]]
+            label = ", ".join(f"{k}={v}" for k, v in others) or None
+            ax.errorbar(xs, ys, yerr=err, marker="o", ms=4, capsize=3, label=label)
+        if not numeric:
+            ax.set_xticks(range(len(values)), values, fontsize=7)
+        ax.set_xlabel(param, fontsize=8)
+        ax.set_title(key.replace("_", " "), fontsize=9)
+    if len(lines) > 1:
+        axes[0][0].legend(fontsize=6)
     return _save(fig, path)
 
 

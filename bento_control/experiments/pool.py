@@ -1,0 +1,144 @@
+"""Sessions on Dask workers: a local cluster of ``workers`` processes, or a scheduler's.
+
+Each worker is a long-lived process (``dask.distributed``) that runs one session at a time
+(one thread): imports, the compiled kernels and the physics client are paid once per worker
+(:class:`SessionWorker`), and every session builds fresh roles. A worker that dies takes
+its session with it; the scheduler gives that session to another worker once
+(``allowed_failures`` = 1), and a second death fails it, loudly, as a row with an
+``error``. Rows come back in the order of the sessions, whatever order they finish in.
+
+Ctrl-C (SIGINT to the terminal's process group) reaches only the client, which cancels
+what is left and stops a local cluster's workers; :class:`Interrupted` carries the rows
+that finished.
+"""
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
+
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from bento_control.experiments.sessions import Session, run
+
+#: a session may be started twice: its first worker died (the second death fails it)
+ALLOWED_FAILURES = 1
+Done = Callable[[int, dict], None]
+
+
+class PoolError(RuntimeError):
+    """No workers to run on (a scheduler that cannot be reached, or has none)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C: ``rows`` has the finished sessions' rows (None where a session did not end)."""
+
+    def __init__(self, rows: list[dict | None]) -> None:
+        super().__init__()
+        self.rows = rows
+
+
+def _ignore(signum, frame) -> None:
+    """A worker's SIGINT handler: the client decides (a handler, unlike SIG_IGN, is not
+    inherited across exec, so a graph session's ``bento launch`` still gets Ctrl-C)."""
+
+
+class SessionWorker(WorkerPlugin):
+    """A worker plugin: once per worker process, before its first session."""
+
+    name = "bento-session-worker"
+
+    def __init__(self, local: bool) -> None:
+        self.local = local  #: a local cluster's worker: Ctrl-C is the client's
+
+    def setup(self, worker) -> None:
+        if self.local and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, _ignore)
+        from bento_learning import _kernels
+        _kernels.warm_up()
+        import bento_control.engine.engine  # noqa: F401
+        import bento_control.evaluation.metrics  # noqa: F401
+
+
+@contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while a local cluster spawns its workers (inherited by them)."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@contextmanager
+def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 30.0):
+    """A ``distributed.Client``: of a new local cluster (``workers`` processes, 127.0.0.1,
+    no dashboard), or connected to ``scheduler`` (``tcp://HOST:PORT``) with at least one
+    worker; closed (a local cluster stopped) on exit."""
+    import dask
+    from distributed import Client, LocalCluster
+    if scheduler is None:
+        with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+            with _sigint_ignored():
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       host="127.0.0.1", dashboard_address=None,
+                                       silence_logs=logging.ERROR)
+        c = Client(cluster)
+    else:
+        cluster = None
+        try:
+            c = Client(scheduler, timeout=f"{timeout_s}s")
+        except (OSError, TimeoutError) as err:
+            raise PoolError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from err
+        try:
+            c.wait_for_workers(1, timeout=timeout_s)
+        except TimeoutError:
+            c.close()
+            raise PoolError(f"the Dask scheduler at {scheduler} has no workers after "
+                            f"{timeout_s:g} s (start some: dask worker {scheduler})") from None
+        c.run_on_scheduler(_allow_failures, ALLOWED_FAILURES)
+    try:
+        c.register_plugin(SessionWorker(local=cluster is not None))
+        yield c
+    finally:
+        c.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _allow_failures(n: int, dask_scheduler=None) -> None:
+    dask_scheduler.allowed_failures = n
+
+
+def run_all(sessions: Sequence[Session], engine: str, bag_dir: str, c, done: Done | None = None,
+            return_bag: bool = False) -> list[dict]:
+    """Every session's row, in the order of ``sessions``; a session that failed is a row
+    ``{"label", "session", "error"}``. ``done(i, row)`` is called as each one ends."""
+    from distributed import as_completed
+    futures = {c.submit(run, s, engine, bag_dir, return_bag, key=f"bento-{i}-{s.label}",
+                        pure=False): i for i, s in enumerate(sessions)}
+    rows: list[dict | None] = [None] * len(sessions)
+    try:
+        for future in as_completed(futures):
+            i = futures[future]
+            rows[i] = _row(future, sessions[i])
+            if done is not None:
+                done(i, rows[i])
+    except KeyboardInterrupt:
+        c.cancel(list(futures))
+        raise Interrupted(rows) from None
+    return rows
+
+
+def _row(future, session: Session) -> dict:
+    from distributed import KilledWorker
+    try:
+        return future.result()
+    except KilledWorker:
+        error = (f"its worker died on both of its {ALLOWED_FAILURES + 1} attempts "
+                 "(killed, or out of memory)")
+    except Exception as err:  # the session's own error, raised in the worker
+        error = f"{type(err).__name__}: {err}"
+    return {"label": session.label, "session": session.as_dict(), "error": error}
