@@ -35,6 +35,9 @@ setup(
         "pyserial>=3.5",
         "matplotlib>=3.8",
         "mcap-ros2-support>=0.5",  # bento evaluate decodes bags from their own schemas
+        "dask>=2024.1",  # bento experiment: sessions on worker processes, local or a cluster
+        "distributed>=2024.1",
+        "tqdm>=4.66",  # bento experiment: the progress bar over sessions
     ],
     extras_require={
         "test": ["pytest>=8", "hypothesis>=6.100", "rosbags>=0.10"],

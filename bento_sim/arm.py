@@ -25,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from bento_sim._quiet import connect, release
+from bento_sim._quiet import connect
 from bento_sim._quiet import pybullet as p
+from bento_sim._quiet import release
 from bento_sim.joints import JOINTS
 
 URDF_DIR = Path(__file__).resolve().parent / "urdf"

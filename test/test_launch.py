@@ -372,25 +372,34 @@ def test_relearn_on_a_real_time_bag_matches_each_sequence_to_the_state_before_it
     assert any(row["ranking"] != list(STATIC_ORDER) for row in rows)
 
 
-def test_experiment_compare_runs_end_to_end(tmp_path):
-    r = bento("experiment", "compare", "--trials", "1", "--duration", "30", "--json", "--out",
-              str(tmp_path / "out"), "--bag-dir", str(tmp_path / "bags"), "--domain-id", DOMAIN,
-              timeout=600)
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
+def test_experiment_compare_on_parallel_graphs_matches_the_in_process_engine(tmp_path):
+    """Two launched graphs at a time (each in a ROS domain of its own) give the table and
+    sessions the in-process engine gives."""
+    runs = {}
+    for engine in ("graph", "inproc"):
+        r = bento("experiment", "compare", "--trials", "1", "--duration", "30", "--json",
+                  "--engine", engine, "--workers", "2", "--out", str(tmp_path / engine),
+                  timeout=600)
+        assert r.returncode == 0, r.stderr
+        runs[engine] = json.loads(r.stdout)
+    out = runs["graph"]
     assert set(out["methods"]) == {"static", "adaptive", "autonomous", "autonomous-feedback"}
     for m in out["methods"].values():
         assert m["duration_s"] == 30.0 and m["manual_switches_per_sequence"] > 0
     assert out["methods"]["static"]["autonomous_switches"] == 0
     assert len(out["bags"]) == 4 and all(Path(b).is_dir() for b in out["bags"])
-    assert (tmp_path / "out" / "compare.md").read_text().count("\n") == 6
-    assert (tmp_path / "out" / "fig5-method-means.png").stat().st_size > 5000
-    assert "compare [" in r.stderr  # the progress bar
+    assert all(Path(b + ".logs", "arm.log").exists() for b in out["bags"])  # launched nodes
+    assert out["methods"] == runs["inproc"]["methods"]
+    assert [{k: v for k, v in s.items() if k != "bag"} for s in out["sessions"]] == \
+        [{k: v for k, v in s.items() if k != "bag"} for s in runs["inproc"]["sessions"]]
+    assert (tmp_path / "graph" / "compare.md").read_text().count("\n") == 6
+    assert (tmp_path / "graph" / "fig5-method-means.png").stat().st_size > 5000
+    assert "compare: 100%" in r.stderr  # the progress bar
 
 
 def test_experiment_unlearning_reports_the_papers_numbers(tmp_path):
     r = bento("experiment", "unlearning", "--seed", "0", "--json", "--out", str(tmp_path / "out"),
-              "--bag-dir", str(tmp_path / "bags"), "--domain-id", DOMAIN, timeout=600)
+              "--engine", "graph", timeout=600)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert set(out["visits_to_learn_by_side"]) == {"left", "right"}

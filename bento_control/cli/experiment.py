@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import time
 from datetime import datetime
 from pathlib import Path
 
@@ -37,6 +38,7 @@ from bento_control.experiments.sweep import SweepError
 from bento_control.graph.plan import METHODS
 
 UNLEARNING_METHODS = ("autonomous", "autonomous-feedback")
+MANIFEST_PERIOD_S = 2.0  #: the manifest is rewritten at most this often while sessions run
 
 
 def trial_orders(trials: int, seed: int) -> list[list[str]]:
@@ -48,7 +50,7 @@ def trial_orders(trials: int, seed: int) -> list[list[str]]:
 
 
 def seeds_of(args) -> list[int]:
-    return [args.seed + i for i in range(max(args.seeds, 1))]
+    return [args.seed + i for i in range(max(getattr(args, "seeds", 0), 1))]
 
 
 def plan_sessions(args) -> tuple[list[Session], dict]:
@@ -167,15 +169,19 @@ def run(args, argv: list[str]) -> tuple[dict, int]:
     manifest.write(sessions, [None] * len(sessions), args.engine, "running")
     bar = tqdm(total=len(sessions), desc=which, unit="session", file=sys.stderr,
                mininterval=0.5 if sys.stderr.isatty() else 15.0, dynamic_ncols=True)
-    failures = 0
+    failures, finished, written = 0, [None] * len(sessions), time.monotonic()
 
     def done(i: int, row: dict) -> None:
-        nonlocal failures
+        nonlocal failures, written
         keep_bag(row, bag_dir)
+        finished[i] = row
         failures += "error" in row
         bar.set_postfix_str(f"{failures} failed" if failures else sessions[i].label,
                             refresh=False)
         bar.update()
+        if time.monotonic() - written >= MANIFEST_PERIOD_S:  # what has finished, on disk
+            manifest.write(sessions, finished, args.engine, "running")
+            written = time.monotonic()
     status = "done"
     try:
         with pool.client(args.workers, args.scheduler) as client:

@@ -107,8 +107,12 @@ def sweep(points: Sequence[dict], param: str, keys: Sequence[str], path: Path) -
     values = list(dict.fromkeys(json.dumps(e["point"][param]) for e in points))
     numeric = all(isinstance(e["point"][param], int | float) and
                   not isinstance(e["point"][param], bool) for e in points)
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.2), squeeze=False)
-    for ax, key in zip(axes[0], keys):
+    cols = min(4, len(keys))
+    rows = -(-len(keys) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.0 * rows), squeeze=False)
+    for ax in axes.flat[len(keys):]:
+        ax.set_visible(False)
+    for ax, key in zip(axes.flat, keys):
         for others, es in lines.items():
             xs = [e["point"][param] if numeric else values.index(json.dumps(e["point"][param]))
                   for e in es]
@@ -123,7 +127,7 @@ def sweep(points: Sequence[dict], param: str, keys: Sequence[str], path: Path) -
         ax.set_xlabel(param, fontsize=8)
         ax.set_title(key.replace("_", " "), fontsize=9)
     if len(lines) > 1:
-        axes[0][0].legend(fontsize=6)
+        axes.flat[0].legend(fontsize=6)
     return _save(fig, path)
 
 

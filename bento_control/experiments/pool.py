@@ -4,8 +4,9 @@ Each worker is a long-lived process (``dask.distributed``) that runs one session
 (one thread): imports, the compiled kernels and the physics client are paid once per worker
 (:class:`SessionWorker`), and every session builds fresh roles. A worker that dies takes
 its session with it; the scheduler gives that session to another worker once
-(``allowed_failures`` = 1), and a second death fails it, loudly, as a row with an
-``error``. Rows come back in the order of the sessions, whatever order they finish in.
+(``allowed_failures`` = 1; a worker holds one session at a time, so a death counts against
+the session it ran only), and a second death fails it, loudly, as a row with an ``error``.
+Both are set on a scheduler this connects to, as well as on a local cluster's. Rows come back in the order of the sessions, whatever order they finish in.
 
 Ctrl-C (SIGINT to the terminal's process group) reaches only the client, which cancels
 what is left and stops a local cluster's workers; :class:`Interrupted` carries the rows
@@ -25,7 +26,15 @@ from bento_control.experiments.sessions import Session, run
 
 #: a session may be started twice: its first worker died (the second death fails it)
 ALLOWED_FAILURES = 1
+#: one session per worker thread at a time (with Dask's default, 1.1, a worker may hold a
+#: queued session too, and its death would count an attempt against that one)
+WORKER_SATURATION = 1.0
 Done = Callable[[int, dict], None]
+#: what a worker imports before its first session (the engine, its roles, the evaluation)
+WARM_MODULES = ("bento_control.engine.engine", "bento_control.roles.arm",
+                "bento_control.roles.learners", "bento_control.roles.user_input",
+                "bento_control.roles.controller", "bento_control.roles.haptic",
+                "bento_control.evaluation.metrics", "bento_control.evaluation.recording")
 
 
 class PoolError(RuntimeError):
@@ -56,10 +65,11 @@ class SessionWorker(WorkerPlugin):
     def setup(self, worker) -> None:
         if self.local and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, _ignore)
+        import importlib
+        for module in WARM_MODULES:
+            importlib.import_module(module)
         from bento_learning import _kernels
         _kernels.warm_up()
-        import bento_control.engine.engine  # noqa: F401
-        import bento_control.evaluation.metrics  # noqa: F401
 
 
 @contextmanager
@@ -80,7 +90,8 @@ def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 30
     import dask
     from distributed import Client, LocalCluster
     if scheduler is None:
-        with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+                              "distributed.scheduler.worker-saturation": WORKER_SATURATION}):
             with _sigint_ignored():
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        host="127.0.0.1", dashboard_address=None,
@@ -98,7 +109,7 @@ def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 30
             c.close()
             raise PoolError(f"the Dask scheduler at {scheduler} has no workers after "
                             f"{timeout_s:g} s (start some: dask worker {scheduler})") from None
-        c.run_on_scheduler(_allow_failures, ALLOWED_FAILURES)
+        c.run_on_scheduler(_configure, ALLOWED_FAILURES, WORKER_SATURATION)
     try:
         c.register_plugin(SessionWorker(local=cluster is not None))
         yield c
@@ -108,24 +119,44 @@ def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 30
             cluster.close()
 
 
-def _allow_failures(n: int, dask_scheduler=None) -> None:
-    dask_scheduler.allowed_failures = n
+def _configure(allowed_failures: int, saturation: float, dask_scheduler=None) -> None:
+    """On a running scheduler: the retry rule and one session per worker thread."""
+    dask_scheduler.allowed_failures = allowed_failures
+    dask_scheduler.WORKER_SATURATION = saturation
 
 
 def run_all(sessions: Sequence[Session], engine: str, bag_dir: str, c, done: Done | None = None,
             return_bag: bool = False) -> list[dict]:
     """Every session's row, in the order of ``sessions``; a session that failed is a row
-    ``{"label", "session", "error"}``. ``done(i, row)`` is called as each one ends."""
+    ``{"label", "session", "error"}``. ``done(i, row)`` is called as each one ends.
+
+    Sessions are handed to the scheduler as worker threads free up (as many in flight as
+    the cluster has threads): a session that is only queued is never on a worker that
+    dies, so a death counts against the session that was running only."""
     from distributed import as_completed
-    futures = {c.submit(run, s, engine, bag_dir, return_bag, key=f"bento-{i}-{s.label}",
-                        pure=False): i for i, s in enumerate(sessions)}
     rows: list[dict | None] = [None] * len(sessions)
+    futures: dict = {}
+    todo = iter(enumerate(sessions))
+    running = as_completed()
+
+    def submit() -> None:
+        slots = max(1, sum(c.nthreads().values()))
+        while running.count() < slots:
+            i, s = next(todo, (None, None))
+            if s is None:
+                return
+            future = c.submit(run, s, engine, bag_dir, return_bag, key=f"bento-{i}-{s.label}",
+                              pure=False)
+            futures[future] = i
+            running.add(future)
     try:
-        for future in as_completed(futures):
-            i = futures[future]
+        submit()
+        for future in running:
+            i = futures.pop(future)
             rows[i] = _row(future, sessions[i])
             if done is not None:
                 done(i, rows[i])
+            submit()
     except KeyboardInterrupt:
         c.cancel(list(futures))
         raise Interrupted(rows) from None
