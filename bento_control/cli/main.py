@@ -29,7 +29,7 @@ VERBS = {
     "bag": ("bento_control.cli.bag", "bag info / play / recover (rosbag2-compatible MCAP)"),
     "launch": ("bento_control.cli.launch", "start, supervise and record the whole graph; print a summary"),
     "evaluate": ("bento_control.cli.evaluate", "metrics, figures and a re-learning counterfactual from bags"),
-    "experiment": ("bento_control.cli.experiment", "the paper's Experiments 1 (unlearning) and 2 (compare), from bags"),
+    "experiment": ("bento_control.cli.experiment", "the paper's Experiments 1 (unlearning) and 2 (compare), parameter sweeps; on workers, from bags"),
     "topic": ("bento_control.introspect.cli", "topic list|info|echo|hz on the live graph (like ros2 topic)"),
     "node": ("bento_control.introspect.cli", "node list|info on the live graph (like ros2 node)"),
     "session": ("bento_control.cli.session", "a whole simulated session without ROS (quick studies, figures)"),
@@ -38,7 +38,7 @@ VERBS = {
 BENCHES = {"graph": "bento_control.bench.launch_speed", "bag": "bento_control.bench.bag",
            "arm": "bento_control.bench.arm",
            "floor": "bento_control.bench.floor", "engine": "bento_control.bench.engine",
-           "soak": "bento_control.bench.soak"}
+           "soak": "bento_control.bench.soak", "experiments": "bento_control.bench.experiments"}
 
 
 def main(argv: list[str] | None = None) -> int:
