@@ -21,7 +21,8 @@ from bento_control.graph.config import node_params
 BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 DASK = str(Path(sys.executable).with_name("dask"))
 #: what differs between two runs of the same experiment: where things are, how long they took
-VOLATILE = {"bag", "bags", "manifest", "figures", "wall_s", "worker", "params_file", "out"}
+VOLATILE = {"bag", "bags", "manifest", "figures", "wall_s", "worker", "params_file", "out",
+            "timing"}
 COMPARE = ["experiment", "compare", "--trials", "1", "--duration", "20", "--seeds", "2", "--json"]
 
 

@@ -5,8 +5,10 @@ how fast whole experiments run (prints numbers).
 (default 4 × 180 s × 20 seeds: 320 sessions, 16 h of arm time, each recorded and
 evaluated from its bag), as one command with its default workers (one per core), start-up,
 table and figures included; ``arm_x_realtime``: simulated arm time / ``compare_s``;
-``sessions_per_min``. ``speedup_2_workers``: the throughput of the same comparison on a
-subset (one trial, ``--subset-seeds`` seeds) with ``--workers 2`` over ``--workers 1``.
+``sessions_per_min``. ``speedup_2_workers``: the sessions' throughput (from the workers
+up to the last session's row: start-up, table and figures left out) of the same comparison
+on a subset (one trial, ``--subset-seeds`` seeds: 32 sessions) with ``--workers 2`` over
+``--workers 1``; ``speedup_2_workers_whole_command``: the same for the whole commands.
 Targets on a 2-core machine: ``compare_s`` <= 900 and ``speedup_2_workers`` >= 1.7.
 """
 from __future__ import annotations
@@ -45,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--trials", type=int, default=4)
     ap.add_argument("--duration", type=float, default=180.0, metavar="S")
-    ap.add_argument("--subset-seeds", type=int, default=4, metavar="K",
+    ap.add_argument("--subset-seeds", type=int, default=8, metavar="K",
                     help="seeds of the one-trial subset timed with 1 and 2 workers")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
@@ -59,10 +61,13 @@ def main(argv: list[str] | None = None) -> int:
             out |= {"sessions": n, "failed": len(result["failed"]), "compare_s": round(wall, 1),
                     "arm_x_realtime": round(arm_s / wall, 1),
                     "sessions_per_min": round(n / wall * 60, 1)}
-            one, _ = timed_compare(f"{tmp}/w1", 1, args.duration, args.subset_seeds, 1)
-            two, _ = timed_compare(f"{tmp}/w2", 1, args.duration, args.subset_seeds, 2)
-            out |= {"subset_sessions": 4 * args.subset_seeds, "subset_1_worker_s": round(one, 1),
-                    "subset_2_workers_s": round(two, 1), "speedup_2_workers": round(one / two, 2)}
+            _, one = timed_compare(f"{tmp}/w1", 1, args.duration, args.subset_seeds, 1)
+            _, two = timed_compare(f"{tmp}/w2", 1, args.duration, args.subset_seeds, 2)
+            one_s, two_s = one["timing"]["sessions_s"], two["timing"]["sessions_s"]
+            out |= {"subset_sessions": len(one["sessions"]), "subset_1_worker_s": one_s,
+                    "subset_2_workers_s": two_s, "speedup_2_workers": round(one_s / two_s, 2),
+                    "speedup_2_workers_whole_command": round(one["timing"]["wall_s"] /
+                                                             two["timing"]["wall_s"], 2)}
     except RuntimeError as err:
         print(f"bento bench experiments: {err}", file=sys.stderr)
         return 1

@@ -182,18 +182,28 @@ def run(args, argv: list[str]) -> tuple[dict, int]:
         if time.monotonic() - written >= MANIFEST_PERIOD_S:  # what has finished, on disk
             manifest.write(sessions, finished, args.engine, "running")
             written = time.monotonic()
-    status = "done"
+    status, started, first = "done", time.monotonic(), None
     try:
         with pool.client(args.workers, args.scheduler) as client:
+            first = time.monotonic()
             rows = pool.run_all(sessions, args.engine, str(bag_dir.resolve()), client, done,
                                 args.return_bags)
+            last = time.monotonic()
     except pool.Interrupted as stop:
-        rows, status = stop.rows, "interrupted"
+        rows, status, last = stop.rows, "interrupted", time.monotonic()
+    except pool.PoolError:
+        manifest.write(sessions, finished, args.engine, "no workers")
+        raise
     finally:
         bar.close()
     if status == "done" and failures:
         status = "failed"
     out = results(args, sessions, rows, extra, out_dir)
+    # wall s: workers up and the sessions run (their throughput), the whole experiment
+    out["timing"] = {"workers_up_s": round(first - started, 3),
+                     "sessions_s": round(last - first, 3),
+                     "wall_s": round(time.monotonic() - started, 3)}
+    manifest.data["timing"] = out["timing"]
     out["manifest"] = str(manifest.write(sessions, rows, args.engine, status))
     out["status"] = status
     return out, {"done": 0, "failed": 1, "interrupted": 130}[status]
@@ -246,6 +256,9 @@ def check(args) -> str | None:
         return "--seeds must be >= 1"
     if args.workers < 1:
         return "--workers must be >= 1"
+    duration = getattr(args, "duration", None) or getattr(args, "max_duration", None)
+    if duration is not None and not (0 < duration < float("inf")):
+        return f"the duration must be a finite number of s > 0, got {duration:g}"
     if args.scheduler and "://" not in args.scheduler:
         return f"--scheduler: expected tcp://HOST:PORT, got {args.scheduler!r}"
     return None

@@ -124,6 +124,10 @@ def sweep(points: Sequence[dict], param: str, keys: Sequence[str], path: Path) -
             ax.errorbar(xs, ys, yerr=err, marker="o", ms=4, capsize=3, label=label)
         if not numeric:
             ax.set_xticks(range(len(values)), values, fontsize=7)
+        else:  # every panel over every value, also where a key has none (never unlearned)
+            xs = [e["point"][param] for e in points]
+            pad = 0.05 * ((max(xs) - min(xs)) or 1.0)
+            ax.set_xlim(min(xs) - pad, max(xs) + pad)
         ax.set_xlabel(param, fontsize=8)
         ax.set_title(key.replace("_", " "), fontsize=9)
     if len(lines) > 1:

@@ -83,7 +83,7 @@ def _sigint_ignored():
 
 
 @contextmanager
-def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 30.0):
+def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 10.0):
     """A ``distributed.Client``: of a new local cluster (``workers`` processes, 127.0.0.1,
     no dashboard), or connected to ``scheduler`` (``tcp://HOST:PORT``) with at least one
     worker; closed (a local cluster stopped) on exit."""

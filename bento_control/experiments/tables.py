@@ -54,13 +54,16 @@ def by_point(rows: Sequence[dict], points: Sequence[dict], keys: Sequence[str]) 
 
 
 def cell(e: dict, k: str) -> str:
-    v = e[k]
+    """``mean [lo, hi]``, and ``(n/N)`` when only n of the N sessions have a value."""
+    v, n = e[k], e["n"][k]
     if v is None:
-        return "-"
+        return f"- (0/{e['sessions']})" if e["sessions"] else "-"
     text = f"{v:.2f}"
     lo, hi = e.get("intervals", {}).get(k, (None, None))
     if lo is not None:
         text += f" [{lo:.2f}, {hi:.2f}]"
+    if n < e["sessions"]:
+        text += f" ({n}/{e['sessions']})"
     return text
 
 
