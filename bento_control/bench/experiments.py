@@ -49,13 +49,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=180.0, metavar="S")
     ap.add_argument("--subset-seeds", type=int, default=8, metavar="K",
                     help="seeds of the one-trial subset timed with 1 and 2 workers")
+    ap.add_argument("--keep", metavar="DIR",
+                    help="keep the comparison's output (manifest, table, bags) here")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     end_sessions_on_termination()
     out: dict = {}
     try:
         with tempfile.TemporaryDirectory(prefix="bento-bench-experiments-") as tmp:
-            wall, result = timed_compare(f"{tmp}/full", args.trials, args.duration, args.seeds)
+            wall, result = timed_compare(args.keep or f"{tmp}/full", args.trials, args.duration,
+                                         args.seeds)
             n = len(result["sessions"])
             arm_s = sum(s["duration_s"] for s in result["sessions"])
             out |= {"sessions": n, "failed": len(result["failed"]), "compare_s": round(wall, 1),
