@@ -176,6 +176,17 @@ def test_a_bad_set_is_a_one_line_error_before_any_session(setting, message, tmp_
     assert not (tmp_path / "out").exists()
 
 
+def test_an_unreachable_scheduler_is_a_one_line_error_and_the_manifest_says_so(tmp_path):
+    r = bento("experiment", "compare", "--scheduler", "tcp://127.0.0.1:9", "--out",
+              str(tmp_path / "out"), timeout=120)
+    assert r.returncode == 1, r.stderr
+    assert r.stderr.strip().splitlines() == [r.stderr.strip()]
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in r.stderr
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert manifest["status"] == "no workers"
+    assert {s["status"] for s in manifest["sessions"]} == {"not finished"}
+
+
 def test_session_overrides_become_the_parameter_file_bento_launch_reads():
     s = Session("x", "autonomous", params=(("input", "user.reaction_median", 0.4),
                                            ("switch_predictor", "threshold", 0.2)))

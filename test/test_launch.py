@@ -422,6 +422,10 @@ def test_experiment_unlearning_reports_the_papers_numbers(tmp_path):
     (["session", "--feedback", "--method", "static"], "--feedback needs --method autonomous"),
     (["evaluate", "/nonexistent/bag"], "no such bag"),
     (["experiment", "compare", "--trials", "0"], "--trials must be >= 1"),
+    (["experiment", "sweep", "--method", "static", "--set", "arm.substeps=4", "--seeds", "1",
+      "--duration", "0"], "--duration must be a finite number of s > 0"),
+    (["experiment", "compare", "--workers", "0"], "--workers must be >= 1"),
+    (["experiment", "compare", "--scheduler", "127.0.0.1:8786"], "expected tcp://HOST:PORT"),
 ])
 def test_bad_arguments_are_one_line_errors(args, message):
     r = bento(*args, timeout=60)

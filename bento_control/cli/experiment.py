@@ -167,9 +167,7 @@ def run(args, argv: list[str]) -> tuple[dict, int]:
         "scheduler": args.scheduler, "return_bags": args.return_bags,
         "seeds": seeds_of(args), "bag_dir": str(bag_dir.resolve()), "out": str(out_dir)})
     manifest.write(sessions, [None] * len(sessions), args.engine, "running")
-    bar = tqdm(total=len(sessions), desc=which, unit="session", file=sys.stderr,
-               mininterval=0.5 if sys.stderr.isatty() else 15.0, dynamic_ncols=True)
-    failures, finished, written = 0, [None] * len(sessions), time.monotonic()
+    failures, finished, written, bar = 0, [None] * len(sessions), time.monotonic(), None
 
     def done(i: int, row: dict) -> None:
         nonlocal failures, written
@@ -186,6 +184,8 @@ def run(args, argv: list[str]) -> tuple[dict, int]:
     try:
         with pool.client(args.workers, args.scheduler) as client:
             first = time.monotonic()
+            bar = tqdm(total=len(sessions), desc=which, unit="session", file=sys.stderr,
+                       mininterval=0.5 if sys.stderr.isatty() else 15.0, dynamic_ncols=True)
             rows = pool.run_all(sessions, args.engine, str(bag_dir.resolve()), client, done,
                                 args.return_bags)
             last = time.monotonic()
@@ -194,8 +194,12 @@ def run(args, argv: list[str]) -> tuple[dict, int]:
     except pool.PoolError:
         manifest.write(sessions, finished, args.engine, "no workers")
         raise
+    except KeyboardInterrupt:  # before the sessions were handed out, or while stopping
+        manifest.write(sessions, finished, args.engine, "interrupted")
+        raise
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
     if status == "done" and failures:
         status = "failed"
     out = results(args, sessions, rows, extra, out_dir)
@@ -256,9 +260,10 @@ def check(args) -> str | None:
         return "--seeds must be >= 1"
     if args.workers < 1:
         return "--workers must be >= 1"
-    duration = getattr(args, "duration", None) or getattr(args, "max_duration", None)
-    if duration is not None and not (0 < duration < float("inf")):
-        return f"the duration must be a finite number of s > 0, got {duration:g}"
+    for flag in ("duration", "max_duration"):
+        value = getattr(args, flag, None)
+        if value is not None and not 0 < value < float("inf"):
+            return f"--{flag.replace('_', '-')} must be a finite number of s > 0, got {value:g}"
     if args.scheduler and "://" not in args.scheduler:
         return f"--scheduler: expected tcp://HOST:PORT, got {args.scheduler!r}"
     return None
