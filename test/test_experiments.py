@@ -273,12 +273,19 @@ def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path)
         .count(True) == 2  # s0's killed attempt was removed; s1's last one is left as it died
 
 
+def _sigint_default():
+    """SIGINT as a terminal's foreground job has it (a test run in the background, e.g.
+    under nohup or `&`, inherits it ignored, and Python then never raises Ctrl-C)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_stops_the_workers_and_leaves_the_finished_bags_and_a_partial_table(tmp_path):
     out = tmp_path / "out"
     p = subprocess.Popen(BENTO + ["experiment", "compare", "--trials", "2", "--duration", "300",
                                   "--workers", "2", "--json", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         start_new_session=True)  # its own process group, as a terminal's
+                         start_new_session=True,  # its own process group, as a terminal's
+                         preexec_fn=_sigint_default)
 
     def finished():
         try:
