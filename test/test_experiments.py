@@ -319,3 +319,21 @@ def test_ctrl_c_stops_the_workers_and_leaves_the_finished_bags_and_a_partial_tab
     assert "interrupted" in stderr and "sessions finished" in stderr
     for w in workers:  # stopped, not left running
         poll(lambda: not Path(f"/proc/{w}").exists(), 30, f"worker {w} to end")
+
+
+def test_a_worker_with_other_code_is_refused_before_any_session():
+    """The check behind --scheduler: every worker's commit (else version) must be ours."""
+    from bento_control.experiments import pool
+    from bento_control.experiments.manifest import source
+    here = source()
+
+    class Workers:  # what Client.run returns: worker address -> the function's result
+        def __init__(self, there):
+            self.there = there
+
+        def run(self, fn):
+            return {"tcp://127.0.0.1:1": self.there}
+    pool._same_code(Workers(dict(here)), "tcp://x:1")  # the same: no error
+    other = dict(here, git_commit="0" * 40, version="9.9")
+    with pytest.raises(pool.PoolError, match="worker tcp://127.0.0.1:1 of tcp://x:1 runs"):
+        pool._same_code(Workers(other), "tcp://x:1")

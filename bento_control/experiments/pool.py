@@ -74,7 +74,11 @@ class SessionWorker(WorkerPlugin):
 
 @contextmanager
 def _sigint_ignored():
-    """SIGINT ignored while a local cluster spawns its workers (inherited by them)."""
+    """SIGINT ignored while a local cluster spawns its workers (inherited by them); only
+    the main thread can (elsewhere, e.g. a notebook's thread, nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
@@ -96,7 +100,11 @@ def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 10
                 cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                        host="127.0.0.1", dashboard_address=None,
                                        silence_logs=logging.ERROR)
-        c = Client(cluster)
+        try:
+            c = Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
     else:
         cluster = None
         try:
@@ -109,7 +117,12 @@ def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 10
             c.close()
             raise PoolError(f"the Dask scheduler at {scheduler} has no workers after "
                             f"{timeout_s:g} s (start some: dask worker {scheduler})") from None
-        c.run_on_scheduler(_configure, ALLOWED_FAILURES, WORKER_SATURATION)
+        try:
+            c.run_on_scheduler(_configure, ALLOWED_FAILURES, WORKER_SATURATION)
+            _same_code(c, scheduler)
+        except BaseException:
+            c.close()
+            raise
     try:
         c.register_plugin(SessionWorker(local=cluster is not None))
         yield c
@@ -117,6 +130,17 @@ def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 10
         c.close()
         if cluster is not None:
             cluster.close()
+
+
+def _same_code(c, scheduler: str) -> None:
+    """PoolError if a worker runs another version or commit of this package than here."""
+    from bento_control.experiments.manifest import source
+    here = source()
+    for address, there in c.run(source).items():
+        key = "git_commit" if here["git_commit"] and there["git_commit"] else "version"
+        if there[key] != here[key]:
+            raise PoolError(f"worker {address} of {scheduler} runs bento_switching {key} "
+                            f"{there[key]}, this client {here[key]}: install the same on both")
 
 
 def _configure(allowed_failures: int, saturation: float, dask_scheduler=None) -> None:
