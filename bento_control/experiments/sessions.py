@@ -52,7 +52,7 @@ class Session:
     def launch_args(self) -> list[str]:
         """The ``bento launch`` arguments of this session (without bag dir and config)."""
         return ["--method", self.method, "--task", self.task, "--duration",
-                f"{self.duration_s:g}", "--seed", str(self.seed), "--label", self.label]
+                str(float(self.duration_s)), "--seed", str(self.seed), "--label", self.label]
 
     def param_text(self) -> str | None:
         """The overrides as a ROS parameter file (None: there are none)."""
