@@ -82,7 +82,8 @@ def run(session: Session, engine: str = "inproc", bag_dir: str | os.PathLike = "
     ``return_bag`` they are written to a temporary directory here and returned as bytes
     (``bag_files``: relative path -> bytes) for the caller to write. A previous attempt's
     unfinished bag of the same label (its worker died) is removed first and counted in
-    ``attempt``.
+    ``attempt`` (with ``return_bag`` that bag died with its worker's temporary directory,
+    so ``attempt`` stays 1).
     """
     if engine not in ENGINES:
         raise SessionError(f"{session.label}: unknown engine {engine!r} ({', '.join(ENGINES)})")
