@@ -33,7 +33,7 @@ from bento_control.cli.args import OneLineParser, print_result
 from bento_control.cli.launch import end_sessions_on_termination
 from bento_control.experiments import tables
 from bento_control.experiments.manifest import NAME, Manifest
-from bento_control.experiments.sessions import ENGINES, Session
+from bento_control.experiments.sessions import ENGINES, Session, has_unlearning
 from bento_control.experiments.sweep import SweepError
 from bento_control.graph.plan import METHODS
 
@@ -119,7 +119,7 @@ def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
         out["figures"] = figs
     else:
         keys = tables.COMPARE_KEYS
-        if args.task == "experiment1" and args.method in UNLEARNING_METHODS:
+        if has_unlearning(args.task, args.method):
             keys += tables.UNLEARNING_KEYS
         out |= {"method": args.method, "task": args.task, "parameters": extra["settings"],
                 "points": tables.by_point(done, extra["points"], keys)}

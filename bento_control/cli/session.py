@@ -56,16 +56,15 @@ def plot(s, path: str) -> None:
 
 
 def row(seed: int, s, task: str, method: str) -> dict:
-    from bento_control.evaluation.metrics import metrics, unlearning
-    m = metrics(s)
+    from bento_control.experiments.sessions import measures
+    m = measures(s, task, method)
     out = {"seed": seed, "duration_s": m["duration_s"], "manual_switches": m["manual_switches"],
            "autonomous_switches": m["autonomous_switches"], "sequences": m["sequences"],
            "repetitions": [int(r) for r in s.task[-1][1]["repetitions"].split(",")] if s.task else None,
            "done": bool(s.task) and s.task[-1][1].get("done") == "true"}
-    if task == "experiment1" and method.startswith("autonomous"):
-        u = unlearning(s)
-        out["visits_to_learn"], out["corrections_to_unlearn"] = (u["visits_to_learn"],
-                                                                 u["corrections_to_unlearn"])
+    if "visits_to_learn" in m:
+        out["visits_to_learn"], out["corrections_to_unlearn"] = (m["visits_to_learn"],
+                                                                 m["corrections_to_unlearn"])
     return out
 
 

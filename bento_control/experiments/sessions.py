@@ -110,17 +110,27 @@ def run(session: Session, engine: str = "inproc", bag_dir: str | os.PathLike = "
     return row
 
 
-def evaluate(bag: Path, session: Session) -> dict:
-    """The bag's metrics (``bento evaluate``'s), and Experiment 1's unlearning numbers for
-    a session with autonomous switching."""
-    from bento_control.evaluation import metrics, recording
-    s = recording.load(bag)
+def has_unlearning(task: str, method: str) -> bool:
+    """Whether a session measures Experiment 1's learning and unlearning of a switch."""
+    return task == "experiment1" and method.startswith("autonomous")
+
+
+def measures(s, task: str, method: str) -> dict:
+    """A loaded recording's metrics (``bento evaluate``'s), and Experiment 1's unlearning
+    numbers where :func:`has_unlearning`."""
+    from bento_control.evaluation import metrics
     out = metrics.metrics(s)
     out.pop("bag", None)
-    if session.task == "experiment1" and session.method.startswith("autonomous"):
+    if has_unlearning(task, method):
         u = metrics.unlearning(s)
         out |= {k: u[k] for k in UNLEARNING_KEYS}
     return out
+
+
+def evaluate(bag: Path, session: Session) -> dict:
+    """:func:`measures` of the session's bag, read from the bag only."""
+    from bento_control.evaluation import recording
+    return measures(recording.load(bag), session.task, session.method)
 
 
 def remove_unfinished(root: Path, label: str) -> int:
