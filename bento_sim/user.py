@@ -1,30 +1,47 @@
 """The simulated user: performs the paper's tasks from what a person perceives (ROS-free).
 
 Perceives each 50 ms step: the arm (joint positions, velocities, gripper load), the audible
-cue of a switch (the joint that got selected, and that it happened), and, only when feedback
-is on, the vibration level (0..1). Never the predictions. Produces intent: a proportional
-command in [-1, 1] for the selected joint and momentary switch presses.
+cue of a switch (the joint that got selected), its own presses and, if a vibration device
+is worn, the vibration level (0..1; ``None`` = nothing worn, which is felt exactly as a
+silent device). Never the predictions, never which method or condition it is in: there is
+one decision rule. Produces intent: a proportional command in [-1, 1] for the selected
+joint and momentary switch presses.
 
-Model (parameters under ``user`` in ``config/input.yaml``, fixed before any experiment is
-measured):
+Model (parameters :class:`UserParams`, values and sources in ``config/input.yaml``;
+``timing`` ones calibrated on the static and adaptive lists by ``bento experiment
+calibrate``, the others pre-registered in ``config/prereg.yaml``):
 
-* A task is a list of subgoals ``(joint, action)``: drive a joint to its +/- position limit,
-  close the gripper until it grips (load >= ``grasp_force``) or is closed, open it fully.
-* Between subgoals the user takes a reaction time (lognormal, median ``reaction_median``,
-  log-sd ``reaction_spread``, at least ``reaction_min``), then acts.
-* To reach a joint the user presses the switch, listens to each cue, and presses again
-  after ``press_interval`` (same distribution shape) until the wanted joint is announced.
-  With probability ``extra_press_p`` per switching episode one press too many is made
-  (a user error), which has to be walked around the list.
-* Motion: the user pushes at ``speed[joint]`` (fraction of the joint's maximum velocity).
-* Autonomous switching, without feedback: the user cannot tell whether the arm will switch;
-  with probability ``wait_p`` they hold on up to ``wait_max`` s before pressing; if an
-  automatic switch arrives in the last ``commit_time`` s before they would have pressed,
-  they press anyway with probability ``err_p`` (an error to correct).
-* With feedback: while the vibration is above ``feel_threshold`` the user waits (up to
-  ``wait_feedback_max`` s) for the arm to switch; with no vibration they press at once.
-* After an automatic switch the user checks the announced joint: the wanted one is used
-  after a reaction time, a wrong one is corrected by pressing.
+* **Task**: a list of subgoals ``(joint, action)``: drive a joint to its +/- limit, close
+  the gripper until it grips (load >= ``grasp_force``) or is closed, open it fully. Motion
+  at ``speed[joint] x speed_scale`` of the joint's maximum velocity.
+* **Stop and plan**: when a subgoal is reached the user stops. If the next subgoal needs
+  another joint, a practised user plans the first press with the stop: it lands
+  ``press_lead`` s later (lognormal, log-sd ``spread``), never before
+  ``hold_after_stop + commit_time``. A press is committed ``commit_time`` s before it lands:
+  after that it goes out whatever is heard.
+* **Belief**: per situation (the joint just used, the joint wanted next) the user keeps a
+  belief ``b`` that the arm will switch for it here (start ``trust_prior``). Before the
+  commit point, and while waiting, it judges ``P = sigmoid(logit(b) + w x felt)``, ``felt``
+  the vibration it perceives (0 when nothing is felt). ``w`` is its learned reading of the
+  vibration, starting from the briefing ``vibration_prior`` (vibration announces a switch).
+* **Rule**: ``P >= wait_criterion`` -> hold the press and wait, at most ``wait_max`` s
+  after the stop, re-judging every step; otherwise press as planned.
+* **Learning from what was observed**: an automatic switch in that situation (the user
+  paused, or it heard the cue before its press) -> ``b += trust_rate (1 - b)`` if it
+  selected the wanted joint, ``b += trust_rate (0 - b)`` if not; waiting for nothing
+  (it gave up) -> ``b += trust_rate (0 - b)``; pressing first -> nothing (never found out).
+  The vibration reading is one logistic step on the same outcome, ``w += vibration_rate
+  (y - P) felt_peak`` (nothing when nothing was felt).
+* **Errors**: a committed press that meets an automatic switch to the wanted joint moves
+  past it (an overshoot), and the user walks the list back round; with probability
+  ``extra_press_p`` per manual switching episode the user presses once too often.
+* **Verification**: after its own press the user takes ``press_interval`` s (lognormal)
+  to hear and check the cue; once the wanted joint is selected it starts moving after
+  ``verify_median`` s (lognormal); after an automatic switch that time grows by
+  ``verify_surprise x (1 - b)`` s: less checking the more it expects the switch.
+* **Perception of vibration**: a level ``v > 0`` is felt as ``v (1 + vibration_weber x
+  N(0, 1))`` if that reaches ``vibration_detect``, else not at all; drawn from its own
+  generator (a silent device draws nothing, so it changes nothing).
 """
 from __future__ import annotations
 
@@ -35,27 +52,43 @@ from dataclasses import dataclass, field
 import numpy as np
 
 LIMIT_POS, LIMIT_NEG, CLOSE, OPEN = "to_upper", "to_lower", "close", "open"
+CUE_WAIT = 0.5  #: s: the cue of the user's own press is expected within this time
+
+#: parameters of timing and error rates: fitted on conditions without autonomy
+TIMING = ("press_lead", "press_interval", "verify_median", "spread", "extra_press_p",
+          "speed_scale")
+#: parameters no condition without autonomy can inform: pre-registered
+PREREGISTERED = ("commit_time", "trust_prior", "trust_rate", "wait_criterion", "wait_max",
+                 "vibration_prior", "vibration_rate", "vibration_detect", "vibration_weber",
+                 "verify_surprise")
 
 
 @dataclass(frozen=True)
 class UserParams:
     """Simulated-user parameters; times in s, forces in N, speeds as fractions of max."""
 
-    reaction_median: float = 0.45
-    reaction_spread: float = 0.25
-    reaction_min: float = 0.15
+    press_lead: float = 0.3
     press_interval: float = 0.35
+    verify_median: float = 0.45
+    spread: float = 0.25
+    min_time: float = 0.1
     extra_press_p: float = 0.05
+    speed_scale: float = 1.0
     speed: Mapping[str, float] = field(default_factory=lambda: {
         "shoulder": 0.25, "elbow": 0.2, "wrist_rotation": 0.15, "wrist_flexion": 0.15,
         "gripper": 0.5})
     grasp_force: float = 20.0
-    wait_p: float = 0.3
-    wait_max: float = 0.6
     commit_time: float = 0.2
-    err_p: float = 0.3
-    feel_threshold: float = 0.15
-    wait_feedback_max: float = 1.5
+    hold_after_stop: float = 0.0
+    trust_prior: float = 0.2
+    trust_rate: float = 0.3
+    wait_criterion: float = 0.5
+    wait_max: float = 1.5
+    vibration_prior: float = 4.0
+    vibration_rate: float = 2.0
+    vibration_detect: float = 0.1
+    vibration_weber: float = 0.2
+    verify_surprise: float = 0.45
     limit_tolerance: float = 0.01
     max_phase1_reps: int = 30
 
@@ -65,7 +98,14 @@ class UserParams:
         unknown = sorted(set(values) - known)
         if unknown:
             raise ValueError(f"UserParams: unknown parameters {unknown}")
-        return cls(**values)
+        p = cls(**values)
+        for name in ("trust_prior", "wait_criterion"):
+            if not 0.0 < getattr(p, name) < 1.0:
+                raise ValueError(f"UserParams: {name} must be in (0, 1), got {getattr(p, name)}")
+        for name in ("trust_rate", "extra_press_p"):
+            if not 0.0 <= getattr(p, name) <= 1.0:
+                raise ValueError(f"UserParams: {name} must be in [0, 1], got {getattr(p, name)}")
+        return p
 
 
 @dataclass(frozen=True)
@@ -85,7 +125,7 @@ class Perception:
     velocity: np.ndarray
     effort: np.ndarray
     cue: str | None = None  #: joint announced by a switch this step
-    vibration: float | None = None  #: 0..1, None when feedback is off
+    vibration: float | None = None  #: 0..1 at the skin; None: no device worn (felt as 0)
 
 
 def experiment2() -> tuple[list, list]:
@@ -109,6 +149,57 @@ def experiment1() -> tuple[list, list, list]:
     return setup, phase1, phase2
 
 
+def logit(p: float) -> float:
+    p = min(max(p, 1e-6), 1.0 - 1e-6)
+    return math.log(p / (1.0 - p))
+
+
+def sigmoid(x: float) -> float:
+    return 1.0 / (1.0 + math.exp(-x))
+
+
+class Skin:
+    """Perception of vibration: detection threshold and Weber noise, its own generator."""
+
+    def __init__(self, detect: float, weber: float, seed) -> None:
+        self.detect, self.weber = detect, weber
+        self.rng = np.random.default_rng(seed)
+
+    def feel(self, level: float | None) -> float:
+        """The felt level (0 when nothing is felt); no draw for a silent or absent device."""
+        if level is None or not level > 0.0:
+            return 0.0
+        felt = level * (1.0 + self.weber * self.rng.normal())
+        return felt if felt >= self.detect else 0.0
+
+
+class Trust:
+    """The user's belief, per situation, that the arm will switch for it there."""
+
+    def __init__(self, prior: float, rate: float, vibration_prior: float,
+                 vibration_rate: float) -> None:
+        self.prior, self.rate = prior, rate
+        self.belief: dict[tuple[str, str], float] = {}
+        self.vibration_weight = vibration_prior  #: log-odds per unit felt level
+        self.vibration_rate = vibration_rate
+
+    def of(self, situation: tuple[str, str]) -> float:
+        return self.belief.get(situation, self.prior)
+
+    def p_switch(self, situation: tuple[str, str], felt: float) -> float:
+        """P(the arm will switch here) given the belief and what is felt now."""
+        return sigmoid(logit(self.of(situation)) + self.vibration_weight * felt)
+
+    def observe(self, situation: tuple[str, str], switched: bool, felt_peak: float) -> None:
+        """An outcome seen in ``situation``: the arm switched for the user, or it did not."""
+        y = 1.0 if switched else 0.0
+        if felt_peak > 0.0:
+            p = self.p_switch(situation, felt_peak)
+            self.vibration_weight += self.vibration_rate * (y - p) * felt_peak
+        b = self.of(situation)
+        self.belief[situation] = b + self.rate * (y - b)
+
+
 class SimUser:
     """Seeded simulated user; call :meth:`step` once per control step."""
 
@@ -116,8 +207,10 @@ class SimUser:
                  params: UserParams = UserParams(), selected: str | None = None) -> None:
         self.joints = tuple(joints)
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
-        self.p = params
+        self.p = p = params
         self.rng = np.random.default_rng(seed)
+        self.skin = Skin(p.vibration_detect, p.vibration_weber, [seed, 1])
+        self.trust = Trust(p.trust_prior, p.trust_rate, p.vibration_prior, p.vibration_rate)
         self.task = task
         if task == "experiment2":
             setup, cycle = experiment2()
@@ -133,21 +226,32 @@ class SimUser:
         self.goal = self._queue.pop(0)
         self.selected = selected or self.joints[0]  # known from the start configuration
         self.done = False
-        self.presses = 0
-        self._mode = "decide"
-        self._at = self._reaction()
-        self._release = False
-        self._extra_pending = False
+        #: counters of what the user did: presses, overshoots (a committed press after an
+        #: automatic switch to the wanted joint), waits (held presses), given up waits
+        self.presses = self.overshoots = self.waits = self.gave_up = 0
         self._auto_in_rep = self._switches_in_rep = 0
-        self._waiting_since = None
-        self._auto_seen = False  # an automatic switch came in this decision: do not wait again
+        self._release = False
+        self._cue_due, self._heard = -math.inf, True  # own press: its cue is due until then
+        self._stop_t, self._felt_peak, self._extra = 0.0, 0.0, False
+        self._situation = (self.selected, self.goal[0])
+        self._begin(0.0)
 
     # -- timing draws ---------------------------------------------------------------------
-    def _lognormal(self, median: float) -> float:
-        return max(self.p.reaction_min, median * math.exp(self.p.reaction_spread * self.rng.normal()))
+    def _draw(self, median: float) -> float:
+        return max(self.p.min_time, median * math.exp(self.p.spread * self.rng.normal()))
 
-    def _reaction(self, now: float = 0.0) -> float:
-        return now + self._lognormal(self.p.reaction_median)
+    def _start(self, now: float, median: float) -> None:
+        """Start on the wanted joint after a verification of ``median`` s."""
+        self._mode, self._at = "start", now + self._draw(median)
+
+    def _plan_press(self, now: float, planned_with_stop: bool) -> None:
+        lead = self._draw(self.p.press_lead)
+        if planned_with_stop:
+            lead = max(lead, self.p.hold_after_stop + self.p.commit_time)
+        self._mode, self._at = "planned", now + lead
+        self._extra = self.rng.random() < self.p.extra_press_p
+        self._reconsider = planned_with_stop  # a plan made after waiting is not re-judged
+        self._stop_t, self._felt_peak = now, 0.0
 
     # -- task bookkeeping -----------------------------------------------------------------
     def _goal_reached(self, s: Perception) -> bool:
@@ -187,85 +291,106 @@ class SimUser:
     # -- the step -------------------------------------------------------------------------
     def step(self, s: Perception) -> Intent:
         """React to what is perceived at ``s.t``; returns this step's intent."""
-        auto = False
+        felt = self.skin.feel(s.vibration)
         if s.cue is not None:
-            auto = not self._release and self._mode != "switching_sent"
+            own = s.t <= self._cue_due
+            self._cue_due, self._heard = -math.inf, True
             self.selected = s.cue
             self._switches_in_rep += 1
-            self._auto_in_rep += int(auto)
+            self._auto_in_rep += int(not own)
+            if not own and not self.done:
+                self._automatic(s.t)
         if self._release:  # a press lasts one step; release before the next
             self._release = False
-            if self._mode == "switching_sent":
-                self._mode = "switching"
             return Intent()
         if self.done:
             return Intent()
-        joint = self.goal[0]
+        wanted = self.goal[0]
         if self._mode == "moving":
-            if self.selected != joint:  # should not happen while moving; re-plan
-                self._mode, self._at = "decide", self._reaction(s.t)
+            if self.selected != wanted:  # the arm switched away under the user: re-plan
+                self._plan_press(s.t, planned_with_stop=False)
                 return Intent()
             if self._goal_reached(s):
-                self._next_goal()
-                self._mode, self._at = "decide", self._reaction(s.t)
-                self._auto_seen = False
+                self._stopped(s.t)
                 return Intent()
             return Intent(proportional=self._push())
-        if self._mode == "decide":
-            self._auto_seen |= auto
-            if auto and s.vibration is None and self._at - s.t <= self.p.commit_time \
-                    and self.rng.random() < self.p.err_p:
-                return self._press(s.t)  # already committed to pressing: presses anyway
-            if auto and self.selected == joint:
-                self._at = self._reaction(s.t)  # take the gift after a reaction time
+        if self._mode == "start":
             if s.t < self._at:
                 return Intent()
-            if self.selected == joint:
-                self._mode = "moving"
-                return Intent(proportional=self._push())
-            if self._should_wait(s):
+            if self.selected != wanted:
+                self._plan_press(s.t, planned_with_stop=False)
                 return Intent()
-            self._extra_pending = self.rng.random() < self.p.extra_press_p
-            return self._press(s.t)
-        if self._mode == "switching":
+            self._mode = "moving"
+            return Intent(proportional=self._push())
+        if self._mode in ("planned", "waiting"):
+            self._felt_peak = max(self._felt_peak, felt)
+        if self._mode == "planned":
+            committed = s.t >= self._at - self.p.commit_time
+            if not committed and self._reconsider and \
+                    self.trust.p_switch(self._situation, felt) >= self.p.wait_criterion:
+                self._mode = "waiting"
+                self.waits += 1
+                return Intent()
             if s.t < self._at:
                 return Intent()
-            if self.selected == joint and not self._extra_pending:
-                self._mode, self._at = "decide", self._reaction(s.t)
-                return Intent()
-            if self.selected == joint:
-                self._extra_pending = False
             return self._press(s.t)
-        return Intent()
+        if self._mode == "waiting":
+            expired = s.t - self._stop_t >= self.p.wait_max
+            if expired or self.trust.p_switch(self._situation, felt) < self.p.wait_criterion:
+                self.gave_up += 1
+                self.trust.observe(self._situation, False, self._felt_peak)
+                self._plan_press(s.t, planned_with_stop=False)
+            return Intent()
+        # "walking": pressed; the next press or the start after hearing the cue
+        if s.t < self._at or (not self._heard and s.t <= self._cue_due):
+            return Intent()
+        if self.selected == wanted and not self._extra:
+            self._start(s.t, self.p.verify_median)
+            return Intent()
+        if self.selected == wanted:
+            self._extra = False
+        return self._press(s.t)
 
-    def _should_wait(self, s: Perception) -> bool:
-        """Hold on for a possible automatic switch instead of pressing now?"""
-        if self._auto_seen:
-            return False
-        if self._waiting_since is None:
-            self._waiting_since = s.t
-            if s.vibration is None:
-                self._wait_limit = self.p.wait_max if self.rng.random() < self.p.wait_p else 0.0
-            else:
-                self._wait_limit = self.p.wait_feedback_max
-        waited = s.t - self._waiting_since
-        if s.vibration is None:
-            keep = waited < self._wait_limit
+    def _stopped(self, now: float) -> None:
+        """At a subgoal: the next subgoal, then start at once or plan a press."""
+        used = self.goal[0]
+        self._next_goal()
+        if self.done:
+            return
+        self._situation = (used, self.goal[0])
+        self._begin(now)
+
+    def _begin(self, now: float) -> None:
+        if self.selected == self.goal[0]:
+            self._start(now, self.p.verify_median)
         else:
-            keep = s.vibration >= self.p.feel_threshold and waited < self._wait_limit
-        if not keep:
-            self._waiting_since = None
-        return keep
+            self._plan_press(now, planned_with_stop=True)
+
+    def _automatic(self, now: float) -> None:
+        """An automatic switch was heard (the cue of no press of the user's)."""
+        wanted = self.goal[0]
+        right = self.selected == wanted
+        if self._mode in ("planned", "waiting", "start", "moving"):
+            self.trust.observe(self._situation, right, self._felt_peak)
+        if self._mode == "planned" and now >= self._at - self.p.commit_time:
+            self.overshoots += int(right)  # committed: the press goes out, past the joint
+            self._extra = False
+            return
+        if right:
+            surprise = self.p.verify_surprise * (1.0 - self.trust.of(self._situation))
+            self._start(now, self.p.verify_median + surprise)
+        else:
+            self._plan_press(now, planned_with_stop=False)
 
     def _press(self, now: float) -> Intent:
         self.presses += 1
         self._release = True
-        self._mode = "switching_sent"
-        self._waiting_since = None
-        self._at = now + self._lognormal(self.p.press_interval)
+        self._mode = "walking"
+        self._at = now + self._draw(self.p.press_interval)
+        self._cue_due, self._heard = now + CUE_WAIT, False
         return Intent(press=True)
 
     def _push(self) -> float:
         joint, action = self.goal
         direction = 1.0 if action in (LIMIT_POS, CLOSE) else -1.0
-        return direction * self.p.speed[joint]
+        return direction * min(1.0, self.p.speed[joint] * self.p.speed_scale)

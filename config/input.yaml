@@ -11,20 +11,13 @@ input:
     reconnect_period: 1.0       # s between reconnect attempts of a lost gamepad / LSL stream
     joint_lower: [-1.2, -0.05, -1.6, -1.0, 0.0]   # what the user knows of the arm's range
     joint_upper: [1.2, 2.0, 1.6, 1.0, 0.075]
-    user:
-      reaction_median: 0.45     # s, lognormal reaction time ...
-      reaction_spread: 0.25     # ... log-sd
-      reaction_min: 0.15        # s
-      press_interval: 0.35      # s, median time between successive presses
-      extra_press_p: 0.05       # probability of one press too many per switching episode
-      speed: [0.25, 0.2, 0.15, 0.15, 0.5]   # fraction of each joint's max velocity
+    user:                       # the simulated user (bento_sim/user.py); its timing is in
+                                # calibration.yaml (fitted), its trust and perception in
+                                # prereg.yaml (pre-registered): both are read after this file
+      min_time: 0.1             # s, shortest reaction, press or verification a draw gives
+      speed: [0.25, 0.2, 0.15, 0.15, 0.5]   # fraction of each joint's max velocity (x speed_scale)
       grasp_force: 20.0         # N of gripper load at which closing is done
-      wait_p: 0.3               # no feedback: probability of holding on for an automatic switch
-      wait_max: 0.6             # s, for that long
-      commit_time: 0.2          # s before a press during which an automatic switch comes too late ...
-      err_p: 0.3                # ... and the user presses anyway with this probability
-      feel_threshold: 0.15      # vibration level the user notices (0..1)
-      wait_feedback_max: 1.5    # s the user waits while it vibrates
+      hold_after_stop: 0.0      # s: no press is committed before this after a stop (ablation: 0.15)
       limit_tolerance: 0.01     # fraction of a joint's range counted as "at the limit"
       max_phase1_reps: 30       # experiment 1: phase 1 ends after this many at the latest
     emg:

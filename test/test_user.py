@@ -77,8 +77,8 @@ def perceive(t, cue=None, vibration=None):
 
 def first_press(user, vibration, until=5.0, dt=0.05):
     for k in range(int(until / dt)):
-        if user.step(perceive(k * dt, vibration=vibration)).press:
-            return k * dt
+        if user.step(perceive(round(k * dt, 9), vibration=vibration)).press:
+            return round(k * dt, 9)
     return None
 
 
@@ -88,33 +88,142 @@ def waiting_user(seed=0, **kw):
                    params=UserParams(extra_press_p=0.0, **kw), selected="gripper")
 
 
-def test_with_feedback_the_user_waits_while_it_vibrates_and_not_without():
+def steps(user, t0, t1, dt=0.05, **perceived):
+    """The user's intents from t0 to t1 (s) with the same perception."""
+    out = []
+    for k in range(round((t1 - t0) / dt)):
+        t = round(t0 + k * dt, 9)
+        out.append((t, user.step(perceive(t, **perceived))))
+    return out
+
+
+def test_with_a_vibration_the_user_holds_its_press_and_without_it_does_not():
     quiet = first_press(waiting_user(), vibration=0.0)
     buzzing = first_press(waiting_user(), vibration=0.8)
-    assert quiet is not None and quiet < 1.0
-    assert buzzing - quiet == pytest.approx(UserParams().wait_feedback_max, abs=0.06)
+    absent = first_press(waiting_user(), vibration=None)
+    assert quiet == absent and quiet < 1.0  # silence is no evidence: as if nothing were worn
+    assert buzzing >= UserParams().wait_max > quiet  # held for its patience, then pressed
 
 
-def test_an_automatic_switch_to_the_wanted_joint_is_used():
+def test_waiting_for_nothing_lowers_the_belief_and_the_reading_of_the_vibration():
     user = waiting_user()
-    for k in range(4):
-        assert not user.step(perceive(k * 0.05, vibration=0.8)).press
+    situation = user._situation
+    first_press(user, vibration=0.8)
+    assert user.gave_up == 1
+    assert user.trust.of(situation) == pytest.approx(0.2 * 0.7)  # b += 0.3 (0 - b)
+    assert user.trust.vibration_weight < UserParams().vibration_prior
+
+
+def test_an_automatic_switch_after_a_pause_raises_the_belief_and_is_used():
+    user = waiting_user()
+    situation = user._situation
+    assert not any(i.press for _, i in steps(user, 0.0, 0.2, vibration=0.8))
+    assert user._mode == "waiting"
     user.step(perceive(0.2, cue="shoulder", vibration=0.8))  # the arm switched for the user
-    intents = [user.step(perceive(0.25 + k * 0.05, vibration=0.0)) for k in range(40)]
+    assert user.trust.of(situation) == pytest.approx(0.2 + 0.3 * 0.8)
+    assert user.trust.vibration_weight > UserParams().vibration_prior
+    intents = [i for _, i in steps(user, 0.25, 2.25)]
     assert not any(i.press for i in intents) and intents[-1].proportional < 0  # drives to lower
+
+
+def test_a_trusting_user_waits_without_any_vibration():
+    user = waiting_user(trust_prior=0.8)
+    assert first_press(user, vibration=None) >= UserParams().wait_max
+    assert user.gave_up == 1 and user.trust.of(user._situation) == pytest.approx(0.8 * 0.7)
+
+
+def test_pressing_first_teaches_nothing():
+    user = waiting_user()
+    b, w = user.trust.of(user._situation), user.trust.vibration_weight
+    assert first_press(user, vibration=None) is not None
+    assert (user.trust.of(user._situation), user.trust.vibration_weight) == (b, w)
+
+
+def test_a_committed_press_that_meets_an_automatic_switch_overshoots():
+    user = waiting_user(spread=0.0, press_lead=0.4, commit_time=0.2)
+    assert not any(i.press for _, i in steps(user, 0.0, 0.25))  # committed at 0.2 s
+    assert not user.step(perceive(0.25, cue="shoulder")).press  # the arm: the wanted joint
+    presses = [t for t, i in steps(user, 0.3, 0.45) if i.press]
+    assert presses == [0.4] and user.overshoots == 1  # the press goes out anyway: past it
+    user.step(perceive(0.45, cue="elbow"))  # its own cue
+    assert user._mode == "walking" and user.trust.of(user._situation) > 0.2
+
+
+def test_an_automatic_switch_before_the_commit_point_cancels_the_press():
+    user = waiting_user(spread=0.0, press_lead=0.4, commit_time=0.2)
+    assert not any(i.press for _, i in steps(user, 0.0, 0.15))
+    user.step(perceive(0.15, cue="shoulder"))  # before 0.2 s: withdrawn
+    intents = [i for _, i in steps(user, 0.2, 2.0)]
+    assert not any(i.press for i in intents) and user.overshoots == 0
+    assert intents[-1].proportional < 0
+
+
+def test_verification_after_an_automatic_switch_shrinks_with_the_belief():
+    def start_delay(prior):
+        user = waiting_user(spread=0.0, trust_prior=prior, wait_criterion=0.99)
+        user.step(perceive(0.0, cue="shoulder"))  # before any press: automatic
+        t = next(t for t, i in steps(user, 0.05, 3.0) if i.proportional != 0.0)
+        return t, user.trust.of(user._situation)
+    (slow, b_low), (fast, b_high) = start_delay(0.2), start_delay(0.9)
+    p = UserParams()
+    assert slow - fast == pytest.approx(p.verify_surprise * (b_high - b_low), abs=0.06)
+
+
+def test_a_silent_device_draws_nothing_and_weak_vibration_is_not_felt():
+    from bento_sim.user import Skin
+    skin = Skin(detect=0.1, weber=0.2, seed=1)
+    before = skin.rng.bit_generator.state
+    assert skin.feel(0.0) == 0.0 and skin.feel(None) == 0.0
+    assert skin.rng.bit_generator.state == before
+    assert skin.feel(0.02) == 0.0  # far below the threshold
+    felt = [skin.feel(0.5) for _ in range(2000)]
+    assert np.mean(felt) == pytest.approx(0.5, abs=0.01)
+    assert np.std(felt) == pytest.approx(0.1, abs=0.01)
+
+
+def test_the_user_module_does_not_know_the_method_or_the_condition():
+    import ast
+    import inspect
+
+    import bento_sim.user as user
+    names = {n.id for n in ast.walk(ast.parse(inspect.getsource(user))) if isinstance(n, ast.Name)}
+    names |= {n.attr for n in ast.walk(ast.parse(inspect.getsource(user)))
+              if isinstance(n, ast.Attribute)}
+    words = {"method", "feedback", "condition", "adaptive", "autonomous", "static"}
+    assert not {n for n in names - {"classmethod"} if any(w in n.lower() for w in words)}
+    source = inspect.getsource(user)
+    assert "is None" not in source.replace("level is None", "")  # only the skin asks
 
 
 def test_bad_task_and_parameters():
     with pytest.raises(ValueError, match="unknown task"):
         SimUser(JOINTS, LOWER, UPPER, task="juggling")
     with pytest.raises(ValueError, match="unknown parameters"):
-        UserParams.from_mapping({"reaction_median": 0.4, "patience": 3})
+        UserParams.from_mapping({"press_lead": 0.4, "patience": 3})
+    with pytest.raises(ValueError, match="trust_prior must be in"):
+        UserParams.from_mapping({"trust_prior": 1.0})
 
 
-def test_without_feedback_a_committed_user_presses_over_a_correct_automatic_switch():
-    user = waiting_user(err_p=1.0, reaction_spread=0.0, reaction_median=0.4)
-    t = 0.0
-    while t < 0.3:  # reacting; the press is due at 0.4 s
-        assert not user.step(perceive(t)).press
-        t += 0.05
-    assert user.step(perceive(t, cue="shoulder")).press  # 0.05 s before it: too late to stop
+def commands(method: str, seed: int, seconds: float, haptic: dict | None = None):
+    """The user's commands, step by step, and the vibration the device gave."""
+    out, vibration = [], []
+
+    def keep(t_ns, role, outputs):
+        for topic, v in outputs:
+            if topic == topics.USER_COMMAND:
+                out.append((t_ns, v.axes, v.buttons))
+            elif topic == topics.VIBRATION:
+                vibration.append(v.axes[0])
+    r = simulate("experiment2", seconds, seed, method, {"haptic": haptic or {}}, keep)
+    return out, vibration, r.roles["input"].user.trust.vibration_weight
+
+
+def test_a_worn_silent_device_changes_nothing_a_vibrating_one_does():
+    prior = UserParams().vibration_prior
+    plain, none, w_plain = commands("autonomous", 4, 120.0)
+    silent, zeros, w_silent = commands("autonomous-feedback", 4, 120.0, {"gain": 0.0})
+    assert none == [] and len(zeros) == len(silent) and not any(zeros)
+    assert silent == plain  # every step's intent, for the same seed
+    assert w_plain == w_silent == prior  # nothing felt, nothing learned of the vibration
+    _, felt, w_felt = commands("autonomous-feedback", 4, 120.0)
+    assert max(felt) > 0.3 and w_felt != prior  # a vibrating device is felt and read

@@ -20,6 +20,9 @@ from bento_control.paths import config_file
 from bento_sim.joints import MOVE_THRESHOLD
 
 METHODS = ("static", "adaptive", "autonomous", "autonomous-feedback")
+#: the input node's parameter files, in order: the node's, the simulated user's
+#: pre-registered trust and perception, its calibrated timing
+INPUT_CONFIG = ("input", "prereg", "calibration")
 INPUTS = ("sim_user", "gamepad", "emg_lsl", "emg_synthetic")
 SIMULATED_INPUTS = step.SIMULATED_INPUTS
 #: start order; stop order is the reverse but with the recorder last
@@ -137,7 +140,8 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
                           clock | ckpt | {"method": controller_method},
                           steps["controller"].every_output(), bool(ckpt)))
     user = {"source": input, "seed": seed, "task": task, "feedback": feedback} | clock
-    nodes.append(NodeSpec("input", "bento_control.ros.input_node", [config_file("input"), *extra],
+    nodes.append(NodeSpec("input", "bento_control.ros.input_node",
+                          [*(config_file(f) for f in INPUT_CONFIG), *extra],
                           user, steps["input"].every_output()))
     arm = {"lockstep": sim_time, "seed": seed, "expected_subscribers": lockstep_subscribers}
     if sim_time:
