@@ -8,6 +8,7 @@ input:
     dt: 0.05
     tick_phase: 0.2             # real time, simulated sources: ticks this fraction of dt after the arm's (10 ms)
     feedback: false             # true: the user feels /bento/feedback/vibration
+    feedback_until: -1.0        # s of session time the device is taken off at (< 0: never)
     reconnect_period: 1.0       # s between reconnect attempts of a lost gamepad / LSL stream
     joint_lower: [-1.2, -0.05, -1.6, -1.0, 0.0]   # what the user knows of the arm's range
     joint_upper: [1.2, 2.0, 1.6, 1.0, 0.075]

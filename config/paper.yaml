@@ -41,5 +41,6 @@ haptic_feedback:
     gain: 1.0                 # vibration = min(1, gain * prediction) ...
     floor: 0.05               # ... for predictions of at least this, else 0
     led_hold: 0.5             # s the LED stays on after an automatic switch
+    uninformative: false      # ablation: vibrate with noise of the same mean (seeded with the session's seed)
     serial_port: ""           # e.g. /dev/ttyUSB0: one line "V<0-255> L<0|1>" per step
     baudrate: 115200

@@ -188,11 +188,11 @@ def test_an_unreachable_scheduler_is_a_one_line_error_and_the_manifest_says_so(t
 
 
 def test_session_overrides_become_the_parameter_file_bento_launch_reads():
-    s = Session("x", "autonomous", params=(("input", "user.reaction_median", 0.4),
+    s = Session("x", "autonomous", params=(("input", "user.press_interval", 0.4),
                                            ("switch_predictor", "threshold", 0.2)))
     path = Path(os.environ["ROS_LOG_DIR"]) / "overrides.yaml"
     path.write_text(s.param_text())
-    assert node_params([path], "input") == {"user.reaction_median": 0.4}
+    assert node_params([path], "input") == {"user.press_interval": 0.4}
     assert node_params([path], "switch_predictor") == {"threshold": 0.2}
     assert Session("y", "static").param_text() is None
 

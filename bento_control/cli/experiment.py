@@ -6,8 +6,20 @@ sweeps, many sessions on worker processes, each evaluated from its bag.
     bento experiment sweep --method M [--task experiment1|experiment2]
                            --set NODE.PARAM=V1,V2,... [--set ...] --seeds K [--trials T]
                            [--duration S] [--seed N] [OPTIONS]
-    OPTIONS: [--engine inproc|graph] [--workers N] [--scheduler tcp://HOST:PORT]
-             [--return-bags] [--out DIR] [--bag-dir DIR] [--json]
+    bento experiment hypotheses [--seeds K] [--seed N] [--trials T] [--duration S]
+                                [--robust-seeds K] [--no-ablations] [--no-robustness] [OPTIONS]
+    bento experiment calibrate [--budget N] [--seeds K] [--duration S] [--check]
+                               [--write-config] [OPTIONS]
+    OPTIONS: [--input sim_user|emg_synthetic] [--engine inproc|graph] [--workers N]
+             [--scheduler tcp://HOST:PORT] [--return-bags] [--out DIR] [--bag-dir DIR] [--json]
+
+Experiment 2 runs with the synthetic EMG path (``--input emg_synthetic``, as the paper's
+subject used EMG), Experiment 1 with the gamepad-like simulated input (``sim_user``).
+``calibrate`` fits the simulated user's timing on the static and adaptive lists only
+(:mod:`bento_control.experiments.calibration`): ``--check`` re-derives it from scratch and
+compares it with ``config/calibration.yaml`` (exit 1 if they differ), ``--write-config``
+writes it there. ``hypotheses`` runs the pre-registered hypotheses about feedback, their
+ablations and robustness (:mod:`bento_control.experiments.hypotheses`).
 
 Every session is recorded (the in-process engine by default; ``--engine graph``: a launched
 graph per session, each in a ROS domain of its own) and evaluated from its bag only
@@ -31,9 +43,10 @@ import numpy as np
 from bento_control.bag.errors import BagError
 from bento_control.cli.args import OneLineParser, print_result
 from bento_control.cli.launch import end_sessions_on_termination
-from bento_control.experiments import tables
+from bento_control.experiments import calibration, hypotheses, tables
 from bento_control.experiments.manifest import NAME, Manifest
-from bento_control.experiments.sessions import ENGINES, Session, has_unlearning
+from bento_control.experiments.sessions import (ENGINES, INPUT_OF_TASK, SIM_INPUTS, Session,
+                                                has_unlearning)
 from bento_control.experiments.sweep import SweepError
 from bento_control.graph.plan import METHODS
 
@@ -50,18 +63,38 @@ def trial_orders(trials: int, seed: int) -> list[list[str]]:
 
 
 def seeds_of(args) -> list[int]:
+    if args.which == "calibrate":
+        return [calibration.SESSION_SEEDS[0] + i for i in range(args.seeds)]
     return [args.seed + i for i in range(max(getattr(args, "seeds", 0), 1))]
+
+
+def input_of(args, task: str) -> str:
+    """``--input``, else the task's: Experiment 2 with EMG, Experiment 1 gamepad-like."""
+    return getattr(args, "input", None) or INPUT_OF_TASK[task]
 
 
 def plan_sessions(args) -> tuple[list[Session], dict]:
     """The experiment's sessions, in table order, and what its table needs."""
     if args.which == "unlearning":
         return [Session(f"unlearning-{args.method}-seed{args.seed}", args.method, "experiment1",
-                        args.max_duration, args.seed)], {}
+                        args.max_duration, args.seed, input=input_of(args, "experiment1"))], {}
+    if args.which == "calibrate":
+        points = calibration.candidates(args.budget)
+        return calibration.sessions(points, seeds_of(args), args.duration), {"points": points}
+    if args.which == "hypotheses":
+        from bento_control.graph.config import node_params
+        from bento_control.graph.plan import INPUT_CONFIG
+        from bento_control.paths import config_file
+        given = node_params([config_file(f) for f in INPUT_CONFIG], "input")
+        base = hypotheses.base_params({k[5:]: v for k, v in given.items()
+                                       if k.startswith("user.")})
+        return hypotheses.sessions(seeds_of(args), args.trials, args.duration, args.robust_seeds,
+                                   base, not args.no_ablations, not args.no_robustness), {}
     if args.which == "compare":
         # trial i of every method sees the same simulated user (seed) and arm
         return [Session(f"{method}-s{seed}-t{trial}", method, "experiment2", args.duration,
-                        seed * 1000 + trial, tags=(("seed_group", seed), ("trial", trial)))
+                        seed * 1000 + trial, tags=(("seed_group", seed), ("trial", trial)),
+                        input=input_of(args, "experiment2"))
                 for seed in seeds_of(args)
                 for trial, order in enumerate(trial_orders(args.trials, seed))
                 for method in order], {}
@@ -72,7 +105,8 @@ def plan_sessions(args) -> tuple[list[Session], dict]:
     duration = args.duration or (1500.0 if args.task == "experiment1" else 180.0)
     sessions = [Session(f"p{i}-s{seed}-t{trial}", args.method, args.task, duration,
                         seed * 1000 + trial, point,
-                        (("point", i), ("seed_group", seed), ("trial", trial)))
+                        (("point", i), ("seed_group", seed), ("trial", trial)),
+                        input_of(args, args.task))
                 for i, point in enumerate(points) for seed in seeds_of(args)
                 for trial in range(args.trials)]
     named = [{f"{sweep.ROLE_OF[n]}.{p}": v for n, p, v in point} for point in points]
@@ -117,6 +151,12 @@ def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
             figs.append(str(plots.sequence_costs(recording.load(r["bag"]),
                                                  out_dir / f"fig4-sequences-{m}.png")))
         out["figures"] = figs
+    elif args.which == "calibrate":
+        out |= calibrated(args, extra["points"], done, out_dir)
+    elif args.which == "hypotheses":
+        out |= hypotheses.evaluate(done, args.duration)
+        out["table"] = hypotheses.markdown(out)
+        (out_dir / "hypotheses.md").write_text(out["table"])
     else:
         keys = tables.COMPARE_KEYS
         if has_unlearning(args.task, args.method):
@@ -133,6 +173,32 @@ def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
     (out_dir / f"{args.which}-sessions.json").write_text(json.dumps(done, indent=1))
     out |= {"sessions": done, "bags": [r["bag"] for r in ok], "failed": failed,
             "unfinished": [s.label for s, r in zip(sessions, rows) if r is None]}
+    return out
+
+
+def calibrated(args, points: list[dict], done: list[dict], out_dir: Path) -> dict:
+    """The fit, written to OUT/calibration.yaml (and the config with ``--write-config``);
+    with ``--check`` its differences from the committed config (``check_failed``)."""
+    from bento_control.experiments.manifest import source
+    from bento_control.paths import config_file
+    result = calibration.fit(points, done)
+    record = {"budget": args.budget, "search_seed": calibration.SEARCH_SEED,
+              "session_seeds": seeds_of(args), "duration_s": args.duration,
+              "input": calibration.INPUT, "commit": source()["git_commit"],
+              "uncommitted_changes": source()["git_dirty"]}
+    text = calibration.config_text(result, record)
+    (out_dir / "calibration.yaml").write_text(text)
+    (out_dir / "calibration-candidates.json").write_text(json.dumps(result["candidates"], indent=1))
+    out = {"best": result["best"], "targets_met": result["met"], "record": record,
+           "file": str(out_dir / "calibration.yaml"), "table": calibration.table(result)}
+    (out_dir / "calibration.md").write_text(out["table"])
+    if args.check:
+        out["differences"] = calibration.compare(result["best"]["params"],
+                                                 config_file("calibration"))
+        out["check_failed"] = bool(out["differences"])
+    if args.write_config:
+        config_file("calibration").write_text(text)
+        out["written"] = str(config_file("calibration"))
     return out
 
 
@@ -210,7 +276,8 @@ def run(args, argv: list[str]) -> tuple[dict, int]:
     manifest.data["timing"] = out["timing"]
     out["manifest"] = str(manifest.write(sessions, rows, args.engine, status))
     out["status"] = status
-    return out, {"done": 0, "failed": 1, "interrupted": 130}[status]
+    code = {"done": 0, "failed": 1, "interrupted": 130}[status]
+    return out, 1 if code == 0 and out.get("check_failed") else code
 
 
 def parser() -> OneLineParser:
@@ -226,6 +293,24 @@ def parser() -> OneLineParser:
     c.add_argument("--duration", type=float, default=180.0, metavar="S")
     c.add_argument("--seeds", type=int, default=0, metavar="K",
                    help="repeat over K seeds and give 95%% intervals over seeds")
+    h = sub.add_parser("hypotheses", help="the pre-registered hypotheses about feedback")
+    h.add_argument("--seeds", type=int, default=20, metavar="K")
+    h.add_argument("--trials", type=int, default=1, help="paired trials per seed")
+    h.add_argument("--duration", type=float, default=180.0, metavar="S")
+    h.add_argument("--robust-seeds", type=int, default=5, metavar="K",
+                   help="seeds per robustness variant (default %(default)s)")
+    h.add_argument("--no-ablations", action="store_true")
+    h.add_argument("--no-robustness", action="store_true")
+    k = sub.add_parser("calibrate", help="fit the simulated user's timing (static, adaptive)")
+    k.add_argument("--budget", type=int, default=calibration.BUDGET,
+                   help="random candidates besides the start (default %(default)s)")
+    k.add_argument("--seeds", type=int, default=len(calibration.SESSION_SEEDS), metavar="K",
+                   help="sessions per candidate and list (default %(default)s)")
+    k.add_argument("--duration", type=float, default=calibration.DURATION_S, metavar="S")
+    k.add_argument("--check", action="store_true",
+                   help="compare with config/calibration.yaml; exit 1 if it differs")
+    k.add_argument("--write-config", action="store_true",
+                   help="write the fit to config/calibration.yaml")
     w = sub.add_parser("sweep", help="one method over a grid of parameter values x seeds")
     w.add_argument("--method", required=True, choices=METHODS)
     w.add_argument("--task", default="experiment2", choices=("experiment1", "experiment2"))
@@ -235,9 +320,13 @@ def parser() -> OneLineParser:
     w.add_argument("--trials", type=int, default=1, help="sessions per seed and grid point")
     w.add_argument("--duration", type=float, default=None, metavar="S",
                    help="simulated s (default: 180; Experiment 1: 1500, its task ends first)")
-    for p in (c, w):
+    for p in (c, w, h):
         p.add_argument("--seed", type=int, default=0, help="the first seed")
     for p in (u, c, w):
+        p.add_argument("--input", choices=SIM_INPUTS, default=None,
+                       help="the simulated user's input path (default: Experiment 2 "
+                            "emg_synthetic, Experiment 1 sim_user)")
+    for p in (u, c, w, h, k):
         p.add_argument("--engine", default="inproc", choices=ENGINES,
                        help="inproc: the in-process engine (default); graph: a launched graph")
         p.add_argument("--workers", type=int, default=len(os.sched_getaffinity(0)), metavar="N",
@@ -256,7 +345,9 @@ def check(args) -> str | None:
     """A usage error (one line), or None."""
     if getattr(args, "trials", 1) < 1 or getattr(args, "seeds", 0) < 0:
         return "--trials must be >= 1 and --seeds >= 0"
-    if args.which == "sweep" and args.seeds < 1:
+    if getattr(args, "budget", 0) < 0:
+        return "--budget must be >= 0"
+    if args.which in ("sweep", "calibrate", "hypotheses") and args.seeds < 1:
         return "--seeds must be >= 1"
     if args.workers < 1:
         return "--workers must be >= 1"
@@ -296,6 +387,8 @@ def main(argv: list[str] | None = None) -> int:
     for f in out["failed"]:
         print(f"bento experiment {args.which}: session {f['label']} FAILED: {f['error']}",
               file=sys.stderr)
+    for d in out.get("differences", []):
+        print(f"bento experiment calibrate --check: {d}", file=sys.stderr)
     if args.json:
         print_result(out, True)
     elif "table" in out:

@@ -61,6 +61,44 @@ def metrics(s: Recording) -> dict:
     return out | {"method": s.method, "seed": s.custom.get("seed"), "bag": str(s.path)}
 
 
+def overshot(q: SwitchSequence) -> bool:
+    """The joint finally moved was selected earlier in the sequence and switched away from
+    (one press too many, or a press past an automatic switch)."""
+    return q.end_joint in [to for _, _, to, _ in q.switches[:-1]]
+
+
+def auto_then_manual(kinds: list[str]) -> bool:
+    """Switch kinds in order: an automatic switch that a manual one followed (a correction)."""
+    return "auto" in kinds and "manual" in kinds[kinds.index("auto"):]
+
+
+def corrected(q: SwitchSequence) -> bool:
+    """An automatic switch followed by a manual one in the same sequence."""
+    return auto_then_manual([k for k, _, _, _ in q.switches])
+
+
+def _median(values) -> float | None:
+    return round(float(np.median(values)), 4) if len(values) else None
+
+
+def sequence_measures(s: Recording, after_s: float = 60.0) -> dict:
+    """Errors and medians of the session's switching sequences: ``overshoots``,
+    ``corrections``, ``errors`` (sequences with either) and ``errors_per_sequence``; median
+    manual switches and s per sequence, over all and over those starting ``after_s`` s or
+    more after the first joint state (``late_``); the automatic switches' times (s after it)."""
+    seqs = sequences(s)
+    t0 = float(s.t[0]) if len(s.t) else 0.0
+    late = [q for q in seqs if q.start_t - t0 >= after_s]
+    errors = sum(overshot(q) or corrected(q) for q in seqs)
+    return {"overshoots": sum(map(overshot, seqs)), "corrections": sum(map(corrected, seqs)),
+            "errors": errors, "errors_per_sequence": round(errors / len(seqs), 4) if seqs else None,
+            "median_manual_switches_per_sequence": _median([q.manual for q in seqs]),
+            "median_seconds_per_sequence": _median([q.duration for q in seqs]),
+            "late_median_manual_switches_per_sequence": _median([q.manual for q in late]),
+            "late_median_seconds_per_sequence": _median([q.duration for q in late]),
+            "auto_switch_t": [round(float(t) - t0, 3) for t, k, _, _ in s.switches if k == "auto"]}
+
+
 # -- Experiment 1: visits at the ends of the shoulder's range ----------------------------------
 @dataclass
 class Visit:
@@ -74,8 +112,7 @@ class Visit:
     @property
     def corrected(self) -> bool:
         """An automatic switch that the user switched back (a manual switch after it)."""
-        kinds = [k for _, k, _, _ in self.switches]
-        return "auto" in kinds and "manual" in kinds[kinds.index("auto"):]
+        return auto_then_manual([k for _, k, _, _ in self.switches])
 
 
 def visits(s: Recording, lower: float = -1.2, upper: float = 1.2, tolerance: float = 0.05,

@@ -52,6 +52,13 @@ def config_files() -> list[dict]:
             for p in sorted((share_dir() / "config").glob("*.yaml"))]
 
 
+def user_model() -> dict:
+    """SHA-256 of the simulated user's pre-registration and calibration files."""
+    from bento_control.paths import config_file
+    return {f"{name}_sha256": hashlib.sha256(config_file(name).read_bytes()).hexdigest()
+            for name in ("prereg", "calibration")}
+
+
 def rerun(session: Session, engine: str, row: Mapping) -> str:
     """The ``bento launch`` command that runs this session again, into ``bags/``."""
     argv = ["bento", "launch", "--engine", engine, *session.launch_args(), "--bag-dir", "bags"]
@@ -69,7 +76,7 @@ class Manifest:
         self.data = {"experiment": experiment,
                      "command": shlex.join(["bento", "experiment", *argv]),
                      "argv": list(argv), "cwd": os.getcwd(), "python": sys.version.split()[0],
-                     **source(), "config_files": config_files(), **options,
+                     **source(), "config_files": config_files(), **user_model(), **options,
                      "started_unix_s": round(self.start, 3), "status": "running",
                      "sessions": []}
 

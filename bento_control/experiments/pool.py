@@ -34,7 +34,8 @@ Done = Callable[[int, dict], None]
 WARM_MODULES = ("bento_control.engine.engine", "bento_control.roles.arm",
                 "bento_control.roles.learners", "bento_control.roles.user_input",
                 "bento_control.roles.controller", "bento_control.roles.haptic",
-                "bento_control.evaluation.metrics", "bento_control.evaluation.recording")
+                "bento_control.evaluation.metrics", "bento_control.evaluation.recording",
+                "bento_control.devices.synthetic_emg")
 
 
 class PoolError(RuntimeError):

@@ -28,6 +28,9 @@ from typing import Any
 import yaml
 
 ENGINES = ("inproc", "graph")
+#: the simulated user's input paths, and the one each task runs with by default
+SIM_INPUTS = ("sim_user", "emg_synthetic")
+INPUT_OF_TASK = {"experiment1": "sim_user", "experiment2": "emg_synthetic"}
 _LIBC = ctypes.CDLL(None)  # loaded before any fork: the child only calls it
 #: the unlearning keys an Experiment 1 session with autonomous switching adds to its row
 UNLEARNING_KEYS = ("visits_to_learn", "corrections_to_unlearn", "first_auto_switch_s")
@@ -48,10 +51,11 @@ class Session:
     seed: int = 0
     params: tuple[tuple[str, str, Any], ...] = ()  #: (node, parameter, value) overrides
     tags: tuple[tuple[str, Any], ...] = ()  #: what its experiment groups it by
+    input: str = "sim_user"  #: sim_user (gamepad-like) or emg_synthetic (through the EMG path)
 
     def launch_args(self) -> list[str]:
         """The ``bento launch`` arguments of this session (without bag dir and config)."""
-        return ["--method", self.method, "--task", self.task, "--duration",
+        return ["--method", self.method, "--input", self.input, "--task", self.task, "--duration",
                 str(float(self.duration_s)), "--seed", str(self.seed), "--label", self.label]
 
     def param_text(self) -> str | None:
@@ -62,7 +66,7 @@ class Session:
         for node, name, value in self.params:
             section = nodes.setdefault(node, {"ros__parameters": {}})["ros__parameters"]
             *path, leaf = name.split(".")
-            for part in path:  # user.reaction_median -> user: {reaction_median: ...}
+            for part in path:  # user.press_interval -> user: {press_interval: ...}
                 section = section.setdefault(part, {})
             section[leaf] = value
         return yaml.safe_dump(nodes, sort_keys=False)
@@ -119,7 +123,7 @@ def measures(s, task: str, method: str) -> dict:
     """A loaded recording's metrics (``bento evaluate``'s), and Experiment 1's unlearning
     numbers where :func:`has_unlearning`."""
     from bento_control.evaluation import metrics
-    out = metrics.metrics(s)
+    out = metrics.metrics(s) | metrics.sequence_measures(s)
     out.pop("bag", None)
     if has_unlearning(task, method):
         u = metrics.unlearning(s)
@@ -148,7 +152,7 @@ def _inproc(session: Session, root: Path, config: list[Path]) -> dict:
     from bento_control.engine.engine import run_planned
     from bento_control.graph.plan import plan
     bag = new_bag_path(root, session.label)
-    planned = plan(session.method, "sim_user", True, session.seed, session.duration_s, bag,
+    planned = plan(session.method, session.input, True, session.seed, session.duration_s, bag,
                    True, config, task=session.task)
     return run_planned(planned, bag)
 

@@ -2,7 +2,7 @@
 
 NODE is a role (``predictor``) or its ROS node (``switch_predictor``); PARAM one of that
 role's parameters (:attr:`bento_control.roles.base.Role.PARAMS`, dotted as in the parameter
-files: ``user.reaction_median``); each value is YAML (``0.3``, ``true``, ``[1, 2]``) of the
+files: ``user.press_interval``); each value is YAML (``0.3``, ``true``, ``[1, 2]``) of the
 parameter's type (an integer is taken for a float). Every error is one line, raised before
 any session starts: an unknown node or parameter, a node the method's graph does not have,
 a parameter the session plan sets itself (the method, the seeds, the clock), a value of the

@@ -3,7 +3,7 @@
 The ROS nodes get theirs from rclpy (``--params-file``, in the order the plan lists the
 files, then the plan's overrides); the in-process engine and ``bento evaluate --relearn``
 get theirs from :func:`node_params`, which reads the same files the same way: the node's
-``ros__parameters``, nested mappings flattened to dotted names (``user.reaction_median``),
+``ros__parameters``, nested mappings flattened to dotted names (``user.press_interval``),
 later files over earlier ones. A role fills what is not given with its own defaults
 (:attr:`bento_control.roles.base.Role.PARAMS`, which are also the ROS nodes' defaults).
 """

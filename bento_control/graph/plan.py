@@ -133,8 +133,8 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         nodes.append(NodeSpec("predictor", "bento_control.ros.predictor_node", [paper, *extra],
                               clock | ckpt, steps["predictor"].every_output(), True))
     if feedback:
-        nodes.append(NodeSpec("haptic", "bento_control.ros.haptic_node", [paper, *extra], clock,
-                              steps["haptic"].every_output()))
+        nodes.append(NodeSpec("haptic", "bento_control.ros.haptic_node", [paper, *extra],
+                              clock | {"seed": seed}, steps["haptic"].every_output()))
     nodes.append(NodeSpec("controller", "bento_control.ros.controller_node",
                           [config_file("controller"), *extra],
                           clock | ckpt | {"method": controller_method},

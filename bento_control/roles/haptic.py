@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import replace
 
 from bento_control.core.haptic import HapticMapper, HapticSettings
 from bento_control.graph import topics
@@ -29,7 +30,8 @@ def automatic(state: Status | None) -> bool:
 
 class HapticRole(Role):
     NAME = "haptic"
-    PARAMS = {"enabled": True, "gain": 1.0, "floor": 0.05, "led_hold": 0.5}
+    PARAMS = {"enabled": True, "gain": 1.0, "floor": 0.05, "led_hold": 0.5,
+              "uninformative": False, "seed": 0}
 
     def __init__(self, settings: HapticSettings = HapticSettings(), sim_time: bool = True) -> None:
         self.settings = settings
@@ -40,9 +42,13 @@ class HapticRole(Role):
     def from_params(cls, given: Mapping[str, object], sim_time: bool = True) -> HapticRole:
         p = cls.params(given)
         return cls(HapticSettings(enabled=bool(p["enabled"]), gain=float(p["gain"]),
-                                  floor=float(p["floor"]), led_hold=float(p["led_hold"])), sim_time)
+                                  floor=float(p["floor"]), led_hold=float(p["led_hold"]),
+                                  uninformative=bool(p["uninformative"]), seed=int(p["seed"])),
+                   sim_time)
 
     def reset(self, seed: int | None = None) -> None:
+        if seed is not None:
+            self.settings = replace(self.settings, seed=int(seed))
         self.mapper = HapticMapper(self.settings)
         self._stale = False
 

@@ -3,7 +3,8 @@
 ``source``:
 
 * ``sim_user``: :class:`bento_sim.user.SimUser` perceives the joint states, the audible
-  cue in the switching state and (``feedback``) the vibration (at which step:
+  cue in the switching state and (``feedback``) the vibration, until ``feedback_until`` s
+  of session time if that is >= 0 (the device taken off mid-session) (at which step:
   :mod:`bento_control.graph.step`); its intent is the command. Envelopes: the positive and negative parts of the proportional
   command through a moving average.
 * ``emg_synthetic``: the same user, its intent turned into synthetic EMG and back through
@@ -38,7 +39,8 @@ from bento_sim.user import Perception, SimUser, UserParams
 SOURCES = ("sim_user", "emg_synthetic", "gamepad", "emg_lsl")
 _USER = UserParams()
 PARAMS: dict[str, object] = {
-    "source": "sim_user", "seed": 0, "task": "experiment2", "feedback": False, "dt": 0.05,
+    "source": "sim_user", "seed": 0, "task": "experiment2", "feedback": False,
+    "feedback_until": -1.0, "dt": 0.05,
     "reconnect_period": 1.0, "joint_lower": [-1.2, -0.05, -1.6, -1.0, 0.0],
     "joint_upper": [1.2, 2.0, 1.6, 1.0, 0.075],
     **{f"user.{f.name}": getattr(_USER, f.name) for f in fields(UserParams) if f.name != "speed"},
@@ -63,6 +65,7 @@ class InputRole(Role):
             raise ValueError(f"input: source must be one of {SOURCES}, got {self.source!r}")
         self.simulated = self.source in SIMULATED_INPUTS
         self.feedback = bool(p["feedback"])
+        self.feedback_until = float(p["feedback_until"])
         self.dt = float(p["dt"])
         self.settings = EmgSettings(**{f.name: p[f"emg.{f.name}"] for f in fields(EmgSettings)})
         self.calibration = Calibration(tuple(p["emg.calibration.rest"]),
@@ -118,9 +121,10 @@ class InputRole(Role):
         cue = (state.get("cue") or None) if state is not None else None
         vib = inputs.get(topics.VIBRATION)
         vibration = (float(vib.axes[0]) if vib.axes else 0.0) if vib is not None else None
-        intent = self.user.step(Perception(t_ns / NS_PER_S, joints.position, joints.velocity,
-                                           joints.effort, cue,
-                                           vibration if self.feedback else None))
+        t = t_ns / NS_PER_S
+        worn = self.feedback and (self.feedback_until < 0 or t < self.feedback_until)
+        intent = self.user.step(Perception(t, joints.position, joints.velocity, joints.effort,
+                                           cue, vibration if worn else None))
         task = self._task_report()
         if self.source == "emg_synthetic":
             raw = self.synth.samples(intent.proportional, intent.press, self.dt)

@@ -1,0 +1,169 @@
+"""Issue 16 around the user: calibration, hypotheses, error measures, the device taken off,
+the uninformative vibration, the pre-registration's hashes in manifests."""
+import hashlib
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from bento_control.core.haptic import HapticMapper, HapticSettings
+from bento_control.evaluation.metrics import corrected, overshot
+from bento_control.experiments import calibration, hypotheses
+from bento_control.graph import topics
+from bento_control.graph.values import Axes, Named, Status
+from bento_control.paths import config_file
+from bento_control.roles.user_input import InputRole
+from bento_learning.sequences import Sequence
+from bento_sim.user import PREREGISTERED, TIMING, UserParams
+
+BENTO = [sys.executable, "-m", "bento_control.cli.main"]
+
+
+def bento(*args, timeout=600):
+    return subprocess.run(BENTO + list(args), capture_output=True, text=True, timeout=timeout)
+
+
+def seq(*switches, end):
+    return Sequence(0.0, switches[0][1], switches=[(k, a, b, 0.0) for k, a, b in switches],
+                    end_joint=end, end_t=1.0)
+
+
+def test_overshoots_and_corrections_known_answers():
+    walked_past = seq(("manual", "gripper", "shoulder"), ("manual", "shoulder", "elbow"),
+                      ("manual", "elbow", "wrist_rotation"), ("manual", "wrist_rotation", "wrist_flexion"),
+                      ("manual", "wrist_flexion", "gripper"), ("manual", "gripper", "shoulder"),
+                      end="shoulder")
+    clean = seq(("manual", "gripper", "shoulder"), end="shoulder")
+    collided = seq(("auto", "gripper", "shoulder"), ("manual", "shoulder", "elbow"), end="elbow")
+    assert overshot(walked_past) and not corrected(walked_past)
+    assert not overshot(clean) and not corrected(clean)
+    assert corrected(collided) and not overshot(collided)  # it moved the joint it pressed to
+
+
+def test_calibration_loss_known_answers():
+    met = {"static_manual_per_sequence": 2.6, "static_median_s_per_sequence": 4.3,
+           "adaptive_late_median_manual": 1.0, "adaptive_late_median_s": 1.5,
+           "static_completions": 3.0, "adaptive_completions": 5.0}
+    assert not any(calibration.violations(met).values())
+    assert calibration.loss(calibration.START, met) == 0.0
+    short = met | {"static_median_s_per_sequence": 4.0, "adaptive_completions": 3.0}
+    v = calibration.violations(short)
+    assert v["static_median_s_per_sequence"] == pytest.approx(0.2 / 4.0)  # 4 x 1.05 - 4.0
+    assert v["adaptive_more_repetitions"] == pytest.approx(1.0 / 3.0)
+    point = calibration.START | {"press_interval": calibration.START["press_interval"] * np.e}
+    assert calibration.loss(point, met) == pytest.approx(calibration.REGULARISATION)
+    assert calibration.violations(met | {"adaptive_late_median_s": None})["adaptive_late_median_s"] == 1.0
+
+
+def test_calibration_candidates_are_seeded_and_inside_the_box():
+    a, b = calibration.candidates(8), calibration.candidates(8)
+    assert a == b and a[0] == calibration.START and len(a) == 9
+    for point in a[1:]:
+        for k, (lo, hi) in calibration.BOUNDS.items():
+            assert lo * 0.999 <= point[k] <= hi * 1.001
+    assert set(calibration.START) == set(TIMING)
+
+
+def test_the_committed_files_split_the_user_parameters_and_manifests_hash_them(tmp_path):
+    prereg = yaml.safe_load(config_file("prereg").read_text())["input"]["ros__parameters"]["user"]
+    assert set(prereg) == set(PREREGISTERED)
+    assert set(calibration.committed(config_file("calibration"))) == set(TIMING)
+    UserParams.from_mapping(prereg | calibration.committed(config_file("calibration")))
+    r = bento("experiment", "compare", "--trials", "1", "--duration", "5", "--workers", "1",
+              "--out", str(tmp_path / "out"), "--json")
+    assert r.returncode == 0, r.stderr
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    for name in ("prereg", "calibration"):
+        assert manifest[f"{name}_sha256"] == hashlib.sha256(
+            config_file(name).read_bytes()).hexdigest()
+    assert {s["session"]["input"] for s in manifest["sessions"]} == {"emg_synthetic"}
+    assert "--input emg_synthetic" in manifest["sessions"][0]["rerun"]
+
+
+def test_calibrate_end_to_end_on_a_short_budget(tmp_path):
+    out = tmp_path / "cal"
+    r = bento("experiment", "calibrate", "--budget", "1", "--seeds", "1", "--duration", "20",
+              "--workers", "1", "--out", str(out), "--json", "--check")
+    result = json.loads(r.stdout)
+    assert len(result["sessions"]) == 2 * 2  # start + 1 candidate, static and adaptive
+    assert {s["method"] for s in result["sessions"]} == {"static", "adaptive"}
+    fitted = calibration.committed(out / "calibration.yaml")
+    assert fitted in calibration.candidates(1) and fitted == result["best"]["params"]
+    assert calibration.compare(fitted, out / "calibration.yaml") == []
+    # a 20 s, one-candidate fit is not the committed one: --check says so and fails
+    assert result["check_failed"] == bool(result["differences"])
+    assert r.returncode == (1 if result["check_failed"] else 0), r.stderr
+    assert "| static: manual_switches_per_sequence |" in (out / "calibration.md").read_text()
+
+
+def rows_for(diff_by_seed, metric="autonomous_switches", group="main"):
+    rows = []
+    for seed, (without, with_) in diff_by_seed.items():
+        for method, v in (("autonomous", without), ("autonomous-feedback", with_)):
+            rows.append({"group": group, "method": method, "seed_group": seed, "trial": 0,
+                         metric: v})
+    return rows
+
+
+def test_paired_differences_and_verdicts_known_answers():
+    rows = rows_for({0: (1, 5), 1: (1, 4), 2: (0, 5)})  # differences -4, -3, -5
+    d = hypotheses.paired(rows, "main", "autonomous_switches")
+    assert d["mean"] == -4.0 and d["seeds"] == 3
+    half = 4.303 * 1.0 / np.sqrt(3)  # t(2) x sd / sqrt(n)
+    assert d["interval"] == pytest.approx([-4 - half, -4 + half], abs=1e-3)
+    assert hypotheses.holds(d, -1) is True and hypotheses.holds(d, +1) is False
+    noisy = hypotheses.paired(rows_for({0: (1, 5), 1: (6, 4)}), "main", "autonomous_switches")
+    assert hypotheses.holds(noisy, -1) is False  # the interval spans 0
+
+
+def test_h5_counts_automatic_switches_after_the_device_is_off():
+    rows = [{"group": "carry", "method": "autonomous-feedback", "seed_group": s, "trial": 0,
+             "auto_switch_t": [10.0, 150.0, 181.0, 200.0, 350.0][: 3 + s]} for s in range(3)]
+    rows += [{"group": "main", "method": "autonomous", "seed_group": s, "trial": 0,
+              "autonomous_switches": 1} for s in range(3)]
+    d = hypotheses.carried(rows, 180.0)
+    assert d["after_feedback_mean"] == 2.0 and d["without_feedback_mean"] == 1.0  # 1, 2, 3
+    assert d["mean"] == 1.0 and hypotheses.holds(d, +1) is False  # 0, 1, 2: spans 0
+
+
+def test_the_batch_pairs_every_session_and_scales_each_parameter():
+    base = hypotheses.base_params({})
+    s = hypotheses.sessions([0, 1], 1, 30.0, 1, base)
+    labels = [x.label for x in s]
+    assert len(labels) == len(set(labels))
+    robust = [x for x in s if dict(x.tags)["group"].startswith("robust:")]
+    assert len(robust) == len(PREREGISTERED + TIMING) * 2 * 2  # x0.5, x2; two conditions
+    crit = [x for x in robust if "wait_criterion:2" in dict(x.tags)["group"]]
+    assert crit[0].params == (("input", "user.wait_criterion", 0.95),)  # kept below 1
+    carry = [x for x in s if dict(x.tags)["group"] == "carry"]
+    assert carry[0].duration_s == 60.0 and ("input", "feedback_until", 30.0) in carry[0].params
+    assert {x.input for x in s} == {"emg_synthetic"}
+
+
+def test_the_device_taken_off_is_no_longer_felt():
+    role = InputRole({"feedback": True, "feedback_until": 1.0})
+    felt = []
+    step = role.user.step
+    role.user.step = lambda p: felt.append(p.vibration) or step(p)
+    z = np.zeros(5)
+    joints = Named(("a",) * 5, z, z, z)
+    for t in (0.5, 0.95, 1.0, 1.5):
+        role.step(int(t * 1e9), {topics.JOINT_STATES: joints, topics.VIBRATION: Axes((0.7, 0.0)),
+                                 topics.SWITCHING_STATE: Status("c", {})})
+    assert felt[:2] == pytest.approx([0.7, 0.7]) and felt[2:] == [None, None]
+
+
+def test_an_uninformative_device_vibrates_with_the_same_mean_and_no_information():
+    rng = np.random.default_rng(0)
+    predictions = np.clip(rng.normal(0.3, 0.2, 4000), 0, 1)
+    true = HapticMapper(HapticSettings())
+    noise = HapticMapper(HapticSettings(uninformative=True, seed=3))
+    a = np.array([true.step(0.0, p, False)[0] for p in predictions])
+    b = np.array([noise.step(0.0, p, False)[0] for p in predictions])
+    assert b.mean() == pytest.approx(a.mean(), rel=0.05)
+    assert abs(np.corrcoef(a, b)[0, 1]) < 0.05
+    again = HapticMapper(HapticSettings(uninformative=True, seed=3))
+    assert [again.step(0.0, p, False)[0] for p in predictions[:50]] == list(b[:50])
