@@ -16,7 +16,7 @@ from bento_control.evaluation.stats import mean_interval
 COMPARE_KEYS = ("manual_switches_per_sequence", "autonomous_switches", "seconds_per_sequence",
                 "time_switching_s", "task_completions", "duration_s")
 #: a sweep of Experiment 1 with autonomous switching adds these
-UNLEARNING_KEYS = ("visits_to_learn", "corrections_to_unlearn")
+UNLEARNING_KEYS = ("visits_to_learn", "corrections_to_unlearn", "first_auto_switch_s")
 
 
 def mean(values) -> float | None:
