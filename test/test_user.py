@@ -227,3 +227,21 @@ def test_a_worn_silent_device_changes_nothing_a_vibrating_one_does():
     assert w_plain == w_silent == prior  # nothing felt, nothing learned of the vibration
     _, felt, w_felt = commands("autonomous-feedback", 4, 120.0)
     assert max(felt) > 0.3 and w_felt != prior  # a vibrating device is felt and read
+
+
+def test_a_session_with_feedback_and_emg_is_determined_by_its_seed():
+    from bento_control.engine.engine import Engine
+    from bento_control.graph.plan import plan
+
+    def run_(seed):
+        out = []
+
+        def keep(t_ns, role, outputs):
+            out.extend((t_ns, v.axes, v.buttons) for topic, v in outputs
+                       if topic == topics.USER_COMMAND)
+        with Engine(plan("autonomous-feedback", "emg_synthetic", True, seed, 40.0, None, False),
+                    None, keep) as engine:
+            engine.run(None, None)
+        return out
+    a, b, c = run_(7), run_(7), run_(8)
+    assert a == b and a != c and len(a) == 801

@@ -152,7 +152,7 @@ def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
                                                  out_dir / f"fig4-sequences-{m}.png")))
         out["figures"] = figs
     elif args.which == "calibrate":
-        out |= calibrated(args, extra["points"], done, out_dir)
+        out |= calibrated(args, extra["points"], done, out_dir, len(sessions))
     elif args.which == "hypotheses":
         out |= hypotheses.evaluate(done, args.duration)
         out["table"] = hypotheses.markdown(out)
@@ -176,9 +176,10 @@ def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
     return out
 
 
-def calibrated(args, points: list[dict], done: list[dict], out_dir: Path) -> dict:
+def calibrated(args, points: list[dict], done: list[dict], out_dir: Path, expected: int) -> dict:
     """The fit, written to OUT/calibration.yaml (and the config with ``--write-config``);
-    with ``--check`` its differences from the committed config (``check_failed``)."""
+    with ``--check`` its differences from the committed config (``check_failed``). A fit
+    with sessions missing or failed is written to OUT only, and fails a check."""
     from bento_control.experiments.manifest import source
     from bento_control.paths import config_file
     result = calibration.fit(points, done)
@@ -192,11 +193,16 @@ def calibrated(args, points: list[dict], done: list[dict], out_dir: Path) -> dic
     out = {"best": result["best"], "targets_met": result["met"], "record": record,
            "file": str(out_dir / "calibration.yaml"), "table": calibration.table(result)}
     (out_dir / "calibration.md").write_text(out["table"])
+    complete = len(done) == expected and not any("error" in r for r in done)
+    out["complete"] = complete
     if args.check:
         out["differences"] = calibration.compare(result["best"]["params"],
                                                  config_file("calibration"))
+        if not complete:
+            out["differences"].append(f"only {len(done)} of {expected} sessions finished "
+                                      "without error: no fit to compare")
         out["check_failed"] = bool(out["differences"])
-    if args.write_config:
+    if args.write_config and complete:
         config_file("calibration").write_text(text)
         out["written"] = str(config_file("calibration"))
     return out
