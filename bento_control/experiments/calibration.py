@@ -1,0 +1,184 @@
+"""Calibration of the simulated user's timing on the conditions without autonomy (ROS-free).
+
+Only the static and the adaptive list are used: neither ever switches for the user nor
+vibrates, so what is fitted here cannot have been chosen by looking at an autonomous
+outcome. Targets, from the paper's statements about Experiment 2 with EMG (the sessions
+run with ``--input emg_synthetic``):
+
+* static list: mean manual switches per sequence >= 2.5 ("must often switch four times"),
+  median s per sequence > 4 ("typically exceeding four seconds");
+* adaptive list, sequences starting after the first minute: median manual switches per
+  sequence <= 1 ("did not need to switch more than once"), median s per sequence <= 2
+  ("often lasted two seconds or less"), and more task repetitions than the static list.
+
+Loss: the sum of squared hinge violations, each relative to its target (a strict ">" is
+asked with a 5 % margin), plus ``REGULARISATION`` x the squared log-ratio of every
+parameter to its starting value (so that among the values that meet the targets the one
+closest to the start is chosen; parameters the targets do not inform stay near it).
+A session's value is its median (or mean) over its sequences; a candidate's value is the
+mean over its sessions. Optimiser: seeded random search, log-uniform in ``BOUNDS``,
+``budget`` candidates plus the start (``SEARCH_SEED``), every candidate on the same
+``seeds`` (``SESSION_SEEDS``): same code, same result.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from bento_control.experiments.sessions import Session
+
+METHODS = ("static", "adaptive")
+INPUT = "emg_synthetic"
+#: the fit's starting values (the literature's and the earlier user's timing)
+START = {"press_lead": 0.3, "press_interval": 0.35, "verify_median": 0.45, "spread": 0.25,
+         "extra_press_p": 0.05, "speed_scale": 1.0}
+#: the search box: each parameter between these (log-uniform)
+BOUNDS = {"press_lead": (0.1, 1.0), "press_interval": (0.15, 2.0), "verify_median": (0.15, 1.5),
+          "spread": (0.1, 0.5), "extra_press_p": (0.005, 0.2), "speed_scale": (0.5, 2.0)}
+SEARCH_SEED = 20261216
+SESSION_SEEDS = (9001, 9002, 9003)
+BUDGET = 32
+DURATION_S = 180.0
+REGULARISATION = 0.01
+LATE_AFTER_S = 60.0  #: "after a short period of learning": the adaptive targets skip 1 min
+#: (name, method, metric, relation, target); a strict relation is met with a 5 % margin
+TARGETS = (
+    ("static_manual_per_sequence", "static", "manual_switches_per_sequence", ">=", 2.5),
+    ("static_median_s_per_sequence", "static", "median_seconds_per_sequence", ">", 4.0),
+    ("adaptive_late_median_manual", "adaptive", "late_median_manual_switches_per_sequence",
+     "<=", 1.0),
+    ("adaptive_late_median_s", "adaptive", "late_median_seconds_per_sequence", "<=", 2.0),
+)
+MARGIN = 0.05
+
+
+def candidates(budget: int = BUDGET, seed: int = SEARCH_SEED) -> list[dict[str, float]]:
+    """The start, then ``budget`` log-uniform draws in :data:`BOUNDS` (rounded to 4 digits)."""
+    rng = np.random.default_rng(seed)
+    out = [dict(START)]
+    for _ in range(budget):
+        out.append({k: float(f"{math.exp(rng.uniform(math.log(lo), math.log(hi))):.4g}")
+                    for k, (lo, hi) in BOUNDS.items()})
+    return out
+
+
+def sessions(points: Sequence[Mapping[str, float]], seeds: Sequence[int] = SESSION_SEEDS,
+             duration_s: float = DURATION_S) -> list[Session]:
+    """Every candidate on both lists and every seed (the same seeds for all)."""
+    return [Session(f"c{i}-{method}-s{seed}", method, "experiment2", duration_s, seed,
+                    tuple(("input", f"user.{k}", v) for k, v in point.items()),
+                    (("candidate", i),), INPUT)
+            for i, point in enumerate(points) for method in METHODS for seed in seeds]
+
+
+def _mean(rows: Sequence[dict], key: str) -> float | None:
+    vals = [r[key] for r in rows if r.get(key) is not None]
+    return float(np.mean(vals)) if vals else None
+
+
+def achieved(rows: Sequence[dict]) -> dict[str, float | None]:
+    """One candidate's values of the targets' metrics (means over its sessions)."""
+    by = {m: [r for r in rows if r["method"] == m and "error" not in r] for m in METHODS}
+    out = {name: _mean(by[m], metric) for name, m, metric, _, _ in TARGETS}
+    out["static_completions"] = _mean(by["static"], "task_completions")
+    out["adaptive_completions"] = _mean(by["adaptive"], "task_completions")
+    return out
+
+
+def violations(values: Mapping[str, float | None], margin: float = MARGIN) -> dict[str, float]:
+    """Each target's relative shortfall (0: met) with a strict relation's ``margin``; a
+    missing value counts as 1."""
+    out = {}
+    for name, _, _, rel, target in TARGETS:
+        x = values[name]
+        if x is None:
+            out[name] = 1.0
+        elif margin == 0 and rel in (">", "<"):
+            out[name] = 0.0 if (x > target if rel == ">" else x < target) else \
+                max(abs(x - target) / target, 1e-9)
+        elif rel in (">=", ">"):
+            goal = target * (1 + margin) if rel == ">" else target
+            out[name] = max(0.0, (goal - x) / target)
+        else:
+            goal = target * (1 - margin) if rel == "<" else target
+            out[name] = max(0.0, (x - goal) / target)
+    s, a = values["static_completions"], values["adaptive_completions"]
+    out["adaptive_more_repetitions"] = 1.0 if s is None or a is None else \
+        max(0.0, (s + 1.0 - a) / max(s, 1.0))
+    return out
+
+
+def loss(point: Mapping[str, float], values: Mapping[str, float | None]) -> float:
+    reg = sum(math.log(point[k] / START[k]) ** 2 for k in START)
+    return sum(v ** 2 for v in violations(values).values()) + REGULARISATION * reg
+
+
+def fit(points: Sequence[Mapping[str, float]], rows: Sequence[dict]) -> dict:
+    """Every candidate's loss and the best one (ties: the earlier candidate)."""
+    table = []
+    for i, point in enumerate(points):
+        mine = [r for r in rows if r.get("candidate") == i]
+        values = achieved(mine)
+        table.append({"candidate": i, "params": dict(point), "achieved": values,
+                      "violations": violations(values), "met": met(values),
+                      "loss": round(loss(point, values), 6),
+                      "failed": sum("error" in r for r in mine)})
+    best = min(table, key=lambda e: (e["failed"] > 0, e["loss"], e["candidate"]))
+    return {"best": best, "candidates": table, "met": all(best["met"].values())}
+
+
+def met(values: Mapping[str, float | None]) -> dict[str, bool]:
+    """Whether each target holds as the paper states it (no margin)."""
+    return {k: v == 0 for k, v in violations(values, margin=0.0).items()}
+
+
+def config_text(result: dict, record: Mapping) -> str:
+    """``config/calibration.yaml``: the input node's fitted timing, the fit's record as comments."""
+    best = result["best"]
+    lines = ["# Written by `bento experiment calibrate` (bento_control/experiments/calibration.py):",
+             "# the simulated user's timing fitted on the static and adaptive lists only.",
+             *(f"# {k}: {v}" for k, v in record.items()),
+             f"# loss: {best['loss']} (candidate {best['candidate']}); targets met as the paper "
+             f"states them: {result['met']}",
+             *(f"#   {k}: {_fmt(v)} (shortfall with the loss's margin {best['violations'].get(k, 0):.3g})"
+               for k, v in best["achieved"].items()),
+             yaml.safe_dump({"input": {"ros__parameters": {"user": best["params"]}}},
+                            sort_keys=False).rstrip()]
+    return "\n".join(lines) + "\n"
+
+
+def table(result: dict) -> str:
+    """The targets against what the fitted user achieves, and the fitted values (markdown)."""
+    best = result["best"]
+    rows = ["| target | relation | paper | calibrated user | met |", "|---|---|---|---|---|"]
+    for name, method, metric, rel, target in TARGETS:
+        rows.append(f"| {method}: {metric} | {rel} | {target:g} | "
+                    f"{_fmt(best['achieved'][name])} | {'yes' if best['met'][name] else 'no'} |")
+    a = best["achieved"]
+    rows.append(f"| task repetitions: adaptive > static | > | - | {_fmt(a['adaptive_completions'])}"
+                f" vs {_fmt(a['static_completions'])} | "
+                f"{'yes' if best['met']['adaptive_more_repetitions'] else 'no'} |")
+    rows += ["", "| parameter | start | fitted |", "|---|---|---|"]
+    rows += [f"| {k} | {START[k]:g} | {v:g} |" for k, v in best["params"].items()]
+    return "\n".join(rows) + f"\n\nloss {best['loss']} (candidate {best['candidate']})\n"
+
+
+def _fmt(v) -> str:
+    return "none" if v is None else f"{v:.4g}"
+
+
+def committed(path: Path) -> dict[str, float]:
+    """The timing values a calibration file holds."""
+    data = yaml.safe_load(Path(path).read_text()) or {}
+    return dict(data["input"]["ros__parameters"]["user"])
+
+
+def compare(fitted: Mapping[str, float], path: Path) -> list[str]:
+    """Differences between a fit and a committed file (empty: the same values)."""
+    have = committed(path)
+    return [f"{k}: committed {have.get(k)}, re-derived {v}" for k, v in fitted.items()
+            if have.get(k) is None or not math.isclose(float(have[k]), float(v), rel_tol=1e-9)]
