@@ -152,7 +152,13 @@ def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
                                                  out_dir / f"fig4-sequences-{m}.png")))
         out["figures"] = figs
     elif args.which == "calibrate":
-        out |= calibrated(args, extra["points"], done, out_dir, len(sessions))
+        from bento_control.experiments.manifest import source
+        record = {"budget": args.budget, "search_seed": calibration.SEARCH_SEED,
+                  "session_seeds": seeds_of(args), "duration_s": args.duration,
+                  "input": calibration.INPUT, "commit": source()["git_commit"],
+                  "uncommitted_changes": source()["git_dirty"]}
+        out |= calibration.report(extra["points"], done, len(sessions), record, out_dir,
+                                  args.check, args.write_config)
     elif args.which == "hypotheses":
         out |= hypotheses.evaluate(done, args.duration)
         out["table"] = hypotheses.markdown(out)
@@ -173,38 +179,6 @@ def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
     (out_dir / f"{args.which}-sessions.json").write_text(json.dumps(done, indent=1))
     out |= {"sessions": done, "bags": [r["bag"] for r in ok], "failed": failed,
             "unfinished": [s.label for s, r in zip(sessions, rows) if r is None]}
-    return out
-
-
-def calibrated(args, points: list[dict], done: list[dict], out_dir: Path, expected: int) -> dict:
-    """The fit, written to OUT/calibration.yaml (and the config with ``--write-config``);
-    with ``--check`` its differences from the committed config (``check_failed``). A fit
-    with sessions missing or failed is written to OUT only, and fails a check."""
-    from bento_control.experiments.manifest import source
-    from bento_control.paths import config_file
-    result = calibration.fit(points, done)
-    record = {"budget": args.budget, "search_seed": calibration.SEARCH_SEED,
-              "session_seeds": seeds_of(args), "duration_s": args.duration,
-              "input": calibration.INPUT, "commit": source()["git_commit"],
-              "uncommitted_changes": source()["git_dirty"]}
-    text = calibration.config_text(result, record)
-    (out_dir / "calibration.yaml").write_text(text)
-    (out_dir / "calibration-candidates.json").write_text(json.dumps(result["candidates"], indent=1))
-    out = {"best": result["best"], "targets_met": result["met"], "record": record,
-           "file": str(out_dir / "calibration.yaml"), "table": calibration.table(result)}
-    (out_dir / "calibration.md").write_text(out["table"])
-    complete = len(done) == expected and not any("error" in r for r in done)
-    out["complete"] = complete
-    if args.check:
-        out["differences"] = calibration.compare(result["best"]["params"],
-                                                 config_file("calibration"))
-        if not complete:
-            out["differences"].append(f"only {len(done)} of {expected} sessions finished "
-                                      "without error: no fit to compare")
-        out["check_failed"] = bool(out["differences"])
-    if args.write_config and complete:
-        config_file("calibration").write_text(text)
-        out["written"] = str(config_file("calibration"))
     return out
 
 

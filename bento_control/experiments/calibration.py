@@ -22,6 +22,7 @@ mean over its sessions. Optimiser: seeded random search, log-uniform in ``BOUNDS
 """
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -182,3 +183,31 @@ def compare(fitted: Mapping[str, float], path: Path) -> list[str]:
     have = committed(path)
     return [f"{k}: committed {have.get(k)}, re-derived {v}" for k, v in fitted.items()
             if have.get(k) is None or not math.isclose(float(have[k]), float(v), rel_tol=1e-9)]
+
+
+def report(points: Sequence[Mapping[str, float]], done: Sequence[dict], expected: int,
+           record: Mapping, out_dir: Path, check: bool, write_config: bool) -> dict:
+    """The fit of ``done`` (rows of ``expected`` sessions), written to OUT/calibration.yaml,
+    .md and -candidates.json (and, with ``write_config``, to ``config/calibration.yaml``);
+    with ``check`` its differences from the committed file (``check_failed``). A fit with
+    sessions missing or failed is written to OUT only, and fails a check."""
+    from bento_control.paths import config_file
+    result = fit(points, done)
+    text = config_text(result, record)
+    (out_dir / "calibration.yaml").write_text(text)
+    (out_dir / "calibration-candidates.json").write_text(json.dumps(result["candidates"], indent=1))
+    out = {"best": result["best"], "targets_met": result["met"], "record": dict(record),
+           "file": str(out_dir / "calibration.yaml"), "table": table(result)}
+    (out_dir / "calibration.md").write_text(out["table"])
+    complete = len(done) == expected and not any("error" in r for r in done)
+    out["complete"] = complete
+    if check:
+        out["differences"] = compare(result["best"]["params"], config_file("calibration"))
+        if not complete:
+            out["differences"].append(f"only {len(done)} of {expected} sessions finished "
+                                      "without error: no fit to compare")
+        out["check_failed"] = bool(out["differences"])
+    if write_config and complete:
+        config_file("calibration").write_text(text)
+        out["written"] = str(config_file("calibration"))
+    return out
