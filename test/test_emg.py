@@ -112,3 +112,19 @@ def test_synthetic_emg_goes_back_through_the_processing_to_the_intent():
         assert not any(o[1] for o in outs)
     presses = [proc.update(synth.samples(0.0, k in (0, 12), 0.05))[1] for k in range(24)]
     assert presses.count(True) == 2  # one switch per press
+
+
+def test_the_compiled_loop_gives_the_python_loops_numbers_to_the_bit():
+    from bento_control.devices.synthetic_emg import SyntheticEmg
+    cal = Calibration((0.02, 0.03, 0.02), (0.8, 0.7, 0.9))
+    fast, slow = EmgProcessor(cal), EmgProcessor(cal)
+    synth = SyntheticEmg(cal, seed=4)
+    rng = np.random.default_rng(5)
+    for k in range(400):
+        chunk = synth.samples(float(rng.uniform(-1, 1)), bool(rng.random() < 0.1), 0.05)
+        if k % 50 == 7:
+            chunk[3] = np.nan  # a bad sample counts as 0 on both
+        a, b = fast.update(chunk), slow.update_python(chunk)
+        assert a[0] == b[0] and a[1] == b[1] and np.array_equal(a[2], b[2])
+    assert fast.t == slow.t and np.array_equal(fast.envelope._sum, slow.envelope._sum)
+    assert (fast.switch._armed, fast.switch._last) == (slow.switch._armed, slow.switch._last)

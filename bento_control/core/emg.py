@@ -187,7 +187,29 @@ class EmgProcessor:
 
     def update(self, samples: np.ndarray) -> tuple[float, bool, np.ndarray]:
         """Process a chunk (n, 3); returns proportional [-1, 1], whether a switch occurred in
-        the chunk, and the normalised (flexor, extensor) envelopes after it."""
+        the chunk, and the normalised (flexor, extensor) envelopes after it.
+
+        Sample by sample; without co-contraction through a compiled loop
+        (:mod:`bento_control.core._emg_kernel`) that does the same arithmetic in the same
+        order, so both give the same numbers (tested)."""
+        rows = np.atleast_2d(samples)
+        if self.s.co_contraction or rows.shape[1] != 3 or len(rows) == 0:
+            return self.update_python(rows)
+        from bento_control.core._emg_kernel import process
+        x = np.abs(np.nan_to_num(np.asarray(rows, dtype=float), nan=0.0, posinf=0.0, neginf=0.0))
+        env, sw = self.envelope, self.switch
+        level = np.zeros(3)
+        state = np.array([self.t, env._i, env._count, float(sw._armed), sw._last])
+        pressed = process(x, env._buf, env._sum, state, np.asarray(self.cal.rest, float),
+                          np.asarray(self.cal.mvc, float), 1.0 / self.s.rate, sw.threshold,
+                          sw.release, sw.refractory, level)
+        self.t, env._i, env._count = state[0], int(state[1]), int(state[2])
+        sw._armed, sw._last = bool(state[3]), state[4]
+        p = proportional(level[0], level[1], self.s.deadband, self.s.gain)
+        return p, bool(pressed), level[:2].copy()
+
+    def update_python(self, samples: np.ndarray) -> tuple[float, bool, np.ndarray]:
+        """:meth:`update` in Python, sample by sample (with co-contraction; the reference)."""
         pressed = False
         level = np.zeros(3)
         for row in np.atleast_2d(samples):
