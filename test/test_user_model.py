@@ -12,6 +12,7 @@ import yaml
 from bento_control.core.haptic import HapticMapper, HapticSettings
 from bento_control.evaluation.metrics import corrected, overshot
 from bento_control.experiments import calibration, hypotheses
+from bento_control.experiments.sessions import Session, SessionError, check_nodes
 from bento_control.graph import topics
 from bento_control.graph.values import Axes, Named, Status
 from bento_control.paths import config_file
@@ -141,6 +142,17 @@ def test_the_batch_pairs_every_session_and_scales_each_parameter():
     carry = [x for x in s if dict(x.tags)["group"] == "carry"]
     assert carry[0].duration_s == 60.0 and ("input", "feedback_until", 30.0) in carry[0].params
     assert {x.input for x in s} == {"emg_synthetic"}
+    for x in s:
+        check_nodes(x)  # every override names a node the session runs
+    none = hypotheses.sessions([0], 1, 30.0, 1, base, (), False)
+    assert {dict(x.tags)["group"] for x in none} == {"main", "carry"}
+
+
+def test_an_override_for_a_node_the_graph_does_not_run_is_refused(tmp_path):
+    with pytest.raises(SessionError, match="parameters for haptic, which a autonomous-feedback"):
+        check_nodes(Session("x", "autonomous-feedback", params=(("haptic", "gain", 0.0),)))
+    r = bento("experiment", "hypotheses", "--ablations", "no_such", "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "unknown ablation no_such" in r.stderr
 
 
 def test_the_device_taken_off_is_no_longer_felt():

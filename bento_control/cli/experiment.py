@@ -7,7 +7,7 @@ sweeps, many sessions on worker processes, each evaluated from its bag.
                            --set NODE.PARAM=V1,V2,... [--set ...] --seeds K [--trials T]
                            [--duration S] [--seed N] [OPTIONS]
     bento experiment hypotheses [--seeds K] [--seed N] [--trials T] [--duration S]
-                                [--robust-seeds K] [--no-ablations] [--no-robustness] [OPTIONS]
+                                [--robust-seeds K] [--ablations A,B] [--no-robustness] [OPTIONS]
     bento experiment calibrate [--budget N] [--seeds K] [--duration S] [--check]
                                [--write-config] [OPTIONS]
     OPTIONS: [--input sim_user|emg_synthetic] [--engine inproc|graph] [--workers N]
@@ -31,6 +31,7 @@ JSON, the figures and (unless ``--bag-dir``) the bags under ``bags/``.
 """
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import sys
@@ -46,7 +47,7 @@ from bento_control.cli.launch import end_sessions_on_termination
 from bento_control.experiments import calibration, hypotheses, tables
 from bento_control.experiments.manifest import NAME, Manifest
 from bento_control.experiments.sessions import (ENGINES, INPUT_OF_TASK, SIM_INPUTS, Session,
-                                                has_unlearning)
+                                                SessionError, check_nodes, has_unlearning)
 from bento_control.experiments.sweep import SweepError
 from bento_control.graph.plan import METHODS
 
@@ -89,7 +90,7 @@ def plan_sessions(args) -> tuple[list[Session], dict]:
         base = hypotheses.base_params({k[5:]: v for k, v in given.items()
                                        if k.startswith("user.")})
         return hypotheses.sessions(seeds_of(args), args.trials, args.duration, args.robust_seeds,
-                                   base, not args.no_ablations, not args.no_robustness), {}
+                                   base, args.ablations, not args.no_robustness), {}
     if args.which == "compare":
         # trial i of every method sees the same simulated user (seed) and arm
         return [Session(f"{method}-s{seed}-t{trial}", method, "experiment2", args.duration,
@@ -202,6 +203,8 @@ def run(args, argv: list[str]) -> tuple[dict, int]:
 
     from bento_control.experiments import pool
     sessions, extra = plan_sessions(args)
+    for s in sessions:  # an override no node reads: one line now, not a silent no-op
+        check_nodes(s)
     which = args.which
     out_dir = Path(args.out or Path("experiments") / f"{datetime.now():%Y%m%d-%H%M%S}-{which}")
     if (out_dir / NAME).exists():
@@ -260,6 +263,15 @@ def run(args, argv: list[str]) -> tuple[dict, int]:
     return out, 1 if code == 0 and out.get("check_failed") else code
 
 
+def ablation_names(text: str) -> list[str]:
+    names = [n for n in text.split(",") if n]
+    unknown = [n for n in names if n not in hypotheses.ABLATIONS]
+    if unknown:
+        raise argparse.ArgumentTypeError(f"unknown ablation {', '.join(unknown)} (ablations: "
+                                         f"{', '.join(hypotheses.ABLATIONS)})")
+    return names
+
+
 def parser() -> OneLineParser:
     ap = OneLineParser(prog="bento experiment", description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="which", required=True, metavar="EXPERIMENT")
@@ -279,7 +291,9 @@ def parser() -> OneLineParser:
     h.add_argument("--duration", type=float, default=180.0, metavar="S")
     h.add_argument("--robust-seeds", type=int, default=5, metavar="K",
                    help="seeds per robustness variant (default %(default)s)")
-    h.add_argument("--no-ablations", action="store_true")
+    h.add_argument("--ablations", type=ablation_names, default=list(hypotheses.ABLATIONS),
+                   metavar="A,B", help="the ablations to run, '' for none (default: "
+                                       f"{','.join(hypotheses.ABLATIONS)})")
     h.add_argument("--no-robustness", action="store_true")
     k = sub.add_parser("calibrate", help="fit the simulated user's timing (static, adaptive)")
     k.add_argument("--budget", type=int, default=calibration.BUDGET,
@@ -351,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
     from bento_control.experiments.pool import PoolError
     try:
         out, code = run(args, list(argv))
-    except SweepError as err:
+    except (SweepError, SessionError) as err:
         print(f"bento experiment {args.which}: {err}", file=sys.stderr)
         return 2
     except (PoolError, BagError, OSError) as err:

@@ -36,11 +36,11 @@ HYPOTHESES = {
 }
 H5 = ("H5", "automatic switching persists for 180 s after the feedback is taken off: more "
             "automatic switches then than in the first 180 s of a session without feedback")
-#: name -> (node, parameter, value) overrides of an ablation
+#: name -> (ROS node, parameter, value) overrides of an ablation
 ABLATIONS: dict[str, tuple[tuple[str, str, object], ...]] = {
     "no_trust_learning": (("input", "user.trust_rate", 0.0), ("input", "user.vibration_rate", 0.0)),
     "no_press_before_the_arm": (("input", "user.hold_after_stop", 0.15),),
-    "uninformative_vibration": (("haptic", "uninformative", True),),
+    "uninformative_vibration": (("haptic_feedback", "uninformative", True),),
 }
 FACTORS = (0.5, 2.0)
 #: parameters that must stay below 1 (a probability's criterion, a prior)
@@ -54,9 +54,10 @@ def robust_value(name: str, base: float, factor: float) -> float:
 
 
 def sessions(seeds: Sequence[int], trials: int, duration_s: float, robust_seeds: int,
-             base: Mapping[str, float], ablations: bool = True, robustness: bool = True
-             ) -> list[Session]:
-    """Every session of the batch; ``base``: the user's parameters the robustness scales."""
+             base: Mapping[str, float], ablations: Sequence[str] = tuple(ABLATIONS),
+             robustness: bool = True) -> list[Session]:
+    """Every session of the batch; ``base``: the user's parameters the robustness scales;
+    ``ablations``: the names of those to run."""
     out: list[Session] = []
 
     def add(group: str, method: str, seed: int, trial: int, params=(), duration=duration_s):
@@ -70,7 +71,8 @@ def sessions(seeds: Sequence[int], trials: int, duration_s: float, robust_seeds:
                 add("main", method, seed, trial)
             add("carry", FEEDBACK, seed, trial, (("input", "feedback_until", duration_s),),
                 2 * duration_s)
-            for name, params in ABLATIONS.items() if ablations else ():
+            for name in ablations:
+                params = ABLATIONS[name]
                 methods = (FEEDBACK,) if name == "uninformative_vibration" else \
                     (NO_FEEDBACK, FEEDBACK)
                 for method in methods:

@@ -78,6 +78,17 @@ class Session:
         return d
 
 
+def check_nodes(session: Session) -> None:
+    """SessionError if an override names a node the session's graph does not run (a ROS
+    parameter file would silently leave it unused)."""
+    from bento_control.graph.step import NODE_OF, roles_of
+    nodes = [NODE_OF[r] for r in roles_of(session.method)]
+    unknown = sorted({node for node, _, _ in session.params} - set(nodes))
+    if unknown:
+        raise SessionError(f"{session.label}: parameters for {', '.join(unknown)}, which a "
+                           f"{session.method} session does not run (it runs {', '.join(nodes)})")
+
+
 def run(session: Session, engine: str = "inproc", bag_dir: str | os.PathLike = "bags",
         return_bag: bool = False) -> dict:
     """Run ``session`` and evaluate its bag; a dict of plain values (its row).
@@ -91,6 +102,7 @@ def run(session: Session, engine: str = "inproc", bag_dir: str | os.PathLike = "
     """
     if engine not in ENGINES:
         raise SessionError(f"{session.label}: unknown engine {engine!r} ({', '.join(ENGINES)})")
+    check_nodes(session)
     with tempfile.TemporaryDirectory(prefix="bento-session-") as tmp:
         root = Path(tmp if return_bag else bag_dir)
         root.mkdir(parents=True, exist_ok=True)
