@@ -76,11 +76,11 @@ def _chunk_ends(path: Path) -> list[tuple[int, int]]:
 
 @pytest.fixture(scope="module")
 def sources(tmp_path_factory):
-    """A 10 s experiment-2 session of the simulated user (seed 0), rewritten with 8 KiB
+    """A 15 s experiment-2 session of the simulated user (seed 0), rewritten with 8 KiB
     chunks (about 20 of them) in each compression: same messages, times, topics, QoS and
     custom data, and bytes that do not depend on when the engine flushed."""
     root = tmp_path_factory.mktemp("fuzz")
-    simulate("experiment2", 10.0, 0, "autonomous", bag=root / "session")
+    simulate("experiment2", 15.0, 0, "autonomous", bag=root / "session")
     raw = open_bag(root / "session")
     msgs = list(raw.messages(log_time_order=False))
     out = {}

@@ -354,7 +354,7 @@ def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, t
 
 def test_relearn_on_a_real_time_bag_matches_each_sequence_to_the_state_before_it(tmp_path):
     """Real time: switch events are stamped by the user's command, between joint states."""
-    r = bento("launch", "--real-time", "--method", "adaptive", "--duration", "15", "--bag-dir",
+    r = bento("launch", "--real-time", "--method", "adaptive", "--duration", "30", "--bag-dir",
               str(tmp_path), "--json", "--domain-id", DOMAIN, timeout=300)
     assert r.returncode == 0, r.stderr
     s = recording.load(json.loads(r.stdout)["bag"])
