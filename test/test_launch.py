@@ -26,6 +26,7 @@ from bento_control.roles.controller import SNAPSHOT_KEY
 from bento_control.ros.common import STEP_QOS, stamp_ns
 from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
+from bento_sim.arm import LATCH_SPEED
 
 from .ros_helpers import alive, child, learner_checkpoint_t_ns
 from .test_plan import fifo_permitted
@@ -167,10 +168,12 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     window = [(t, v) for t, v in zip(s.t, s.velocity)
               if killed_ns / 1e9 + 0.25 + 0.05 <= t < back_ns / 1e9]
     assert len(window) >= 5
-    # stopped: no joint moves (a zero command latches every joint; 0.005 rad/s is far below
-    # the 0.05 rad/s that counts as motion; a driven joint moves at ~1 rad/s here)
+    # stopped: no joint moves faster than the arm's own "stopped" (LATCH_SPEED, 0.01 rad/s:
+    # a zero command latches every joint, and a held joint's P controller takes back a
+    # fraction of a mrad at up to ~0.008 rad/s when the gripper holds a block; 0.05 rad/s
+    # counts as motion; a driven joint moves at ~1 rad/s here)
     moved = [(round(t - killed_ns / 1e9, 3), [round(x, 4) for x in v]) for t, v in window
-             if any(abs(x) >= 0.005 for x in v)]
+             if any(abs(x) >= LATCH_SPEED for x in v)]
     assert not moved, f"the arm kept moving (s after the kill, velocities): {moved[:5]}"
     # the restarted controller goes on with the joint the user had selected
     states = [(m.header.stamp.sec * 1e9 + m.header.stamp.nanosec, recording.key_values(m)["selected"])
