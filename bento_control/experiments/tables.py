@@ -12,11 +12,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from bento_control.evaluation.stats import mean_interval
+from bento_control.experiments.sessions import UNLEARNING_KEYS as SESSION_UNLEARNING_KEYS
 
 COMPARE_KEYS = ("manual_switches_per_sequence", "autonomous_switches", "seconds_per_sequence",
                 "time_switching_s", "task_completions", "duration_s")
-#: a sweep of Experiment 1 with autonomous switching adds these
-UNLEARNING_KEYS = ("visits_to_learn", "corrections_to_unlearn", "first_auto_switch_s")
+#: a sweep of Experiment 1 with autonomous switching adds these (a session's unlearning keys)
+UNLEARNING_KEYS = SESSION_UNLEARNING_KEYS
 
 
 def mean(values) -> float | None:
