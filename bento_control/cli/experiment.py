@@ -154,10 +154,11 @@ def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
         out["figures"] = figs
     elif args.which == "calibrate":
         from bento_control.experiments.manifest import source
+        tree = source()  # two git calls: once
         record = {"budget": args.budget, "search_seed": calibration.SEARCH_SEED,
                   "session_seeds": seeds_of(args), "duration_s": args.duration,
-                  "input": calibration.INPUT, "commit": source()["git_commit"],
-                  "uncommitted_changes": source()["git_dirty"]}
+                  "input": calibration.INPUT, "commit": tree["git_commit"],
+                  "uncommitted_changes": tree["git_dirty"]}
         out |= calibration.report(extra["points"], done, len(sessions), record, out_dir,
                                   args.check, args.write_config)
     elif args.which == "hypotheses":

@@ -48,9 +48,10 @@ def completions(s: Recording) -> int | None:
     return int(s.task[-1][1]["completions"]) if s.task else None
 
 
-def metrics(s: Recording) -> dict:
-    """The launch-summary keys for one bag (same function as ``bento launch``)."""
-    seqs = sequences(s)
+def metrics(s: Recording, seqs: list[SwitchSequence] | None = None) -> dict:
+    """The launch-summary keys for one bag (same function as ``bento launch``); ``seqs``:
+    its :func:`sequences`, when the caller has them already."""
+    seqs = sequences(s) if seqs is None else seqs
     manual = sum(k == "manual" for _, k, _, _ in s.switches)
     auto = sum(k == "auto" for _, k, _, _ in s.switches)
     state = {"manual_switches": manual, "autonomous_switches": auto, "sequences": len(seqs),
@@ -81,12 +82,14 @@ def _median(values) -> float | None:
     return round(float(np.median(values)), 4) if len(values) else None
 
 
-def sequence_measures(s: Recording, after_s: float = 60.0) -> dict:
+def sequence_measures(s: Recording, after_s: float = 60.0,
+                      seqs: list[SwitchSequence] | None = None) -> dict:
     """Errors and medians of the session's switching sequences: ``overshoots``,
     ``corrections``, ``errors`` (sequences with either) and ``errors_per_sequence``; median
     manual switches and s per sequence, over all and over those starting ``after_s`` s or
-    more after the first joint state (``late_``); the automatic switches' times (s after it)."""
-    seqs = sequences(s)
+    more after the first joint state (``late_``); the automatic switches' times (s after it).
+    ``seqs``: its :func:`sequences`, when the caller has them already."""
+    seqs = sequences(s) if seqs is None else seqs
     t0 = float(s.t[0]) if len(s.t) else 0.0
     late = [q for q in seqs if q.start_t - t0 >= after_s]
     errors = sum(overshot(q) or corrected(q) for q in seqs)

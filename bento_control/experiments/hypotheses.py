@@ -23,6 +23,7 @@ from collections.abc import Mapping, Sequence
 
 from bento_control.evaluation.stats import mean_interval
 from bento_control.experiments.sessions import Session
+from bento_control.experiments.tables import mean
 from bento_sim.user import PREREGISTERED, TIMING, UserParams
 
 NO_FEEDBACK, FEEDBACK = "autonomous", "autonomous-feedback"
@@ -103,8 +104,8 @@ def _summary(diffs: Mapping[tuple[int, int], float]) -> dict:
     seeds = sorted({s for s, _ in diffs})
     per_seed = [sum(v for (s, _), v in diffs.items() if s == seed) /
                 sum(1 for (s, _) in diffs if s == seed) for seed in seeds]
-    mean, (lo, hi) = mean_interval(per_seed)
-    return {"mean": _r(mean), "interval": [_r(lo), _r(hi)], "seeds": len(seeds),
+    centre, (lo, hi) = mean_interval(per_seed)
+    return {"mean": _r(centre), "interval": [_r(lo), _r(hi)], "seeds": len(seeds),
             "pairs": len(diffs)}
 
 
@@ -128,18 +129,13 @@ def carried(rows: Sequence[dict], duration_s: float) -> dict:
     plain = {(r["seed_group"], r["trial"]): r["autonomous_switches"] for r in rows
              if r.get("group") == "main" and r["method"] == NO_FEEDBACK and "error" not in r}
     d = _summary({k: after[k] - plain[k] for k in after.keys() & plain.keys()})
-    return d | {"after_feedback_mean": _mean(after.values()),
-                "without_feedback_mean": _mean(plain.values())}
-
-
-def _mean(values) -> float | None:
-    vals = list(values)
-    return round(sum(vals) / len(vals), 4) if vals else None
+    return d | {"after_feedback_mean": mean(after.values()),
+                "without_feedback_mean": mean(plain.values())}
 
 
 def condition_means(rows: Sequence[dict], group: str) -> dict:
     """Each condition's mean of every hypothesis metric in ``group``."""
-    return {m: {metric: _mean(r[metric] for r in rows if r.get("group") == group
+    return {m: {metric: mean(r[metric] for r in rows if r.get("group") == group
                               and r["method"] == m and "error" not in r
                               and r.get(metric) is not None)
                 for metric, _, _ in HYPOTHESES.values()} for m in (NO_FEEDBACK, FEEDBACK)}

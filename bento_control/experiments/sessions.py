@@ -135,7 +135,8 @@ def measures(s, task: str, method: str) -> dict:
     """A loaded recording's metrics (``bento evaluate``'s), and Experiment 1's unlearning
     numbers where :func:`has_unlearning`."""
     from bento_control.evaluation import metrics
-    out = metrics.metrics(s) | metrics.sequence_measures(s)
+    seqs = metrics.sequences(s)  # rebuilt once for both
+    out = metrics.metrics(s, seqs) | metrics.sequence_measures(s, seqs=seqs)
     out.pop("bag", None)
     if has_unlearning(task, method):
         u = metrics.unlearning(s)
