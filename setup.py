@@ -33,6 +33,8 @@ setup(
         "pyyaml>=6.0",
         "pylsl>=1.16",
         "pyserial>=3.5",
+        # the Dynamixel driver (bento-arm-dxl); 3.7.31+: see bento_control/devices/dxl.py
+        "dynamixel-sdk>=3.7.31",
         "matplotlib>=3.8",
         "mcap-ros2-support>=0.5",  # bento evaluate decodes bags from their own schemas
         "dask>=2024.1",  # bento experiment: sessions on worker processes, local or a cluster
@@ -54,6 +56,8 @@ setup(
             "bento-predictor = bento_control.ros.predictor_node:main",
             "bento-haptic = bento_control.ros.haptic_node:main",
             "bento-recorder = bento_control.bag.ros.recorder_node:main",
+            "bento-arm-dxl = bento_control.ros.arm_dxl_node:main",
+            "bento-dxl-emulator = bento_sim.dxl_emulator:main",
         ],
     },
 )

@@ -199,6 +199,12 @@ class ArmSim:
                 return True
         return False
 
+    def set_torque(self, fractions) -> None:
+        """The share (0..1, joint order) of each joint's effort limit its motor may apply
+        from the next step on: 0 = torque off (the joint is limp), 1 = the default."""
+        f = np.clip(np.nan_to_num(np.asarray(fractions, float)), 0.0, 1.0)
+        self._forces = (self.max_effort * f).tolist()
+
     def _drive(self, velocities: list[float]) -> None:
         self._motors(targetVelocities=velocities, forces=self._forces)
 

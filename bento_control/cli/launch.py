@@ -5,6 +5,7 @@
                  [--sim-time|--real-time] [--seed N] [--bag-dir DIR] [--label L]
                  [--no-record] [--domain-id N] [--nodes a,b,...] [--network]
                  [--let-cpus-idle] [--engine graph|inproc] [--json]
+                 [--arm sim|dxl|dxl-emulated] [--port DEV] [--baud B]
 
 Plans the session (:mod:`bento_control.graph.plan`), runs it — on the graph, one process per
 node (:class:`~bento_control.launch.session.LaunchedSession`, the default), or on the
@@ -23,7 +24,8 @@ from pathlib import Path
 from bento_control.bag.errors import BagError
 from bento_control.bag.record import new_bag_path
 from bento_control.cli.args import OneLineParser
-from bento_control.graph.plan import INPUTS, METHODS, SIMULATED_INPUTS, PlanError, plan
+from bento_control.graph.plan import ARMS, INPUTS, METHODS, SIMULATED_INPUTS, PlanError, plan
+from bento_control.launch.emulator import EmulatorError, emulated_bus
 from bento_control.launch.session import LaunchedSession, LaunchError, status
 
 
@@ -90,6 +92,14 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--engine", default="graph", choices=("graph", "inproc"),
                     help="graph: one process per node (default); inproc: the same roles and "
                          "steps in this process (simulated time, much faster)")
+    ap.add_argument("--arm", default="sim", choices=ARMS,
+                    help="sim: the PyBullet arm (default); dxl: the Dynamixel driver on a real "
+                         "Bento Arm (--port); dxl-emulated: the driver on the servo-bus "
+                         "emulator (real time)")
+    ap.add_argument("--port", default="", metavar="DEV",
+                    help="--arm dxl: the servo bus's USB adapter, e.g. /dev/ttyUSB0")
+    ap.add_argument("--baud", type=int, default=0, metavar="B",
+                    help="--arm dxl: baud rate (default: config/bento_arm_dxl.yaml, 1000000)")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON line")
     return ap
 
@@ -102,13 +112,26 @@ def launch(args: argparse.Namespace) -> dict:
         raise PlanError(f"--domain-id must be in 0..232, got {args.domain_id}")
     label = args.label or args.method
     session_dir = new_bag_path(args.bag_dir, label)
+    if args.arm == "dxl-emulated":
+        if args.port:
+            raise PlanError("--arm dxl-emulated makes its own bus: no --port")
+        try:
+            with emulated_bus(session_dir.with_name(session_dir.name + ".logs")) as port:
+                return run_launch(args, session_dir, port)
+        except EmulatorError as err:
+            raise PlanError(str(err)) from err
+    return run_launch(args, session_dir, args.port)
+
+
+def run_launch(args: argparse.Namespace, session_dir: Path, port: str) -> dict:
+    """Plan and run the session into ``session_dir`` (the arm's bus on ``port``)."""
     record = not args.no_record
     only = args.nodes.split(",") if args.nodes else None
     session_plan = plan(
         args.method, args.input, args.sim_time, args.seed, args.duration,
         session_dir if record else None, record, [Path(c) for c in args.config], only,
         checkpoint_dir=session_dir.with_name(session_dir.name + ".logs") / "checkpoints",
-        task=args.task)
+        task=args.task, arm=args.arm, port=port, baud=args.baud)
     if args.engine == "inproc":
         return run_inproc(session_plan, session_dir if record else None, quiet=args.json)
     session = LaunchedSession(session_plan, session_dir, session_dir if record else None,
@@ -120,7 +143,8 @@ def launch(args: argparse.Namespace) -> dict:
 def inproc_choices(args: argparse.Namespace) -> None:
     """PlanError for a choice the in-process engine cannot honour."""
     given = [flag for flag, on in (("--domain-id", args.domain_id is not None),
-                                   ("--nodes", bool(args.nodes)), ("--network", args.network))
+                                   ("--nodes", bool(args.nodes)), ("--network", args.network),
+                                   (f"--arm {args.arm}", args.arm != "sim"))
              if on]
     if given:
         raise PlanError(f"--engine inproc runs no ROS graph: {', '.join(given)} do not apply")

@@ -7,9 +7,11 @@
     bento launch ...            the whole graph, recorded and summarised (bento_control.cli.launch)
     bento evaluate BAG...       metrics and figures from bags (bento_control.cli.evaluate)
     bento experiment ...        the paper's Experiments 1 and 2 (bento_control.cli.experiment)
+    bento arm estop             emergency stop of the Dynamixel arm (bento_control.cli.arm)
     bento topic|node ...        ros2-style introspection of the live graph (bento_control.introspect.cli)
-    bento bench graph|floor|bag|arm|engine|soak  the graph, its messaging floor, the recorder, the arm,
-                                the in-process engine against the graph, a long real-time soak
+    bento bench graph|floor|bag|arm|engine|soak|dxl  the graph, its messaging floor, the recorder, the arm,
+                                the in-process engine against the graph, a long real-time soak,
+                                the Dynamixel bus on the emulator
 
 Verbs are imported only when used, so ``bento --help`` is fast and ROS-free.
 """
@@ -33,12 +35,14 @@ VERBS = {
     "topic": ("bento_control.introspect.cli", "topic list|info|echo|hz on the live graph (like ros2 topic)"),
     "node": ("bento_control.introspect.cli", "node list|info on the live graph (like ros2 node)"),
     "session": ("bento_control.cli.session", "a whole simulated session without ROS (quick studies, figures)"),
+    "arm": ("bento_control.cli.arm", "arm estop: torque off on the real (or emulated) Bento Arm at once"),
 }
 #: ``bento bench WHAT``: the other benchmarks
 BENCHES = {"graph": "bento_control.bench.launch_speed", "bag": "bento_control.bench.bag",
            "arm": "bento_control.bench.arm",
            "floor": "bento_control.bench.floor", "engine": "bento_control.bench.engine",
-           "soak": "bento_control.bench.soak", "experiments": "bento_control.bench.experiments"}
+           "soak": "bento_control.bench.soak", "experiments": "bento_control.bench.experiments",
+           "dxl": "bento_control.bench.dxl"}
 
 
 def main(argv: list[str] | None = None) -> int:

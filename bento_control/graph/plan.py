@@ -24,6 +24,9 @@ METHODS = ("static", "adaptive", "autonomous", "autonomous-feedback")
 #: pre-registered trust and perception, its calibrated timing
 INPUT_CONFIG = ("input", "prereg", "calibration")
 INPUTS = ("sim_user", "gamepad", "emg_lsl", "emg_synthetic")
+#: the arm: the PyBullet simulation, the Dynamixel driver on a real arm, or the driver on the
+#: servo-bus emulator (a pty; ``bento launch`` starts it)
+ARMS = ("sim", "dxl", "dxl-emulated")
 SIMULATED_INPUTS = step.SIMULATED_INPUTS
 #: start order; stop order is the reverse but with the recorder last
 ORDER = ("recorder", "learner", "predictor", "haptic", "controller", "input", "arm")
@@ -84,12 +87,21 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
          seed: int = 0, duration_s: float = 180.0, bag_path: Path | None = None,
          record: bool = True, config: Sequence[Path] = (), only: Sequence[str] | None = None,
          checkpoint_dir: Path | None = None, task: str = "experiment2",
-         recorder_lag_steps: int = 40) -> Plan:
+         recorder_lag_steps: int = 40, arm: str = "sim", port: str = "",
+         baud: int = 0) -> Plan:
     """The graph of one session; :class:`PlanError` for an impossible choice."""
     if method not in METHODS:
         raise PlanError(f"unknown method {method!r} (methods: {', '.join(METHODS)})")
     if input not in INPUTS:
         raise PlanError(f"unknown input {input!r} (inputs: {', '.join(INPUTS)})")
+    if arm not in ARMS:
+        raise PlanError(f"unknown arm {arm!r} (arms: {', '.join(ARMS)})")
+    if arm != "sim":
+        if sim_time:
+            raise PlanError(f"--arm {arm} drives servos: it runs in real time (not --sim-time)")
+        sim_time = False
+        if not port:
+            raise PlanError(f"--arm {arm} needs --port (the servo bus, e.g. /dev/ttyUSB0)")
     sim_time = input in SIMULATED_INPUTS if sim_time is None else sim_time
     if sim_time and input not in SIMULATED_INPUTS:
         raise PlanError(f"input {input} is hardware: it runs in real time (--real-time)")
@@ -123,7 +135,7 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         nodes.append(NodeSpec("recorder", "bento_control.bag.ros.recorder_node", extra, {
             "path": str(bag_path), "use_sim_time": sim_time,
             "metadata": [f"method={method}", f"input={input}", f"seed={seed}", f"task={task}",
-                         f"duration_s={duration_s:g}",
+                         f"duration_s={duration_s:g}", f"arm={arm}",
                          f"move_threshold={','.join(str(float(v)) for v in move)}",
                          f"switch_threshold={float(threshold)}"]}, ()))
     if method != "static":
@@ -143,11 +155,8 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     nodes.append(NodeSpec("input", "bento_control.ros.input_node",
                           [*(config_file(f) for f in INPUT_CONFIG), *extra],
                           user, steps["input"].every_output()))
-    arm = {"lockstep": sim_time, "seed": seed, "expected_subscribers": lockstep_subscribers}
-    if sim_time:
-        arm |= {"stop_after": float(duration_s),
-                "recorder_lag_steps": recorder_lag_steps if record else 0}
-    nodes.append(NodeSpec("arm", "bento_control.ros.arm_node", [config_file("sim"), *extra], arm,
+    nodes.append(arm_node(arm, sim_time, seed, duration_s, lockstep_subscribers,
+                          recorder_lag_steps if record else 0, port, baud, extra,
                           steps["arm"].every_output() + (DIAGNOSTICS_TOPIC,)))
     for n in nodes:
         n.nice = OFF_PATH_NICE if n.name in OFF_CONTROL_PATH else 0
@@ -161,6 +170,20 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         nodes = [n for n in nodes if n.name in only]
     nodes.sort(key=lambda n: ORDER.index(n.name))
     return Plan(method, input, sim_time, seed, duration_s, nodes)
+
+
+def arm_node(arm: str, sim_time: bool, seed: int, duration_s: float, subscribers: int,
+             recorder_lag_steps: int, port: str, baud: int, extra: list[Path],
+             publishes: tuple[str, ...]) -> NodeSpec:
+    """The arm's node: the simulated arm (``arm_sim``) or the Dynamixel driver (``arm_dxl``)."""
+    if arm != "sim":
+        return NodeSpec("arm", "bento_control.ros.arm_dxl_node", extra,
+                        {"port": str(port), "baud": int(baud)}, publishes)
+    params = {"lockstep": sim_time, "seed": seed, "expected_subscribers": subscribers}
+    if sim_time:
+        params |= {"stop_after": float(duration_s), "recorder_lag_steps": recorder_lag_steps}
+    return NodeSpec("arm", "bento_control.ros.arm_node", [config_file("sim"), *extra], params,
+                    publishes)
 
 
 def _ratio(a: float, b: float) -> float | None:
