@@ -20,7 +20,8 @@ Faults, from the flags or as lines on stdin while it runs: ``drop ID`` (that ser
 answering; in a bulk read the servos after it wait for it, so they are silent too),
 ``corrupt on|off`` (every status packet's checksum flipped), ``overheat ID [C]``,
 ``cool``, ``disconnect`` (the bus loses power: nothing answers), ``reconnect`` (power back:
-RAM at its power-on values, torque off), ``clear`` (all faults off), ``quit``.
+RAM at its power-on values, torque off), ``clear`` (all faults off), ``quit``. Each command
+is acknowledged with one line on stdout once it applies.
 
 ``--log FILE``: one JSON line per 0.02 s: wall time ``t`` (s, time.time()), joint positions
 ``q`` (rad; gripper m), velocities ``v``, goal units, torque enable, temperatures.
@@ -297,7 +298,9 @@ def serve(emu: Emulator, master: int, slave: int, log_file=None, control=None,
             for cmd in line.splitlines():
                 if cmd.strip() == "quit":
                     return
-                log.info(emu.command(cmd))
+                done = emu.command(cmd)
+                log.info(done)
+                print(done, flush=True)  # the acknowledgement on stdout: applied from now on
         if disconnect_after is not None and time.monotonic() - start >= disconnect_after:
             log.info(emu.command("disconnect"))
             disconnect_after = None

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import serial
-from dynamixel_sdk import COMM_SUCCESS, GroupBulkRead, GroupSyncWrite, PacketHandler, PortHandler
+from dynamixel_sdk import (COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupSyncWrite,
+                           PacketHandler, PortHandler)
 
 from bento_control.core.dxl_arm import BusError, DxlConfigError
 from bento_sim.description import ArmDescription
@@ -126,11 +127,15 @@ class DxlBus:
             self.is_open = False
 
     # -- single registers -----------------------------------------------------------------
+    @staticmethod
+    def _kind(result: int) -> str:
+        """timeout (no reply: the SDK's RX timeout) or corrupt (a reply that is not one)."""
+        return "timeout" if result == COMM_RX_TIMEOUT else "corrupt"
+
     def _check(self, result: int, error: int, dxl_id: int, what: str) -> None:
         if result != COMM_SUCCESS:
-            text = self.ph.getTxRxResult(result)
-            kind = "timeout" if "timeout" in text.lower() or "no status" in text.lower() else "corrupt"
-            raise BusError(kind, f"{self.name}: servo {dxl_id}: {what}: {text}", (dxl_id,))
+            raise BusError(self._kind(result), f"{self.name}: servo {dxl_id}: {what}: "
+                           f"{self.ph.getTxRxResult(result)}", (dxl_id,))
         if error & ~ERR_OVERHEAT:
             raise BusError("status", f"{self.name}: servo {dxl_id}: {what}: "
                            f"{self.ph.getRxPacketError(error)}", (dxl_id,))
@@ -216,9 +221,8 @@ class DxlBus:
         result = self._io(lambda port: self.bulk.txRxPacket())
         if result != COMM_SUCCESS:
             failed = getattr(self.bulk, "failed_id", None)
-            text = self.ph.getTxRxResult(result)
-            kind = "timeout" if "timeout" in text.lower() else "corrupt"
-            raise BusError(kind, f"{self.name}: bulk read: servo {failed}: {text}",
+            raise BusError(self._kind(result), f"{self.name}: bulk read: servo {failed}: "
+                           f"{self.ph.getTxRxResult(result)}",
                            (failed,) if failed is not None else ())
         get = self.bulk.getData
         cols = [[get(i, a, n) for i in self.ids] for a, n in ((36, 2), (38, 2), (40, 2), (42, 1), (43, 1))]

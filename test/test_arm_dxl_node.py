@@ -1,0 +1,152 @@
+"""The Dynamixel driver node (``arm_dxl``) against the servo-bus emulator: real rclpy, the real
+dynamixel-sdk, a pty; and a recorded ``bento launch --arm dxl-emulated`` session."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from bento_control.bag.reader import open_bag
+from bento_sim.joints import JOINTS
+
+from .dxl_helpers import ARM, Bus
+from .ros_helpers import DISCOVERY_S, node_process
+from .test_arm_node import Probe
+
+NODE = "bento_control.ros.arm_dxl_node"
+
+
+class DxlProbe(Probe):
+    def _diag(self, msg) -> None:
+        for status in msg.status:
+            if status.name.startswith("arm_dxl"):
+                self.diagnostics.append({kv.key: kv.value for kv in status.values} |
+                                        {"level": status.level[0] if isinstance(status.level, bytes)
+                                         else int(status.level)})
+
+
+@pytest.fixture
+def probe(ros):
+    p = DxlProbe(ros)
+    yield p
+    p.close()
+
+
+@pytest.fixture
+def emulator(tmp_path):
+    b = Bus(tmp_path)
+    yield b
+    b.close()
+
+
+def emulator_log(bus: Bus) -> list[dict]:
+    lines = bus.log.read_text().splitlines()
+    return [json.loads(x) for x in lines[:-1]]  # the last line may be half written
+
+
+def drive(ros, probe, command: dict, until, what: str, timeout: float = 30.0) -> None:
+    """Send ``command`` every 50 ms (as a controller does) until ``until()``."""
+    def sent() -> bool:
+        probe.send(command)
+        ros.spin_for(0.05)  # pacing: one command per arm period
+        return until()
+    ros.spin_until(sent, timeout, what)
+
+
+def test_the_node_drives_the_emulated_arm_in_si_and_reports_stale_then_recovers(ros, probe, emulator, tmp_path):
+    with node_process(NODE, {"port": emulator.path}, tmp_path, "arm_dxl") as (proc, log):
+        ros.spin_until(lambda: len(probe.states) >= 3, DISCOVERY_S, "first joint_states")
+        msg = probe.states[-1][1]
+        assert list(msg.name) == list(JOINTS) and len(msg.effort) == 5
+        drive(ros, probe, {"shoulder": 0.5},
+              lambda: probe.states[-1][1].position[0] > 0.3, "the shoulder past 0.3 rad")
+        assert probe.states[-1][1].velocity[0] == pytest.approx(0.5, rel=0.15)
+        ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1]["state"] == "ok",
+                       DISCOVERY_S, "diagnostics ok")
+        emulator.fault("drop 3")
+        ros.spin_until(lambda: probe.diagnostics[-1]["state"] == "stale", DISCOVERY_S, "stale")
+        assert probe.diagnostics[-1]["level"] == 3 and "servo 3" in probe.diagnostics[-1]["problem"]
+        n = len(probe.states)
+        ros.spin_for(0.5)  # while stale: no joint states (nothing to give them from)
+        assert len(probe.states) <= n + 1
+        emulator.fault("clear")
+        ros.spin_until(lambda: probe.diagnostics[-1]["state"] == "ok", DISCOVERY_S, "ok again")
+        ros.spin_until(lambda: len(probe.states) > n + 3, DISCOVERY_S, "joint states again")
+        assert int(probe.diagnostics[-1]["reconnects"]) >= 1
+        assert proc.poll() is None
+
+
+def test_kill_9_while_moving_every_joint_stops_within_the_horizon(ros, probe, emulator, tmp_path):
+    h, v = ARM.horizon_s, 1.0
+    with node_process(NODE, {"port": emulator.path}, tmp_path, "arm_dxl") as (proc, log):
+        ros.spin_until(lambda: len(probe.states) >= 3, DISCOVERY_S, "first joint_states")
+        drive(ros, probe, {"shoulder": -v},
+              lambda: probe.states[-1][1].velocity[0] < -0.9 * v, "the shoulder at speed")
+        killed = time.time()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and emulator_log(emulator)[-1]["t"] < killed + 1.0:
+        time.sleep(0.05)  # poll the emulator's log until it covers 1 s after the kill
+    rows = emulator_log(emulator)
+    at_kill = min((r for r in rows if r["t"] >= killed), key=lambda r: r["t"])
+    moving = [r["t"] for r in rows if r["t"] >= killed and abs(r["v"][0]) > 0.02]
+    stopped_after = (max(moving) - killed) if moving else 0.0
+    travel = abs(rows[-1]["q"][0] - at_kill["q"][0])
+    # the servo runs to its last goal (at most v*h ahead of where it was) and stops there
+    assert travel <= v * h + 0.01, travel
+    assert stopped_after <= h + 0.1, f"still moving {stopped_after:.3f} s after kill -9 (h = {h} s)"
+    assert rows[-1]["torque"] == [1] * 5  # and holds: torque stays on
+
+
+def test_bento_arm_estop_turns_torque_off_at_once(ros, probe, emulator, tmp_path):
+    with node_process(NODE, {"port": emulator.path}, tmp_path, "arm_dxl") as (proc, log):
+        ros.spin_until(lambda: len(probe.states) >= 3, DISCOVERY_S, "first joint_states")
+        env = os.environ | {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        out = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "arm", "estop",
+                              "--timeout", str(DISCOVERY_S)], env=env, capture_output=True,
+                             text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        assert "torque off on every servo" in out.stdout
+        ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1]["state"] == "estopped",
+                       DISCOVERY_S, "estopped diagnostics")
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and emulator_log(emulator)[-1]["torque"] != [0] * 5:
+            time.sleep(0.02)
+        assert emulator_log(emulator)[-1]["torque"] == [0] * 5
+        drive(ros, probe, {"shoulder": 1.0}, lambda: True, "a command after the stop")
+        ros.spin_for(0.3)
+        assert emulator_log(emulator)[-1]["torque"] == [0] * 5  # stays off
+        assert proc.poll() is None
+
+
+def test_the_node_refuses_to_start_without_a_bus(tmp_path, ros):
+    with node_process(NODE, {"port": str(tmp_path / "no-such-tty")}, tmp_path, "arm_dxl") as (proc, log):
+        assert proc.wait(60) == 1
+    assert "arm_dxl: not starting" in log.read_text() and "no-such-tty" in log.read_text()
+
+
+@pytest.mark.slow
+def test_a_recorded_session_through_the_real_driver_and_protocol(tmp_path):
+    """60 s: the simulated user's first task repetition completes at about 38 s on either arm
+    (the same seed on the simulated arm gives 0 completions in 30 s, 2 in 60 s)."""
+    env = os.environ | {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    out = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "launch", "--arm",
+                          "dxl-emulated", "--duration", "60", "--bag-dir", str(tmp_path), "--json"],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    s = json.loads(out.stdout.strip().splitlines()[-1])
+    assert s["clock"] == "system_time" and s["task_completions"] >= 1 and s["manual_switches"] > 0
+    bag = open_bag(s["bag"])
+    assert bag.custom_data.get("arm") == "dxl-emulated", bag.custom_data
+    assert bag.topics["/bento/arm/joint_states"].count >= 0.9 * 60 * 20
+    ev = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "evaluate", s["bag"], "--json"],
+                        env=env, capture_output=True, text=True, timeout=300)
+    assert ev.returncode == 0, ev.stderr[-3000:]
+    metrics = json.loads(ev.stdout.strip().splitlines()[-1])
+    assert metrics["task_completions"] == s["task_completions"]
+    arm_log = (tmp_path / (os.path.basename(s["bag"]) + ".logs") / "arm.log").read_text()
+    assert "arm_dxl" in arm_log and "torque on" in arm_log

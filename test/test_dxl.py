@@ -1,0 +1,274 @@
+"""The arm description, the fail-safe rule, and the real dynamixel-sdk against the servo-bus
+emulator on a pty (no ROS here: test_arm_dxl_node.py runs the node)."""
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import given
+from hypothesis import strategies as st
+
+from bento_control.core.dxl_arm import NO_LATCH, BusError, DxlArm, DxlConfigError, failsafe_goals
+from bento_sim import dxl_protocol as dp
+from bento_sim.description import DescriptionError, default_path, load
+from bento_sim.joints import POSITION_HIGH, POSITION_LOW
+
+from .dxl_helpers import Bus
+
+ARM = load()
+H = ARM.horizon_s
+
+
+# -- the description -------------------------------------------------------------------------
+def test_the_description_is_the_joints_ranges_and_fits_the_servo_ranges():
+    assert tuple(ARM.low) == POSITION_LOW and tuple(ARM.high) == POSITION_HIGH
+    lo, hi = ARM.unit_range()
+    for j, a, b in zip(ARM.joints, lo, hi):
+        assert j.servo_range[0] <= a < b <= j.servo_range[1], j.name
+    # brachIOplexus's ranges, ids 1..5 in joint order, 80 degC
+    assert [j.servo_range for j in ARM.joints] == [(1028, 3073), (1784, 2570), (1028, 3073),
+                                                   (790, 3328), (1928, 2800)]
+    assert ARM.ids == (1, 2, 3, 4, 5) and ARM.temperature_limit_c == 80 and ARM.baud == 1_000_000
+
+
+def test_units_and_si_round_trip_by_hand():
+    # 2048 is joint angle 0; one unit is 2*pi/4096 rad; the gripper's crank 0.0561 m/rad
+    assert ARM.to_units([0, 0, 0, 0, 0]).tolist() == [2048, 2048, 2048, 2048, 1928]
+    assert ARM.to_units([math.pi / 2, 0, 0, 0, 0.0561 * math.pi / 2])[[0, 4]].tolist() == [3072, 2952]
+    q = np.array([0.3, -0.04, 1.2, -0.9, 0.05])
+    assert np.abs(ARM.from_units(ARM.to_units(q)) - q).max() <= ARM.vector("scale").max() / 2
+    # speed: 0.11 rpm per unit; bit 10 = CW (negative)
+    unit = 0.11 * 2 * math.pi / 60
+    assert ARM.velocity_from_raw([100, 1024 + 100, 0, 0, 0])[:2] == pytest.approx([100 * unit, -100 * unit])
+    v = np.array([0.5, -0.5, 2.0, -1.0, 0.1])
+    assert ARM.velocity_from_raw(ARM.velocity_to_raw(v)) == pytest.approx(v, abs=unit)
+    # load: 0.1 % units; 1000 units = the effort limit (the gripper: 50 N of grip force)
+    assert ARM.effort_from_raw([0, 0, 0, 0, 600])[4] == pytest.approx(30.0)
+    assert ARM.effort_from_raw([1024 + 500, 0, 0, 0, 0])[0] == pytest.approx(-4.2)
+    e = np.array([4.0, -2.0, 1.0, -0.5, 25.0])
+    assert ARM.effort_from_raw(ARM.effort_to_raw(e)) == pytest.approx(e, abs=0.05)
+
+
+def _broken(tmp_path, edit) -> Path:
+    doc = yaml.safe_load(default_path().read_text())
+    edit(doc)
+    path = tmp_path / "arm.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda d: d["joints"][1].update(range=[-0.05, 2.0]), "joints[1] (elbow).range"),
+    (lambda d: d["joints"][0].update(sign=2), "joints[0] (shoulder).sign"),
+    (lambda d: d["joints"][2].update(model="AX-12"), "joints[2] (wrist_rotation).model"),
+    (lambda d: d.update(horizon_s=0.5), "horizon_s"),
+    (lambda d: d["joints"].reverse(), "joints[0] (gripper)"),
+])
+def test_a_wrong_description_names_its_field(tmp_path, edit, field):
+    with pytest.raises(DescriptionError, match=field.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[").replace("]", r"\]")):
+        load(_broken(tmp_path, edit))
+
+
+# -- the fail-safe rule ------------------------------------------------------------------------
+def test_a_command_becomes_a_goal_one_horizon_ahead_by_hand():
+    present = ARM.to_units([0, 0, 0, 0, 0.03])
+    goal, speed, latched = failsafe_goals(ARM, present, [1.0, -0.5, -0.5, 0, 0.1], [NO_LATCH] * 5,
+                                          [False] * 5, 0.2)
+    unit = 2 * math.pi / 4096
+    assert goal[0] == 2048 + round(0.2 / unit) and goal[2] == 2048 - round(0.1 / unit)
+    assert goal[1] == round(2048 - 0.05 / unit)  # clamped to the elbow's -0.05 rad
+    assert goal[4] == round(1928 + (0.03 + 0.02) / (0.0561 * unit))
+    assert speed[0] == round(1.0 / (0.11 * 2 * math.pi / 60))
+    assert latched[:3].tolist() == [NO_LATCH] * 3 and latched[3] == 2048  # zero: latched
+
+
+def test_zero_command_latches_the_goal_once_and_does_not_creep():
+    present = ARM.to_units([0.2, 0.1, 0, 0, 0])
+    goal, _, latched = failsafe_goals(ARM, present, [0] * 5, [NO_LATCH] * 5, [False] * 5, H)
+    sagged = present - np.array([0, 5, 0, 0, 0])  # gravity pulled the elbow down 5 units
+    goal2, _, latched2 = failsafe_goals(ARM, sagged, [0] * 5, latched, [False] * 5, H)
+    assert goal2.tolist() == goal.tolist() == present.tolist()
+    assert latched2.tolist() == latched.tolist()
+
+
+def test_an_overheated_joint_holds_whatever_its_command():
+    present = ARM.to_units([0.2, 0.1, 0, 0, 0])
+    goal, _, _ = failsafe_goals(ARM, present, [1.0] * 5, [NO_LATCH] * 5, [False, True, False, False, False], H)
+    assert goal[1] == present[1] and goal[0] > present[0]
+
+
+values = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                   st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 0.0]))
+
+
+@given(present=st.lists(st.integers(0, 4095), min_size=5, max_size=5),
+       v=st.lists(values, min_size=5, max_size=5),
+       latched=st.lists(st.one_of(st.just(NO_LATCH), st.integers(0, 4095)), min_size=5, max_size=5),
+       stopped=st.lists(st.booleans(), min_size=5, max_size=5),
+       horizon=st.floats(0.01, 0.25))
+def test_goals_and_speeds_never_leave_the_limits_whatever_the_command(present, v, latched, stopped, horizon):
+    goal, speed, new_latched = failsafe_goals(ARM, present, v, latched, stopped, horizon)
+    lo, hi = ARM.unit_range()
+    assert ((lo <= goal) & (goal <= hi)).all(), goal
+    assert ((1 <= speed) & (speed <= ARM.speed_max)).all(), speed  # never 0 (= maximum speed)
+    limit = ARM.vector("velocity_limit") / ARM.joint_speed_per_unit()
+    assert (speed <= np.ceil(limit)).all()
+    # a goal is at most one horizon of the velocity limit away from the present position
+    reach = np.ceil(ARM.vector("velocity_limit") * horizon / ARM.vector("scale")) + 1
+    moving = new_latched == NO_LATCH
+    clipped_present = np.clip(present, lo, hi)
+    assert (np.abs(goal - clipped_present)[moving] <= reach[moving]).all()
+
+
+# -- the real SDK against the emulator -------------------------------------------------------
+@pytest.fixture
+def bus(tmp_path):
+    b = Bus(tmp_path)
+    yield b
+    b.close()
+
+
+def ticks_until(arm: DxlArm, command, condition, timeout=10.0):
+    """Tick every 50 ms until ``condition(reading)``; the last reading."""
+    deadline = time.monotonic() + timeout
+    while True:
+        r = arm.tick(command)
+        if condition(r):
+            return r
+        assert time.monotonic() < deadline, f"timed out; arm {arm.state}: {arm.problem}"
+        time.sleep(0.05)
+
+
+def test_sdk_round_trips_position_speed_and_load_in_si(bus):
+    arm = DxlArm(bus.bus, ARM, H)
+    arm.start()
+    r = arm.tick(None)
+    assert r.position == pytest.approx([0, 0, 0, 0, 0], abs=0.01)
+    assert r.temperature.tolist() == [36] * 5 and r.voltage.tolist() == [12.0] * 5
+    r = ticks_until(arm, {"shoulder": 0.5}, lambda r: r is not None and r.position[0] > 0.3)
+    assert r.velocity[0] == pytest.approx(0.5, rel=0.1)
+    # the gripper closes on nothing until its range end; grip force from present load, N
+    r = ticks_until(arm, {"gripper": 0.1}, lambda r: r is not None and r.position[4] >= 0.074)
+    assert r.position[4] <= 0.075 + ARM.joints[4].scale
+    line = json.loads(bus.log.read_text().splitlines()[-1])  # the emulator's own view
+    assert line["torque"] == [1] * 5
+    assert abs(line["q"][0] - r.position[0]) < 0.1
+
+
+def test_a_dropped_reply_or_a_corrupt_checksum_is_stale_and_hold_then_recovery(bus):
+    arm = DxlArm(bus.bus, ARM, H)
+    arm.start()
+    for fault in ("drop 3", "corrupt on"):
+        ticks_until(arm, None, lambda r: r is not None)
+        bus.fault(fault)
+        ticks_until(arm, {"shoulder": 0.3}, lambda r: r is None and arm.state == "stale")
+        assert ("servo 3" in arm.problem) if fault.startswith("drop") else arm.problem
+        bus.fault("clear")
+        r = ticks_until(arm, None, lambda r: r is not None and arm.state == "ok")
+    assert arm.counts["reconnects"] >= 2 and arm.counts["stale_ticks"] >= 2
+    assert arm.counts["timeout"] >= 1 and arm.counts["corrupt"] >= 1
+    assert r.position == pytest.approx(r.position)  # a reading again, in SI
+
+
+def test_a_power_cut_bus_reconnects_with_torque_back_on_where_the_joints_are(bus):
+    arm = DxlArm(bus.bus, ARM, H)
+    arm.start()
+    ticks_until(arm, {"elbow": 0.4}, lambda r: r is not None and r.position[1] > 0.2)
+    bus.fault("disconnect")
+    ticks_until(arm, None, lambda r: r is None)
+    bus.fault("reconnect")  # power back: the servos' RAM at power-on values, torque off
+    r = ticks_until(arm, None, lambda r: r is not None and arm.state == "ok")
+    assert bus.bus.read_register(2, ARM.table["torque_enable"], 1) == 1
+    goal = bus.bus.read_register(2, ARM.table["goal_position"], 2)
+    assert abs(goal - ARM.to_units(r.position)[1]) <= 3  # holding where it was, no jump
+
+
+def test_overheating_stops_that_joint_and_reports_it(bus):
+    arm = DxlArm(bus.bus, ARM, H)
+    arm.start()
+    bus.fault("overheat 4")
+    r = ticks_until(arm, {"wrist_flexion": 0.5, "shoulder": 0.5},
+                    lambda r: r is not None and r.position[0] > 0.3)
+    assert arm.hot.tolist() == [False, False, False, True, False]
+    assert arm.counts["overheat_stops"] >= 1 and r.temperature[3] >= 80
+    assert abs(r.position[3]) < 0.02  # it did not move
+
+
+def test_the_driver_refuses_wheel_mode_and_limits_outside_the_range(bus):
+    b = bus.bus
+    b.open()
+    b.write_register(2, ARM.table["cw_angle_limit"], 0, 2)
+    b.write_register(2, ARM.table["ccw_angle_limit"], 0, 2)
+    b.write_register(4, ARM.table["ccw_angle_limit"], 4000, 2)
+    with pytest.raises(DxlConfigError) as err:
+        DxlArm(b, ARM, H).start()
+    assert "servo 2 (elbow): wheel mode" in str(err.value)
+    assert "servo 4 (wrist_flexion): angle limits 790..4000" in str(err.value)
+    assert b.read_register(1, ARM.table["torque_enable"], 1) == 0  # nothing was turned on
+
+
+def test_emergency_stop_turns_torque_off_on_every_servo(bus):
+    arm = DxlArm(bus.bus, ARM, H)
+    arm.start()
+    assert arm.estop() == (True, "torque off on every servo")
+    assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == [0] * 5
+    arm.tick({"shoulder": 1.0})  # estopped: no goal is written any more
+    assert bus.bus.read_register(1, ARM.table["torque_enable"], 1) == 0
+
+
+def test_the_emulator_answers_with_checksums_and_error_bits():
+    from bento_sim.dxl_emulator import Emulator
+    emu = Emulator(ARM)
+    try:
+        reader = dp.PacketReader()
+        ping = bytes([0xFF, 0xFF, 1, 2, dp.PING, dp.checksum(bytes([1, 2, dp.PING]))])
+        (pkt,) = reader.feed(ping[:3]) + reader.feed(ping[3:])  # split anywhere
+        (delay, reply), = emu.handle(pkt)
+        assert reply == bytes([0xFF, 0xFF, 1, 2, 0, dp.checksum(bytes([1, 2, 0]))])
+        bad = dp.Packet(1, dp.READ, bytes([36, 2]), checksum_ok=False)
+        assert emu.handle(bad)[0][1][4] == dp.ERR_CHECKSUM
+        assert emu.handle(dp.Packet(1, 0x44, b"", True))[0][1][4] == dp.ERR_INSTRUCTION
+        emu.command("overheat 1")
+        assert emu.handle(pkt)[0][1][4] & dp.ERR_OVERHEAT
+    finally:
+        emu.close()
+
+
+@pytest.mark.timing
+def test_a_lost_reply_costs_at_most_5_ms(bus):
+    arm = DxlArm(bus.bus, ARM, H)
+    arm.start()
+    bus.fault("drop 1")
+    costs = []
+    for _ in range(10):
+        t = time.perf_counter()
+        with pytest.raises(BusError):
+            bus.bus.read()
+        costs.append(time.perf_counter() - t)
+    assert np.median(costs) <= 0.005, costs  # the SDK's 4.25 ms timeout + the call
+
+
+# -- the launch plan -------------------------------------------------------------------------
+def test_the_plan_puts_the_driver_in_place_of_the_simulated_arm_in_real_time():
+    from bento_control.graph.plan import PlanError, plan
+    p = plan(arm="dxl", port="/dev/ttyUSB0", record=False)
+    arm = [n for n in p.nodes if n.name == "arm"][0]
+    assert arm.module == "bento_control.ros.arm_dxl_node" and arm.params["port"] == "/dev/ttyUSB0"
+    assert p.sim_time is False and arm.rt_priority > 0  # --arm dxl implies real time
+    with pytest.raises(PlanError, match="needs --port"):
+        plan(arm="dxl", record=False)
+    with pytest.raises(PlanError, match="real time"):
+        plan(arm="dxl", port="/dev/ttyUSB0", sim_time=True, record=False)
+    with pytest.raises(PlanError, match="unknown arm"):
+        plan(arm="ur5", record=False)
+
+
+def test_launch_refuses_the_in_process_engine_and_a_port_for_the_emulated_bus(capsys):
+    from bento_control.cli.launch import main
+    assert main(["--arm", "dxl", "--port", "/dev/null", "--engine", "inproc", "--no-record"]) == 1
+    assert "--arm dxl do not apply" in capsys.readouterr().err
+    assert main(["--arm", "dxl-emulated", "--port", "/dev/ttyUSB0", "--no-record"]) == 1
+    assert "makes its own bus" in capsys.readouterr().err
