@@ -11,6 +11,7 @@ import pytest
 
 from bento_control.bag.reader import open_bag
 from bento_sim.joints import JOINTS
+from bento_sim.user import UserParams
 
 from .dxl_helpers import ARM, Bus
 from .ros_helpers import DISCOVERY_S, node_process
@@ -123,6 +124,19 @@ def test_bento_arm_estop_turns_torque_off_at_once(ros, probe, emulator, tmp_path
         assert proc.poll() is None
 
 
+@pytest.mark.parametrize("on_shutdown, torque", [("hold", [1] * 5), ("torque_off", [0] * 5)])
+def test_on_shutdown_the_arm_holds_or_goes_limp_as_configured(ros, probe, emulator, tmp_path,
+                                                              on_shutdown, torque):
+    with node_process(NODE, {"port": emulator.path, "on_shutdown": on_shutdown}, tmp_path,
+                      "arm_dxl") as (proc, log):
+        ros.spin_until(lambda: len(probe.states) >= 3, DISCOVERY_S, "first joint_states")
+    assert proc.returncode == 0 and f"shutdown ({on_shutdown})" in log.read_text()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and emulator_log(emulator)[-1]["torque"] != torque:
+        time.sleep(0.02)  # poll the emulator's log
+    assert emulator_log(emulator)[-1]["torque"] == torque
+
+
 def test_the_node_refuses_to_start_without_a_bus(tmp_path, ros):
     with node_process(NODE, {"port": str(tmp_path / "no-such-tty")}, tmp_path, "arm_dxl") as (proc, log):
         assert proc.wait(60) == 1
@@ -143,6 +157,9 @@ def test_a_recorded_session_through_the_real_driver_and_protocol(tmp_path):
     bag = open_bag(s["bag"])
     assert bag.custom_data.get("arm") == "dxl-emulated", bag.custom_data
     assert bag.topics["/bento/arm/joint_states"].count >= 0.9 * 60 * 20
+    # the grip force (present load -> N) reaches the user's grasp force: the 11th input exists
+    grip = max(m.effort[4] for _, m, _ in bag.decoded(["/bento/arm/joint_states"]))
+    assert grip >= UserParams().grasp_force, grip
     ev = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "evaluate", s["bag"], "--json"],
                         env=env, capture_output=True, text=True, timeout=300)
     assert ev.returncode == 0, ev.stderr[-3000:]
