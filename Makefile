@@ -37,6 +37,7 @@ bench: $(STAMP)
 	$(VENV)/bin/bento bench graph
 	$(VENV)/bin/bento bench floor
 	$(VENV)/bin/bento bench engine
+	$(VENV)/bin/bento bench dxl
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache .hypothesis

@@ -258,6 +258,8 @@ def test_the_plan_puts_the_driver_in_place_of_the_simulated_arm_in_real_time():
     arm = [n for n in p.nodes if n.name == "arm"][0]
     assert arm.module == "bento_control.ros.arm_dxl_node" and arm.params["port"] == "/dev/ttyUSB0"
     assert p.sim_time is False and arm.rt_priority > 0  # --arm dxl implies real time
+    from bento_control.graph.announce import plan_contents
+    assert "/arm_dxl" in plan_contents(p)["nodes"] and "/arm_sim" not in plan_contents(p)["nodes"]
     with pytest.raises(PlanError, match="needs --port"):
         plan(arm="dxl", record=False)
     with pytest.raises(PlanError, match="real time"):

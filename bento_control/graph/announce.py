@@ -45,6 +45,7 @@ class LaunchPlan:
 def plan_contents(plan: Plan) -> dict[str, list[str]]:
     """What the launcher announces on /bento/launch/plan: the fully qualified names of the
     plan's nodes and its own, and the topics they publish (``nodes``, ``topics``)."""
-    return {"nodes": sorted({NODE_NAMES[s.name] for s in plan.nodes} | {"/" + LAUNCHER_NODE}),
+    return {"nodes": sorted({"/" + s.ros_name if s.ros_name else NODE_NAMES[s.name]
+                             for s in plan.nodes} | {"/" + LAUNCHER_NODE}),
             "topics": sorted({t for s in plan.nodes for t in s.publishes}
                              | {topics.LAUNCH_EVENT, topics.LAUNCH_PLAN})}

@@ -58,6 +58,8 @@ class NodeSpec:
     nice: int = 0
     #: SCHED_FIFO priority of a control-path node in a real-time session (0: normal)
     rt_priority: int = 0
+    #: the ROS node name when it is not the role's (graph.step.NODE_OF): ``arm_dxl``
+    ros_name: str = ""
 
     def restart_params(self, restarts: int) -> dict[str, object]:
         """Parameters of the ``restarts``-th restart: learners and the controller resume from
@@ -178,7 +180,7 @@ def arm_node(arm: str, sim_time: bool, seed: int, duration_s: float, subscribers
     """The arm's node: the simulated arm (``arm_sim``) or the Dynamixel driver (``arm_dxl``)."""
     if arm != "sim":
         return NodeSpec("arm", "bento_control.ros.arm_dxl_node", extra,
-                        {"port": str(port), "baud": int(baud)}, publishes)
+                        {"port": str(port), "baud": int(baud)}, publishes, ros_name="arm_dxl")
     params = {"lockstep": sim_time, "seed": seed, "expected_subscribers": subscribers}
     if sim_time:
         params |= {"stop_after": float(duration_s), "recorder_lag_steps": recorder_lag_steps}
