@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import given
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bento_control.core.dxl_arm import NO_LATCH, BusError, DxlArm, DxlConfigError, failsafe_goals
@@ -208,6 +208,28 @@ def test_the_driver_refuses_wheel_mode_and_limits_outside_the_range(bus):
     assert "servo 2 (elbow): wheel mode" in str(err.value)
     assert "servo 4 (wrist_flexion): angle limits 790..4000" in str(err.value)
     assert b.read_register(1, ARM.table["torque_enable"], 1) == 0  # nothing was turned on
+
+
+@pytest.fixture(scope="module")
+def shared_bus(tmp_path_factory):
+    b = Bus(tmp_path_factory.mktemp("dxl"))
+    DxlArm(b.bus, ARM, H).start()
+    yield b
+    b.close()
+
+
+@settings(max_examples=30, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(v=st.lists(values, min_size=5, max_size=5))
+def test_what_reaches_the_servos_stays_inside_the_limits_whatever_the_command(shared_bus, v):
+    arm = DxlArm(shared_bus.bus, ARM, H)
+    arm.state = "ok"  # started by the fixture; this tick writes the goals of command v
+    arm.tick(dict(zip(ARM.names, v)))
+    lo, hi = ARM.unit_range()
+    t = ARM.table
+    for k, i in enumerate(ARM.ids):  # read back from the emulated servos
+        goal = shared_bus.bus.read_register(i, t["goal_position"], 2)
+        speed = shared_bus.bus.read_register(i, t["moving_speed"], 2)
+        assert lo[k] <= goal <= hi[k] and 1 <= speed <= ARM.speed_max, (i, goal, speed)
 
 
 def test_emergency_stop_turns_torque_off_on_every_servo(bus):
