@@ -296,3 +296,5 @@ def test_launch_refuses_the_in_process_engine_and_a_port_for_the_emulated_bus(ca
     assert "--arm dxl do not apply" in capsys.readouterr().err
     assert main(["--arm", "dxl-emulated", "--port", "/dev/ttyUSB0", "--no-record"]) == 1
     assert "makes its own bus" in capsys.readouterr().err
+    assert main(["--arm", "dxl", "--port", "/dev/ttyNONE", "--no-record"]) == 1
+    assert "/dev/ttyNONE: no such device" in capsys.readouterr().err

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 from pathlib import Path
@@ -120,6 +121,9 @@ def launch(args: argparse.Namespace) -> dict:
                 return run_launch(args, session_dir, port)
         except EmulatorError as err:
             raise PlanError(str(err)) from err
+    if args.arm == "dxl" and args.port and not os.path.exists(args.port):
+        raise PlanError(f"--port {args.port}: no such device (is the USB adapter plugged in? "
+                        "ls /dev/ttyUSB* /dev/serial/by-id/)")
     return run_launch(args, session_dir, args.port)
 
 
