@@ -15,8 +15,9 @@ class Bus:
     def __init__(self, tmp_path: Path, *flags: str) -> None:
         self.log = tmp_path / "emulator.jsonl"
         self.err = open(tmp_path / "emulator.err", "w")
+        # SCHED_FIFO where permitted (CI runs as root): servos do not wait for a busy CPU
         self.proc = subprocess.Popen([sys.executable, "-m", "bento_sim.dxl_emulator", "--log",
-                                      str(self.log), *flags], stdin=subprocess.PIPE,
+                                      str(self.log), "--rt-priority", "11", *flags], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=self.err, text=True)
         self.path = self.proc.stdout.readline().strip()
         assert self.path.startswith("/dev/"), (tmp_path / "emulator.err").read_text()

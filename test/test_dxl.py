@@ -194,7 +194,13 @@ def test_overheating_stops_that_joint_and_reports_it(bus):
                     lambda r: r is not None and r.position[0] > 0.3)
     assert arm.hot.tolist() == [False, False, False, True, False]
     assert arm.counts["overheat_stops"] >= 1 and r.temperature[3] >= 80
-    assert abs(r.position[3]) < 0.02  # it did not move
+    # the driver never sent it on (its goal stays latched at the start's 0 rad; the servo's
+    # own alarm shutdown may have let it sag), while the shoulder went on to 0.3 rad
+    assert arm.latched[3] == arm.last_goal[3] and arm.last_goal[3] <= ARM.to_units([0] * 5)[3] + 2
+    bus.fault("cool")  # cooled: torque on again, holding where it is, and it moves again
+    ticks_until(arm, {"wrist_flexion": 0.5}, lambda r: r is not None and not arm.hot.any()
+                and r.velocity[3] > 0.3)
+    assert bus.bus.read_register(4, ARM.table["torque_enable"], 1) == 1
 
 
 def test_the_driver_refuses_wheel_mode_and_limits_outside_the_range(bus):

@@ -108,6 +108,7 @@ class DxlArm:
         self.last_goal: np.ndarray | None = None
         self.write_ns: int | None = None  #: time.time_ns() of the last goals written
         self._next_open = 0.0
+        self._retorque: list[int] = []  #: ids to turn torque on again (cooled down)
 
     # -- start ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -162,6 +163,8 @@ class DxlArm:
             self.horizon_s)
         try:
             self.bus.write(goal, speed)
+            while self._retorque:  # after its goal was set to where it is
+                self.bus.write_register(self._retorque.pop(), self.arm.table["torque_enable"], 1, 1)
         except BusError as err:
             self._stale(err)
             return None
@@ -189,7 +192,10 @@ class DxlArm:
             self.counts["overheat_stops"] += 1
             log.error(f"{self.arm.names[k]}: {temperature[k]:.0f} degC >= {limit:.0f} degC: stopped")
         for k in np.flatnonzero(self.hot & cooled):
-            log.warning(f"{self.arm.names[k]}: cooled to {temperature[k]:.0f} degC: moves again")
+            log.warning(f"{self.arm.names[k]}: cooled to {temperature[k]:.0f} degC: torque on "
+                        "again (its alarm shutdown may have turned it off), holding where it is")
+            self.latched[k] = NO_LATCH  # the goal: where it is now, not where it stopped
+            self._retorque.append(self.arm.ids[k])
         self.hot = (self.hot | now_hot) & ~cooled
 
     def _stale(self, err: Exception) -> None:

@@ -33,7 +33,9 @@ __all__ = ["BusError", "DxlConfigError", "DxlBus", "Reading"]
 READ_START, READ_BYTES = 36, 8  #: present position, speed, load, voltage, temperature
 WRITE_START, WRITE_BYTES = 30, 4  #: goal position, moving speed
 ERR_OVERHEAT = 4
-START_TRIES = 3  #: requests of a single register before a servo counts as silent
+#: requests of a single register (start-up, reconnect) before a servo counts as silent: a
+#: first request after opening, or a busy machine, may miss one 4 ms timeout
+START_TRIES = 10
 BROADCAST = 0xFE
 
 
