@@ -112,6 +112,7 @@ class DxlBus:
     # -- port -----------------------------------------------------------------------------
     def open(self) -> None:
         """Open the adapter at the baud rate; BusError(port) says why not."""
+        self.port.is_using = False  # an exception inside the SDK leaves its port "busy"
         try:
             ok = self.port.openPort() and self.port.setBaudRate(self.baud)
         except (serial.SerialException, OSError) as err:
