@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable, Sequence
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -74,6 +75,11 @@ def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # SIGINT shuts the context down under a running executor: its next wait set fails
+        # with "the given context is not valid" instead of ExternalShutdownException
+        if rclpy.ok():
+            raise
     except NodeFailure as err:
         (node.get_logger().fatal if node else logging.getLogger(__name__).critical)(str(err))
         code = 1
