@@ -165,8 +165,12 @@ class ArmDxlNode(Node):
 
 
 def call_estop(timeout_s: float = 5.0) -> tuple[bool, str]:
-    """``bento arm estop``: call /bento/arm/estop once; (success, message)."""
+    """``bento arm estop``: call /bento/arm/estop once; (success, message). Discovery stays
+    on this host unless ``ROS_AUTOMATIC_DISCOVERY_RANGE`` says otherwise (a --network graph)."""
+    import os
+
     import rclpy
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     rclpy.init(args=None)
     node = rclpy.create_node("bento_arm_estop")
     try:
