@@ -17,8 +17,8 @@ bus:
   protocol: 1.0
   baud: 1000000                   # the driver's `baud` parameter overrides it
   # s after a request's expected bytes before a reply counts as lost (the SDK's packet
-  # timeout = the expected bytes' transmit time + this): a lost bulk read: 4.25 ms of SDK timeout
-  reply_margin_s: 0.0035
+  # timeout = the expected bytes' transmit time + this): a lost bulk read: 3.75 ms of SDK timeout
+  reply_margin_s: 0.003
   # the emulator's status return delay (address 5, 2 us units). MX servos ship with 250
   # (0.5 ms per reply, 2.5 ms per bulk read of five): set 0 on a real arm (first power-on)
   return_delay_units: 0

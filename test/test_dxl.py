@@ -276,7 +276,7 @@ def test_a_lost_reply_costs_at_most_5_ms(bus):
         with pytest.raises(BusError):
             bus.bus.read()
         costs.append(time.perf_counter() - t)
-    assert np.median(costs) <= 0.005, costs  # the SDK's 4.25 ms timeout + the call
+    assert np.median(costs) <= 0.005, costs  # the SDK's 3.75 ms timeout + the call
 
 
 # -- the launch plan -------------------------------------------------------------------------
