@@ -24,7 +24,8 @@ RAM at its power-on values, torque off), ``clear`` (all faults off), ``quit``. E
 is acknowledged with one line on stdout once it applies.
 
 ``--log FILE``: one JSON line per 0.02 s: wall time ``t`` (s, time.time()), joint positions
-``q`` (rad; gripper m), velocities ``v``, goal units, torque enable, temperatures.
+``q`` (rad; gripper m), velocities ``v``, goal and moving-speed units, torque enable,
+temperatures.
 """
 from __future__ import annotations
 
@@ -235,6 +236,7 @@ class Emulator:
             "t": round(time.time(), 4), "q": [round(x, 5) for x in s.position],
             "v": [round(x, 5) for x in s.velocity],
             "goal": [dp.get(self.tables[i], a["goal_position"], 2) for i in self.ids],
+            "speed": [dp.get(self.tables[i], a["moving_speed"], 2) for i in self.ids],
             "torque": [self.tables[i][a["torque_enable"]] for i in self.ids],
             "temp": [self.tables[i][a["present_temperature"]] for i in self.ids],
             "powered": self.powered})
@@ -313,8 +315,7 @@ def serve(emu: Emulator, master: int, slave: int, log_file=None, control=None,
                 next_step = now + PHYSICS_DT
             if log_file is not None and steps % LOG_EVERY == 0:
                 log_file.write(emu.log_line() + "\n")
-                if steps % 50 == 0:
-                    log_file.flush()
+                log_file.flush()  # readable at once (a test polls it)
 
 
 def _stop(signum, frame) -> None:

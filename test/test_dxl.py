@@ -230,12 +230,21 @@ def test_what_reaches_the_servos_stays_inside_the_limits_whatever_the_command(sh
     arm = DxlArm(shared_bus.bus, ARM, H)
     arm.state = "ok"  # started by the fixture; this tick writes the goals of command v
     arm.tick(dict(zip(ARM.names, v)))
+    after = time.time()
+    # the servos' registers as the emulator logs them (not read back over the bus, where a
+    # late reply on a busy machine could answer the next request)
+    deadline = time.monotonic() + 10
+    while True:
+        lines = shared_bus.log.read_text().splitlines()
+        rows = [json.loads(x) for x in lines[-5:-1]]
+        if rows and rows[-1]["t"] > after + 0.001:
+            break
+        assert time.monotonic() < deadline, "no emulator log line after the tick"
+        time.sleep(0.005)
     lo, hi = ARM.unit_range()
-    t = ARM.table
-    for k, i in enumerate(ARM.ids):  # read back from the emulated servos
-        goal = shared_bus.bus.read_register(i, t["goal_position"], 2)
-        speed = shared_bus.bus.read_register(i, t["moving_speed"], 2)
-        assert lo[k] <= goal <= hi[k] and 1 <= speed <= ARM.speed_max, (i, goal, speed)
+    goal, speed = np.array(rows[-1]["goal"]), np.array(rows[-1]["speed"])
+    assert ((lo <= goal) & (goal <= hi)).all() and ((1 <= speed) & (speed <= ARM.speed_max)).all(), \
+        (goal, speed)
 
 
 def test_emergency_stop_turns_torque_off_on_every_servo(bus):

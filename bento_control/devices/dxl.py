@@ -18,6 +18,7 @@ sends the request itself through the same packet handler call 3.7.31 made.
 from __future__ import annotations
 
 import select
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +37,8 @@ ERR_OVERHEAT = 4
 #: requests of a single register (start-up, reconnect) before a servo counts as silent: a
 #: first request after opening, or a busy machine, may miss one 4 ms timeout
 START_TRIES = 10
+#: s of silence that ends draining a late reply after a failure, and the most it may take
+DRAIN_QUIET_S, DRAIN_LIMIT_S = 0.002, 0.02
 BROADCAST = 0xFE
 
 
@@ -130,6 +133,21 @@ class DxlBus:
             self.is_open = False
 
     # -- single registers -----------------------------------------------------------------
+    def drain(self, quiet_s: float = DRAIN_QUIET_S, limit_s: float = DRAIN_LIMIT_S) -> None:
+        """After a lost or broken reply: read and drop what still arrives until the line has
+        been quiet for ``quiet_s`` (at most ``limit_s``), so that a late reply is not taken
+        for the answer to the next request (the SDK matches replies by servo id only)."""
+        try:
+            ser = self.port.ser
+            end = time.monotonic() + limit_s
+            while time.monotonic() < end:
+                ready, _, _ = select.select([ser.fileno()], [], [], quiet_s)
+                if not ready:
+                    return
+                ser.read(ser.in_waiting or 1)
+        except (serial.SerialException, OSError, TypeError, AttributeError):
+            pass  # the port is gone: the next request says so
+
     @staticmethod
     def _kind(result: int) -> str:
         """timeout (no reply: the SDK's RX timeout) or corrupt (a reply that is not one)."""
@@ -137,6 +155,7 @@ class DxlBus:
 
     def _check(self, result: int, error: int, dxl_id: int, what: str) -> None:
         if result != COMM_SUCCESS:
+            self.drain()  # single registers (start-up): the retry follows at once
             raise BusError(self._kind(result), f"{self.name}: servo {dxl_id}: {what}: "
                            f"{self.ph.getTxRxResult(result)}", (dxl_id,))
         if error & ~ERR_OVERHEAT:
@@ -223,6 +242,8 @@ class DxlBus:
         """One group bulk read of present position, speed, load, voltage and temperature."""
         result = self._io(lambda port: self.bulk.txRxPacket())
         if result != COMM_SUCCESS:
+            # no drain (it would add to the lost reply's cost): the next request is the next
+            # tick's, 50 ms later, and the SDK flushes what came in before sending it
             failed = getattr(self.bulk, "failed_id", None)
             raise BusError(self._kind(result), f"{self.name}: bulk read: servo {failed}: "
                            f"{self.ph.getTxRxResult(result)}",
