@@ -3,7 +3,7 @@ with the PyBullet arm (:class:`bento_sim.arm.ArmSim`) as the physics underneath,
 
     bento-dxl-emulator [--link PATH] [--baud 1000000] [--log FILE] [--description YAML]
                        [--drop-id ID] [--corrupt-checksum] [--overheat ID]
-                       [--disconnect-after S]
+                       [--disconnect-after S] [--rt-priority P] [--quit-on-stdin-eof]
 
 Prints the device path (one line on stdout), makes ``--link PATH`` a symlink to it, and
 answers ping, read, write, sync write and bulk read like the servos do: status packets with
@@ -270,8 +270,9 @@ def pty_baud(fd: int) -> int | None:
 
 
 def serve(emu: Emulator, master: int, slave: int, log_file=None, control=None,
-          disconnect_after: float | None = None) -> None:
-    """Run in real time until ``quit`` on the control stream or a signal."""
+          disconnect_after: float | None = None, quit_on_eof: bool = False) -> None:
+    """Run in real time until ``quit`` on the control stream (or its end, with
+    ``quit_on_eof``) or a signal."""
     reader = dp.PacketReader()
     start = next_step = time.monotonic()
     steps = 0
@@ -295,6 +296,8 @@ def serve(emu: Emulator, master: int, slave: int, log_file=None, control=None,
         if control is not None and control in ready:
             line = os.read(control, 4096).decode(errors="replace")
             if not line:
+                if quit_on_eof:
+                    return  # the process that started us is gone: nothing is left running
                 fds.remove(control)
                 control = None
             for cmd in line.splitlines():
@@ -333,6 +336,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--corrupt-checksum", action="store_true")
     ap.add_argument("--overheat", type=int, action="append", default=[], metavar="ID")
     ap.add_argument("--disconnect-after", type=float, default=None, metavar="S")
+    ap.add_argument("--quit-on-stdin-eof", action="store_true",
+                    help="end when stdin closes (bento launch and the tests pipe it: the "
+                         "emulator does not outlive them)")
     ap.add_argument("--rt-priority", type=int, default=0, metavar="P",
                     help="run under SCHED_FIFO at P where permitted (servos do not wait for a "
                          "busy CPU; bento launch gives it the control path's priority + 1)")
@@ -367,7 +373,8 @@ def main(argv: list[str] | None = None) -> int:
     control = sys.stdin.fileno() if not sys.stdin.isatty() else None
     log_file = open(args.log, "w") if args.log else None
     try:
-        serve(emu, master, slave, log_file, control, args.disconnect_after)
+        serve(emu, master, slave, log_file, control, args.disconnect_after,
+              args.quit_on_stdin_eof)
     except KeyboardInterrupt:
         pass
     finally:

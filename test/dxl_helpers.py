@@ -16,9 +16,11 @@ class Bus:
         self.log = tmp_path / "emulator.jsonl"
         self.err = open(tmp_path / "emulator.err", "w")
         # SCHED_FIFO where permitted (CI runs as root): servos do not wait for a busy CPU
-        self.proc = subprocess.Popen([sys.executable, "-m", "bento_sim.dxl_emulator", "--log",
-                                      str(self.log), "--rt-priority", "11", *flags], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=self.err, text=True)
+        # and it ends when this process's end closes its stdin
+        argv = [sys.executable, "-m", "bento_sim.dxl_emulator", "--log", str(self.log),
+                "--rt-priority", "11", "--quit-on-stdin-eof", *flags]
+        self.proc = subprocess.Popen(argv, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=self.err, text=True)
         self.path = self.proc.stdout.readline().strip()
         assert self.path.startswith("/dev/"), (tmp_path / "emulator.err").read_text()
         self.bus = DxlBus(self.path, 1_000_000, ARM)

@@ -2,6 +2,9 @@
 emulator on a pty (no ROS here: test_arm_dxl_node.py runs the node)."""
 import json
 import math
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -254,6 +257,16 @@ def test_emergency_stop_turns_torque_off_on_every_servo(bus):
     assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == [0] * 5
     arm.tick({"shoulder": 1.0})  # estopped: no goal is written any more
     assert bus.bus.read_register(1, ARM.table["torque_enable"], 1) == 0
+
+
+def test_the_emulator_does_not_outlive_the_process_that_pipes_its_stdin(tmp_path):
+    link = tmp_path / "bus"
+    proc = subprocess.Popen([sys.executable, "-m", "bento_sim.dxl_emulator", "--link", str(link),
+                             "--quit-on-stdin-eof"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True)
+    assert proc.stdout.readline().strip() == os.readlink(link)
+    proc.stdin.close()  # as when bento launch or a test is killed
+    assert proc.wait(30) == 0 and not link.is_symlink()
 
 
 def test_the_emulator_answers_with_checksums_and_error_bits():

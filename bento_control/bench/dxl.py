@@ -36,7 +36,8 @@ PERIOD_S = 0.05
 def bus_numbers(ticks: int) -> dict:
     arm = load()
     with tempfile.TemporaryDirectory(prefix="bento-bench-dxl-") as tmp:
-        emu = subprocess.Popen([sys.executable, "-m", "bento_sim.dxl_emulator"], text=True,
+        emu = subprocess.Popen([sys.executable, "-m", "bento_sim.dxl_emulator",
+                                "--quit-on-stdin-eof"], text=True,
                                stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                stderr=open(Path(tmp) / "emulator.log", "w"))
         try:

@@ -25,7 +25,7 @@ class EmulatorError(RuntimeError):
 def emulator_command(link: Path, log: Path, *extra: str) -> list[str]:
     from bento_control.graph.plan import RT_PRIORITY
     return [sys.executable, "-m", "bento_sim.dxl_emulator", "--link", str(link), "--log", str(log),
-            "--rt-priority", str(RT_PRIORITY + 1), *extra]
+            "--rt-priority", str(RT_PRIORITY + 1), "--quit-on-stdin-eof", *extra]
 
 
 @contextlib.contextmanager
