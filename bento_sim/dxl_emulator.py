@@ -81,9 +81,10 @@ class Emulator:
         self.refresh()
 
     # -- physics --------------------------------------------------------------------------
-    def refresh(self) -> None:
-        """Present position/speed/load/voltage/temperature/moving from the simulated arm."""
-        s = self.sim.state()
+    def refresh(self, s=None) -> None:
+        """Present position/speed/load/voltage/temperature/moving from the simulated arm's
+        state ``s`` (default: read it now)."""
+        s = self.state = s if s is not None else self.sim.state()
         units = np.clip(self.arm.to_units(s.position), 0, self.arm.position_max)
         speed, load = self.arm.velocity_to_raw(s.velocity), self.arm.effort_to_raw(s.effort)
         a = self.addr
@@ -101,7 +102,7 @@ class Emulator:
     def step(self) -> None:
         """One physics step: each servo with torque on toward its goal at its moving speed."""
         a, arm = self.addr, self.arm
-        q = self.sim.state().position
+        q = self.state.position  # as refreshed after the last step or fault
         on = np.array([self.powered and self.tables[i][a["torque_enable"]] == 1 for i in self.ids], float)
         self.supported &= on == 0
         hold = self.supported & self.powered
@@ -114,8 +115,7 @@ class Emulator:
         v[np.abs(err) < 0.5 * arm.vector("scale")] = 0.0
         torque = np.array([dp.get(self.tables[i], a["torque_limit"], 2) for i in self.ids]) / 1023.0
         self.sim.set_torque(np.where(hold, 1.0, on * np.minimum(torque, 1.0)))
-        self.sim.step({n: float(x) for n, x, o in zip(arm.names, v, on) if o})
-        self.refresh()
+        self.refresh(self.sim.step({n: float(x) for n, x, o in zip(arm.names, v, on) if o}))
 
     # -- requests -------------------------------------------------------------------------
     def reply_delay(self, dxl_id: int, nbytes: int) -> float:
@@ -231,7 +231,7 @@ class Emulator:
         return f"fault: {line.strip()}"
 
     def log_line(self) -> str:
-        s, a = self.sim.state(), self.addr
+        s, a = self.state, self.addr
         return json.dumps({
             "t": round(time.time(), 4), "q": [round(x, 5) for x in s.position],
             "v": [round(x, 5) for x in s.velocity],

@@ -169,32 +169,31 @@ class DxlBus:
             # TypeError: pyserial on a vanished device reads None
             raise BusError("port", f"{self.name}: the servo bus is gone: {err}") from err
 
-    def read_register(self, dxl_id: int, addr: int, n: int, tries: int = START_TRIES) -> int:
-        """One register; a lost reply is asked again up to ``tries`` times (start-up only
-        reads single registers, and a first request after opening may find a slow link)."""
-        call = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx}[n]
+    def _asked(self, call, args: tuple, dxl_id: int, what: str, tries: int):
+        """``call(port, dxl_id, *args)`` until the servo answers; a lost reply is asked again
+        up to ``tries`` times (start-up only uses single registers, and a first request after
+        opening may find a slow link); the SDK's return values without result and error."""
         for k in range(tries):
-            value, result, error = self._io(call, dxl_id, addr)
+            *value, result, error = self._io(call, dxl_id, *args)
             try:
-                self._check(result, error, dxl_id, f"read {n} bytes at {addr}")
-                return int(value)
+                self._check(result, error, dxl_id, what)
+                return value
             except BusError as err:
                 if err.kind != "timeout" or k == tries - 1:
                     raise
         raise AssertionError("unreachable")
 
+    def read_register(self, dxl_id: int, addr: int, n: int, tries: int = START_TRIES) -> int:
+        """One register (asked again as in :meth:`_asked`)."""
+        call = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx}[n]
+        (value,) = self._asked(call, (addr,), dxl_id, f"read {n} bytes at {addr}", tries)
+        return int(value)
+
     def write_register(self, dxl_id: int, addr: int, value: int, n: int,
                        tries: int = START_TRIES) -> None:
-        """One register, confirmed by the servo's reply (asked again as in :meth:`read_register`)."""
+        """One register, confirmed by the servo's reply (asked again as in :meth:`_asked`)."""
         call = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx}[n]
-        for k in range(tries):
-            result, error = self._io(call, dxl_id, addr, int(value))
-            try:
-                self._check(result, error, dxl_id, f"write {value} at {addr}")
-                return
-            except BusError as err:
-                if err.kind != "timeout" or k == tries - 1:
-                    raise
+        self._asked(call, (addr, int(value)), dxl_id, f"write {value} at {addr}", tries)
 
     def model_number(self, dxl_id: int) -> int:
         """The servo's model number (a read of address 0: the SDK's ``ping`` of 3.8-4.1
