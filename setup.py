@@ -19,6 +19,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml")) + ["config/lsl_api.cfg", "config/fastdds.xml"]),
+        (f"share/{PACKAGE}/config/foxglove", ["config/foxglove/bento_layout.json"]),
         (f"share/{PACKAGE}/urdf", sorted(glob("bento_sim/urdf/*.urdf"))),
     ],
     install_requires=[
@@ -40,6 +41,8 @@ setup(
         "dask>=2024.1",  # bento experiment: sessions on worker processes, local or a cluster
         "distributed>=2024.1",
         "tqdm>=4.66",  # bento experiment: the progress bar over sessions
+        "foxglove-sdk>=0.30",  # bento launch --live, bento-live: the Foxglove WebSocket server
+        "websockets>=13",  # bento bench graph --live: a client of the live view
     ],
     extras_require={
         "test": ["pytest>=8", "hypothesis>=6.100", "rosbags>=0.10"],
@@ -56,6 +59,7 @@ setup(
             "bento-predictor = bento_control.ros.predictor_node:main",
             "bento-haptic = bento_control.ros.haptic_node:main",
             "bento-recorder = bento_control.bag.ros.recorder_node:main",
+            "bento-live = bento_control.bag.ros.live_node:main",
             "bento-arm-dxl = bento_control.ros.arm_dxl_node:main",
             "bento-dxl-emulator = bento_sim.dxl_emulator:main",
         ],

@@ -5,6 +5,7 @@
                  [--sim-time|--real-time] [--seed N] [--bag-dir DIR] [--label L]
                  [--no-record] [--domain-id N] [--nodes a,b,...] [--network]
                  [--let-cpus-idle] [--engine graph|inproc] [--json]
+                 [--live] [--live-port P] [--live-host H]
                  [--arm sim|dxl|dxl-emulated] [--port DEV] [--baud B]
 
 Plans the session (:mod:`bento_control.graph.plan`), runs it — on the graph, one process per
@@ -28,6 +29,7 @@ from bento_control.cli.args import OneLineParser
 from bento_control.graph.plan import ARMS, INPUTS, METHODS, SIMULATED_INPUTS, PlanError, plan
 from bento_control.launch.emulator import EmulatorError, emulated_bus
 from bento_control.launch.session import LaunchedSession, LaunchError, status
+from bento_control.live import DEFAULT_HOST, DEFAULT_PORT
 
 
 def _interrupt(signum, frame) -> None:
@@ -101,6 +103,14 @@ def parser() -> argparse.ArgumentParser:
                     help="--arm dxl: the servo bus's USB adapter, e.g. /dev/ttyUSB0")
     ap.add_argument("--baud", type=int, default=0, metavar="B",
                     help="--arm dxl: baud rate (default: config/bento_arm_dxl.yaml, 1000000)")
+    ap.add_argument("--live", action="store_true",
+                    help="serve the session live to Foxglove (WebSocket, ws://127.0.0.1:8765; "
+                         "docs/live.md)")
+    ap.add_argument("--live-port", type=int, default=DEFAULT_PORT, metavar="P",
+                    help=f"--live: the WebSocket port (default {DEFAULT_PORT})")
+    ap.add_argument("--live-host", default=DEFAULT_HOST, metavar="H",
+                    help="--live: the address to listen on (default 127.0.0.1, this host only; "
+                         "another opens the view to whoever can reach it)")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON line")
     return ap
 
@@ -135,7 +145,14 @@ def run_launch(args: argparse.Namespace, session_dir: Path, port: str) -> dict:
         args.method, args.input, args.sim_time, args.seed, args.duration,
         session_dir if record else None, record, [Path(c) for c in args.config], only,
         checkpoint_dir=session_dir.with_name(session_dir.name + ".logs") / "checkpoints",
-        task=args.task, arm=args.arm, port=port, baud=args.baud)
+        task=args.task, arm=args.arm, port=port, baud=args.baud,
+        live=(args.live_host, args.live_port) if args.live else None)
+    if args.live and not args.json:
+        status(f"live view: ws://{args.live_host}:{args.live_port} (Foxglove: Open connection, "
+               "Foxglove WebSocket; layout config/foxglove/bento_layout.json)")
+        if args.live_host not in ("127.0.0.1", "localhost", "::1"):
+            status(f"warning: the live view listens on {args.live_host}: anyone who can reach "
+                   "it can watch the session")
     if args.engine == "inproc":
         return run_inproc(session_plan, session_dir if record else None, quiet=args.json)
     session = LaunchedSession(session_plan, session_dir, session_dir if record else None,
@@ -148,6 +165,7 @@ def inproc_choices(args: argparse.Namespace) -> None:
     """PlanError for a choice the in-process engine cannot honour."""
     given = [flag for flag, on in (("--domain-id", args.domain_id is not None),
                                    ("--nodes", bool(args.nodes)), ("--network", args.network),
+                                   ("--live", args.live),
                                    (f"--arm {args.arm}", args.arm != "sim"))
              if on]
     if given:

@@ -29,9 +29,9 @@ INPUTS = ("sim_user", "gamepad", "emg_lsl", "emg_synthetic")
 ARMS = ("sim", "dxl", "dxl-emulated")
 SIMULATED_INPUTS = step.SIMULATED_INPUTS
 #: start order; stop order is the reverse but with the recorder last
-ORDER = ("recorder", "learner", "predictor", "haptic", "controller", "input", "arm")
+ORDER = ("recorder", "live", "learner", "predictor", "haptic", "controller", "input", "arm")
 #: nodes off the control path (input -> controller -> arm), started with this niceness
-OFF_CONTROL_PATH, OFF_PATH_NICE = ("recorder", "learner", "predictor", "haptic"), 10
+OFF_CONTROL_PATH, OFF_PATH_NICE = ("recorder", "live", "learner", "predictor", "haptic"), 10
 #: in real time the control path runs under SCHED_FIFO at this priority where permitted
 RT_PRIORITY = 10
 
@@ -90,8 +90,11 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
          record: bool = True, config: Sequence[Path] = (), only: Sequence[str] | None = None,
          checkpoint_dir: Path | None = None, task: str = "experiment2",
          recorder_lag_steps: int = 40, arm: str = "sim", port: str = "",
-         baud: int = 0) -> Plan:
-    """The graph of one session; :class:`PlanError` for an impossible choice."""
+         baud: int = 0, live: tuple[str, int] | None = None) -> Plan:
+    """The graph of one session; :class:`PlanError` for an impossible choice.
+
+    ``live``: (host, port) of the live view (Foxglove WebSocket), served by the recorder,
+    or by a node ``live`` of its own when nothing is recorded; None: no live view."""
     if method not in METHODS:
         raise PlanError(f"unknown method {method!r} (methods: {', '.join(METHODS)})")
     if input not in INPUTS:
@@ -139,7 +142,11 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
             "metadata": [f"method={method}", f"input={input}", f"seed={seed}", f"task={task}",
                          f"duration_s={duration_s:g}", f"arm={arm}",
                          f"move_threshold={','.join(str(float(v)) for v in move)}",
-                         f"switch_threshold={float(threshold)}"]}, ()))
+                         f"switch_threshold={float(threshold)}"]}
+            | live_params(live), ()))
+    elif live is not None:
+        nodes.append(NodeSpec("live", "bento_control.bag.ros.live_node", extra,
+                              {"use_sim_time": sim_time} | live_params(live), ()))
     if method != "static":
         nodes.append(NodeSpec("learner", "bento_control.ros.learner_node", [paper, *extra],
                               clock | ckpt, steps["learner"].every_output(), True))
@@ -172,6 +179,16 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         nodes = [n for n in nodes if n.name in only]
     nodes.sort(key=lambda n: ORDER.index(n.name))
     return Plan(method, input, sim_time, seed, duration_s, nodes)
+
+
+def live_params(live: tuple[str, int] | None) -> dict[str, object]:
+    """The live view's node parameters (none without one); PlanError for a bad port."""
+    if live is None:
+        return {}
+    host, port = live
+    if not 0 <= int(port) <= 65535:
+        raise PlanError(f"--live-port must be in 0..65535 (0: any free port), got {port}")
+    return {"live": True, "live_host": str(host), "live_port": int(port)}
 
 
 def arm_node(arm: str, sim_time: bool, seed: int, duration_s: float, subscribers: int,

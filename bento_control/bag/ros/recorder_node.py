@@ -13,7 +13,10 @@ Parameters: ``bag_dir`` (root, default ``bags``), ``label`` (bag name suffix), `
 ``topics`` (more exact names), ``exclude``, ``depth`` (subscription history), ``append``
 (a restarted recorder: go on in the existing bag ``path``, skipping what it holds),
 ``discovery_period`` (s), ``flush_period`` (s), ``metadata`` (``key=value`` strings for
-the bag's custom_data), ``use_sim_time``.
+the bag's custom_data), ``use_sim_time``; ``live`` (with ``live_port``, 0: any free port,
+and ``live_host``) serves the live view (:class:`bento_control.live.server.LiveServer`) from this process, relaying what
+it records as it receives it. Node ``live`` (``bento-live``, :func:`live_main`) is the same
+node without a bag: the live view alone (``live_port`` 8765 by default).
 
 No message is deserialised: subscriptions are ``raw``; log time is the receive time on the
 node's clock (the last /clock in sim time), publish time the publisher's source timestamp.
@@ -23,6 +26,8 @@ fast simulated session slows down rather than lose messages.
 from __future__ import annotations
 
 import functools
+import ipaddress
+import socket
 import time
 
 import rclpy
@@ -39,6 +44,8 @@ from bento_control.bag.msgdef import message_class, schema_text
 from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, Recorder,
                                       new_bag_path, wanted)
 from bento_control.graph.topics import RECORDER_PROGRESS
+from bento_control.live import DEFAULT_HOST, DEFAULT_PORT
+from bento_control.live.server import LiveError, LiveServer
 from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, set_stamp
 
 
@@ -64,23 +71,31 @@ def subscription_qos(offered: list, depth: int) -> QoSProfile:
 class RecorderNode(Node):
     """Thin adapter: raw subscriptions -> :class:`Recorder`."""
 
-    def __init__(self) -> None:
-        super().__init__("recorder")
+    def __init__(self, name: str = "recorder", record: bool = True) -> None:
+        super().__init__(name)
         p = {name: self.declare_parameter(name, default).value for name, default in (
             ("bag_dir", "bags"), ("label", "session"), ("path", ""), ("compression", "zstd"),
             ("prefixes", DEFAULT_PREFIXES), ("topics", DEFAULT_TOPICS),
             ("exclude", DEFAULT_EXCLUDE),
-            ("depth", 10000), ("discovery_period", 0.2), ("flush_period", 1.0),
-            ("progress_period", 0.25), ("metadata", [""]), ("append", False))}
+            ("depth", 10000 if record else 100), ("discovery_period", 0.2), ("flush_period", 1.0),
+            ("progress_period", 0.25), ("metadata", [""]), ("append", False),
+            ("live", not record), ("live_port", DEFAULT_PORT), ("live_host", DEFAULT_HOST))}
         self.p = p
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         custom = dict(kv.split("=", 1) for kv in p["metadata"] if "=" in kv)
+        self.recorder = self.live = None
         try:
-            path = p["path"] or new_bag_path(p["bag_dir"], p["label"])
-            self.recorder = Recorder(path, "sim_time" if self.sim_time else "system_time",
-                                     p["compression"], p["flush_period"], custom,
-                                     append=bool(p["append"]), dedupe_window=int(p["depth"]))
-        except BagError as err:
+            if record:
+                path = p["path"] or new_bag_path(p["bag_dir"], p["label"])
+                self.recorder = Recorder(path, "sim_time" if self.sim_time else "system_time",
+                                         p["compression"], p["flush_period"], custom,
+                                         append=bool(p["append"]),
+                                         dedupe_window=int(p["depth"]))
+            if p["live"]:
+                self.live = live_server(p["live_host"], int(p["live_port"]), self.get_logger())
+        except (BagError, LiveError) as err:
+            if self.recorder is not None:
+                self.recorder.close()
             raise NodeFailure(str(err)) from err
         self.subs: dict[str, object] = {}
         self.skipped: set[str] = set()
@@ -88,20 +103,21 @@ class RecorderNode(Node):
         self.clock_sub = (self.create_subscription(Clock, "/clock", self.on_clock, STEP_QOS)
                           if self.sim_time else None)
         self.progress_pub = (self.create_publisher(Clock, RECORDER_PROGRESS, STEP_QOS)
-                             if self.sim_time else None)
+                             if self.sim_time and record else None)
         self._progress_ns = -1
         self.pump = _RecorderPump(self)
         rec = self.recorder
-        self.get_logger().info(f"recording to {rec.path}" + (
-            f" (file {rec.writer.file_name}; {rec.recovered} messages recovered from the "
-            f"previous file)" if rec.writer.previous else ""))
+        if rec is not None:
+            self.get_logger().info(f"recording to {rec.path}" + (
+                f" (file {rec.writer.file_name}; {rec.recovered} messages recovered from the "
+                f"previous file)" if rec.writer.previous else ""))
         self.discover()
 
     def discover(self) -> None:
         """Subscribe every wanted topic that has a publisher and is not subscribed yet."""
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subs:
-                if self.subs[topic].get_publisher_count() > 1:
+                if self.recorder is not None and self.subs[topic].get_publisher_count() > 1:
                     self.recorder.untrack_sequence(topic)
                 continue
             if topic in self.skipped or not wanted(topic, self.p["prefixes"], self.p["topics"],
@@ -119,14 +135,19 @@ class RecorderNode(Node):
                 self.skipped.add(topic)
                 self.get_logger().error(f"not recording {topic}: {err}")
                 continue
-            self.recorder.add_topic(topic, types[0], [offered_profile(q) for q in offered])
-            callbacks = SubscriptionEventCallbacks(
-                message_lost=lambda info, t=topic: self.recorder.message_lost(t, info.total_count_change))
+            if self.live is not None:
+                self.live.add_topic(topic, types[0])
+            callbacks = None
+            if self.recorder is not None:
+                self.recorder.add_topic(topic, types[0], [offered_profile(q) for q in offered])
+                callbacks = SubscriptionEventCallbacks(message_lost=lambda info, t=topic:
+                                                       self.recorder.message_lost(
+                                                           t, info.total_count_change))
+                if len(offered) > 1:
+                    self.recorder.untrack_sequence(topic)
             self.subs[topic] = self.create_subscription(
                 cls, topic, functools.partial(self.on_message, topic), subscription_qos(offered, self.p["depth"]),
                 raw=True, event_callbacks=callbacks)
-            if len(offered) > 1:
-                self.recorder.untrack_sequence(topic)
             self.get_logger().info(f"recording {topic} [{types[0]}]")
             self.pump.changed = True
 
@@ -135,25 +156,32 @@ class RecorderNode(Node):
 
     def on_message(self, topic: str, data: bytes, info: dict) -> None:
         log_ns = self.clock_ns if self.sim_time else time.time_ns()
-        self.recorder.write(topic, data, log_ns, info["source_timestamp"],
-                            info.get("publication_sequence_number"))
+        if self.recorder is not None:
+            self.recorder.write(topic, data, log_ns, info["source_timestamp"],
+                                info.get("publication_sequence_number"))
+        if self.live is not None:
+            self.live.relay(topic, data, log_ns)
 
     def publish_progress(self) -> None:
         """Tell a lockstep arm how far the bag has caught up (every ``progress_period`` s)."""
-        if self.sim_time and self.clock_ns - self._progress_ns >= self.p["progress_period"] * NS_PER_S:
+        if self.progress_pub is not None and self.clock_ns - self._progress_ns >= self.p["progress_period"] * NS_PER_S:
             msg = Clock()
             set_stamp(msg.clock, self.clock_ns)
             self.progress_pub.publish(msg)
             self._progress_ns = self.clock_ns
 
     def destroy_node(self) -> None:
-        path = self.recorder.close()
-        log = rclpy.logging.get_logger("recorder")  # not the node's: rosout may be gone
-        log.info(f"bag closed: {self.recorder.summary()}")
-        if self.recorder.duplicates:
-            log.info(f"{self.recorder.duplicates} replayed messages were in the bag already")
-        if self.recorder.lost:
-            log.error(f"{path}: {self.recorder.lost} messages lost")
+        log = rclpy.logging.get_logger(self.get_name())  # not the node's: rosout may be gone
+        if self.live is not None:
+            self.live.close()
+            log.info(f"live view closed: {self.live.sent} messages relayed")
+        if self.recorder is not None:
+            path = self.recorder.close()
+            log.info(f"bag closed: {self.recorder.summary()}")
+            if self.recorder.duplicates:
+                log.info(f"{self.recorder.duplicates} replayed messages were in the bag already")
+            if self.recorder.lost:
+                log.error(f"{path}: {self.recorder.lost} messages lost")
         super().destroy_node()
 
 
@@ -218,14 +246,39 @@ class _RecorderPump:
             self.pump(housekeeping_period_s)
             node.publish_progress()
             now = time.monotonic()
-            node.recorder.maybe_flush(now)
+            if node.recorder is not None:
+                node.recorder.maybe_flush(now)
+            if node.live is not None:
+                node.live.tick(now)
             if now >= next_discovery:
                 node.discover()
                 executor.spin_once(timeout_sec=0.0)  # lost-message events, parameters
                 next_discovery = now + node.p["discovery_period"]
 
 
-def main(args: list[str] | None = None) -> None:
+def live_server(host: str, port: int, logger) -> LiveServer:
+    """The live view's server, announced in the log (a warning when it is not on loopback)."""
+    live = LiveServer(host, port)
+    logger.info(f"live view at {live.url} (Foxglove: Open connection, Foxglove WebSocket)")
+    if not _loopback(host):
+        logger.warning(f"the live view listens on {host}: anyone who can reach it sees the "
+                       "session (it cannot publish into the graph)")
+    return live
+
+
+def _loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
+    except (OSError, ValueError):
+        return False
+
+
+def live_main(args: list[str] | None = None) -> None:
+    """Entry point of ``bento-live``: the live view alone (node ``live``, no bag)."""
+    main(args, name="live", record=False)
+
+
+def main(args: list[str] | None = None, name: str = "recorder", record: bool = True) -> None:
     """Entry point: like the other nodes, but SIGINT/SIGTERM let the recorder drain its
     subscriptions before it closes the bag (rclpy's own handlers would end it at once)."""
     import signal
@@ -245,14 +298,14 @@ def main(args: list[str] | None = None) -> None:
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
     try:
-        node = RecorderNode()
+        node = RecorderNode(name, record)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         node.pump.spin(executor)
     except KeyboardInterrupt:
         pass
     except NodeFailure as err:
-        (node.get_logger() if node else rclpy.logging.get_logger("recorder")).fatal(str(err))
+        (node.get_logger() if node else rclpy.logging.get_logger(name)).fatal(str(err))
         code = 1
     finally:
         if node is not None:
