@@ -19,7 +19,7 @@ from bento_control.bag.msgdef import schema_text
 from bento_control.graph import codec, topics
 from bento_control.graph.plan import plan
 from bento_control.graph.values import Axes, Named, Status
-from bento_control.live.client import SUBPROTOCOL, LiveClient
+from bento_control.live.client import SUBPROTOCOL, LiveClient, announced_url
 from bento_control.live.kinematics import ARM_URDF, Kinematics, multiply, rotate
 from bento_control.live.server import (DERIVED_TOPICS, DESCRIPTION_TOPIC, SWITCHING_TOPIC,
                                        TRANSFORMS_TOPIC)
@@ -141,16 +141,13 @@ def test_the_layout_is_json_naming_only_topics_the_graph_publishes(tmp_path):
 
 
 # -- a launched session, watched --------------------------------------------------------------
-def _url(logs_root: Path, proc: subprocess.Popen, timeout_s: float = 60.0) -> str:
+def _url(bag_dir: Path, proc: subprocess.Popen, timeout_s: float = 60.0) -> str:
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for log in logs_root.glob("*.logs/recorder.log"):
-            m = re.search(r"live view at (ws://\S+)", log.read_text())
-            if m:
-                return m.group(1)
+    while (url := announced_url(bag_dir)) is None:
         assert proc.poll() is None, proc.communicate()[1]
+        assert time.monotonic() < deadline, "the recorder never announced the live view"
         time.sleep(0.05)
-    raise AssertionError("the recorder never announced the live view")
+    return url
 
 
 def _bag_messages(bag: Path, topic: str) -> dict[int, object]:

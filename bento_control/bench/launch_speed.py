@@ -7,12 +7,19 @@ same without the recorder; ``evaluate_s``: ``bento evaluate`` of that bag; ``lat
 minus the header stamp of the user command it answers; ``rss_mb``: resident memory of all
 node processes of the recorded session at its end, every page counted once (summed PSS);
 ``rss_sum_mb``: their RSS summed (shared libraries counted in every process).
+
+``--live`` adds the live view (``bento launch --live``) watched by a client that subscribes
+to every channel (:class:`bento_control.bench.live.Watcher`): ``live_x_realtime``, the
+recorded lockstep session's speed with it; ``live_latency_ms_p50``/``_p99``: in a real-time
+session, joint state stamp -> WebSocket frame received by the client (this host);
+``live_frames``: frames the client received in the lockstep session.
 """
 from __future__ import annotations
 
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 from bento_control.cli.args import OneLineParser, print_result
 from bento_control.cli.launch import end_sessions_on_termination, run_session
@@ -22,12 +29,32 @@ def _run(argv: list[str]) -> dict:
     return run_session(argv + ["--json"])
 
 
+def _live(tmp: Path, dom: list[str], args) -> dict:
+    """The recorded lockstep session and the real-time one again, with the live view watched."""
+    from bento_control.bench.live import Watcher
+    live = ["--live", "--live-port", "0", *dom]
+    with Watcher(tmp / "live") as fast:
+        lock = _run(["--bag-dir", str(tmp / "live"), "--duration", str(args.duration),
+                     "--label", "live", *live])
+    with Watcher(tmp / "live-rt") as rt:
+        _run(["--bag-dir", str(tmp / "live-rt"), "--duration", str(args.real_time_duration),
+              "--real-time", "--label", "live-rt", *live])
+    for w in (fast, rt):
+        if w.error:
+            print(f"bento bench graph: live view: {w.error}", file=sys.stderr)
+    return {"live_x_realtime": lock["x_realtime"], "live_frames": fast.frames,
+            "live_latency_ms_p50": rt.latency_ms(50), "live_latency_ms_p99": rt.latency_ms(99),
+            "live_latency_n": len(rt.latencies_ns)}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(prog="bento bench graph", description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--duration", type=float, default=180.0, help="simulated s per lockstep run")
     ap.add_argument("--real-time-duration", type=float, default=20.0, help="s of the latency run")
     ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--live", action="store_true",
+                    help="also the sessions with the live view, watched by a client")
     args = ap.parse_args(argv)
     end_sessions_on_termination()
     dom = [] if args.domain_id is None else ["--domain-id", str(args.domain_id)]
@@ -40,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         evaluate_s = time.perf_counter() - t0
         plain = _run(base + ["--duration", str(args.duration), "--no-record"])
         rt = _run(base + ["--duration", str(args.real_time_duration), "--real-time", "--label", "rt"])
+        live = _live(Path(tmp), dom, args) if args.live else {}
         diag = [kv for topic, msg, _ in recording.open_bag(rt["bag"]).decoded(["/diagnostics"])
                 for kv in [recording.key_values(msg)] if "latency_p99_ms" in kv]
     if not diag:
@@ -49,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
            "evaluate_s": round(evaluate_s, 3), "latency_p50_ms": float(diag[-1]["latency_p50_ms"]),
            "latency_p99_ms": float(diag[-1]["latency_p99_ms"]), "latency_n": int(diag[-1]["latency_n"]),
            "rss_mb": rec["graph_rss_mb"], "rss_sum_mb": rec["graph_rss_sum_mb"],
-           "duration_s": args.duration}
+           "duration_s": args.duration} | live
     print_result(out, args.json)
     return 0
 

@@ -8,10 +8,12 @@ endian. Foxglove itself (desktop app or browser) is the client a person uses.
 from __future__ import annotations
 
 import json
+import re
 import struct
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
@@ -23,6 +25,17 @@ _FRAME = struct.Struct("<BIQ")
 
 class LiveClientError(RuntimeError):
     """The server cannot be reached or did not send what was asked for (one line)."""
+
+
+def announced_url(bag_dir: str | Path) -> str | None:
+    """The live view's address as a session under ``bag_dir`` logged it (``--live-port 0``
+    picks a free port), or None while no recorder or live node has announced it."""
+    for log in sorted(Path(bag_dir).glob("*.logs/*.log")):
+        if log.stem in ("recorder", "live"):
+            m = re.search(r"live view at (ws://\S+)", log.read_text(errors="replace"))
+            if m:
+                return m.group(1)
+    return None
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,70 @@
+"""The live view's cost and latency, for ``bento bench graph --live`` (prints nothing itself).
+
+:class:`Watcher` is a viewer: a thread that waits for a session under a bag directory to
+announce its live view, connects (:class:`bento_control.live.client.LiveClient`), subscribes
+to every channel and reads everything until the session ends. In a real-time session the
+joint states' latency is the client's receipt (``time.time_ns()``) minus the message's
+header stamp (the arm's wall clock at the step): joint state -> WebSocket frame, on this host,
+in the steady state: the first ``warm_up_s`` of joint states are left out (the first few
+arrive up to ~0.1 s late, while the subscriptions of a starting graph are still being
+matched: one reliable heartbeat period).
+"""
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bento_control.graph import topics
+from bento_control.graph.codec import cdr_stamp_ns
+from bento_control.live.client import LiveClient, LiveClientError, announced_url
+
+
+class Watcher:
+    """A viewer of the session that will run under ``bag_dir``; ``with`` starts and joins it."""
+
+    def __init__(self, bag_dir: Path, timeout_s: float = 120.0, warm_up_s: float = 1.0) -> None:
+        self.bag_dir, self.timeout_s = Path(bag_dir), timeout_s
+        self.warm_up_ns = int(warm_up_s * 1e9)
+        self.frames = 0
+        self.latencies_ns: list[int] = []
+        self.error: str | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="live-watcher", daemon=True)
+
+    def _run(self) -> None:
+        deadline = time.monotonic() + self.timeout_s
+        while (url := announced_url(self.bag_dir)) is None:
+            if self._stop.wait(0.05) or time.monotonic() > deadline:
+                self.error = "the session never announced its live view"
+                return
+        try:
+            with LiveClient(url) as client:
+                client.wait_channels([topics.JOINT_STATES], self.timeout_s)
+                client.subscribe(list(client.channels))
+                first = None
+                for f in client.frames(idle_timeout_s=30.0):
+                    self.frames += 1
+                    if f.topic == topics.JOINT_STATES:
+                        stamp = cdr_stamp_ns(f.payload)
+                        first = stamp if first is None else first
+                        if stamp - first >= self.warm_up_ns:
+                            self.latencies_ns.append(f.received_ns - stamp)
+        except LiveClientError as err:
+            self.error = str(err)
+
+    def latency_ms(self, q: float) -> float | None:
+        """The ``q``-th percentile of the joint states' latency (ms), None without any."""
+        if not self.latencies_ns:
+            return None
+        return round(float(np.percentile(np.asarray(self.latencies_ns) / 1e6, q)), 3)
+
+    def __enter__(self) -> Watcher:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._stop.set()
+        self._thread.join(timeout=60.0)
