@@ -100,7 +100,9 @@ class RecorderNode(Node):
         self.subs: dict[str, object] = {}
         self.skipped: set[str] = set()
         self.clock_ns = 0
-        self.clock_sub = (self.create_subscription(Clock, "/clock", self.on_clock, STEP_QOS)
+        # the live view alone also takes a volatile /clock (bento bag play --clock)
+        clock_qos = STEP_QOS if record else QoSProfile(depth=10)
+        self.clock_sub = (self.create_subscription(Clock, "/clock", self.on_clock, clock_qos)
                           if self.sim_time else None)
         self.progress_pub = (self.create_publisher(Clock, RECORDER_PROGRESS, STEP_QOS)
                              if self.sim_time and record else None)
