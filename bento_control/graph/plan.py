@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bento_control.graph import step, topics
+from bento_control.graph import sources, step, topics
 from bento_control.graph.codec import DIAGNOSTICS_TOPIC
 from bento_control.graph.config import ConfigError, effective
 from bento_control.paths import config_file
@@ -90,11 +90,15 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
          record: bool = True, config: Sequence[Path] = (), only: Sequence[str] | None = None,
          checkpoint_dir: Path | None = None, task: str = "experiment2",
          recorder_lag_steps: int = 40, arm: str = "sim", port: str = "",
-         baud: int = 0, live: tuple[str, int] | None = None) -> Plan:
+         baud: int = 0, live: tuple[str, int] | None = None,
+         source_check: bool = False) -> Plan:
     """The graph of one session; :class:`PlanError` for an impossible choice.
 
     ``live``: (host, port) of the live view (Foxglove WebSocket), served by the recorder,
-    or by a node ``live`` of its own when nothing is recorded; None: no live view."""
+    or by a node ``live`` of its own when nothing is recorded; None: no live view.
+    ``source_check``: the arm and the controller stop the arm while a node the plan does not
+    name publishes on their command topics (:mod:`bento_control.graph.sources`; ``bento
+    launch --network`` turns it on)."""
     if method not in METHODS:
         raise PlanError(f"unknown method {method!r} (methods: {', '.join(METHODS)})")
     if input not in INPUTS:
@@ -170,6 +174,12 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     for n in nodes:
         n.nice = OFF_PATH_NICE if n.name in OFF_CONTROL_PATH else 0
         n.rt_priority = 0 if sim_time or n.name in OFF_CONTROL_PATH else RT_PRIORITY
+    if source_check:
+        publishers = {"/" + (n.ros_name or step.NODE_OF[n.name]): n.publishes
+                      for n in nodes if n.ros_name or n.name in step.NODE_OF}
+        for n in nodes:
+            if n.name in sources.GUARDED:
+                n.params["source_check"] = sources.to_param(sources.allowed(n.name, publishers))
     if only is not None:
         names = {n.name for n in nodes}
         unknown = sorted(set(only) - names)

@@ -35,13 +35,14 @@ from bento_control.roles.arm import parse_command
 from bento_control.ros.common import (NS_PER_S, STEP_QOS, NodeFailure, diagnostic_array, main_for,
                                       steady_timer)
 from bento_control.ros.pauses import p50_p99_max
+from bento_control.ros.source_check import source_guard
 from bento_sim.description import DescriptionError, load
 
 ESTOP_SERVICE = "/bento/arm/estop"
 LEVEL = {"ok": 0, "estopped": 2, "stale": 3}
 PARAMS = {"port": "", "baud": 0, "description": "", "horizon": 0.0, "watchdog_timeout": 0.25,
           "dt": 0.05, "torque_limit": 1.0, "on_shutdown": "hold", "diagnostics_period": 1.0,
-          "lockstep": False}
+          "lockstep": False, "source_check": [""]}
 
 
 class ArmDxlNode(Node):
@@ -54,6 +55,7 @@ class ArmDxlNode(Node):
             raise NodeFailure("arm_dxl: no port (-p port:=/dev/ttyUSB0)")
         if p["on_shutdown"] not in ("hold", "torque_off"):
             raise NodeFailure(f"arm_dxl: on_shutdown must be hold or torque_off, got {p['on_shutdown']!r}")
+        self.guard = source_guard(self, p["source_check"], self._sources_changed)
         from bento_control.devices.dxl import DxlBus
         try:
             desc = load(p["description"] or None)
@@ -103,6 +105,9 @@ class ArmDxlNode(Node):
                                           "more are only counted)")
             return
         self.newest = stamp
+        if self.guard is not None and topics.VELOCITY_COMMAND in self.guard.blocked:
+            self.guard.replaced += 1
+            command = {name: 0.0 for name in command}  # the source check: nothing moves
         self.command, self.command_stamp, self.command_used = command, stamp, False
         self.last_command = time.monotonic()
 
@@ -128,6 +133,11 @@ class ArmDxlNode(Node):
             self.last_state, self.counts["hot"] = self.arm.state, self.arm.counts["overheat_stops"]
             self.publish_diagnostics()
 
+    def _sources_changed(self) -> None:
+        if topics.VELOCITY_COMMAND in self.guard.blocked and self.command:
+            self.command = {name: 0.0 for name in self.command}
+        self.publish_diagnostics()
+
     def on_estop(self, request, response):
         ok, message = self.arm.estop()
         self.get_logger().error(f"EMERGENCY STOP: {message}")
@@ -150,11 +160,15 @@ class ArmDxlNode(Node):
         if level == 0 and arm.hot.any():
             level = 2
         message = {"ok": "ok", "stale": f"stale: {arm.problem}", "estopped": "emergency stop: torque off"}
+        text = ("overheated: " + values["overheated"]) if arm.hot.any() and level == 2 \
+            else message.get(arm.state, arm.state)
+        if self.guard is not None:
+            values["foreign_publishers"] = self.guard.describe()
+            if self.guard.blocked and level < 2:
+                level, text = 2, "stopped: a foreign publisher on the command topic"
         self.diag_pub.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, "arm_dxl: Bento Arm (Dynamixel)", values,
-            level=level, hardware_id=self.p["port"],
-            message=("overheated: " + values["overheated"]) if arm.hot.any() and level == 2
-            else message.get(arm.state, arm.state)))
+            level=level, hardware_id=self.p["port"], message=text))
 
     def destroy_node(self) -> None:
         arm = getattr(self, "arm", None)

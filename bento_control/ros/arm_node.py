@@ -209,10 +209,14 @@ class ArmSimNode(RoleNode):
                        "latency_us": ",".join(str(v // 1000) for v in self.latency_new)}
             self.latency_new = []
         bad = self.stats["rejected_commands"] or self.stats["missed_steps"]
+        level, message = (1, "commands rejected or steps missed") if bad else (0, "ok")
+        if self.guard is not None:
+            values["foreign_publishers"] = self.guard.describe()
+            if self.guard.blocked:
+                level, message = 2, "stopped: a foreign publisher on the command topic"
         self.diag_pub.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, "arm_sim: simulated Bento Arm", values,
-            level=1 if bad else 0, hardware_id="pybullet",
-            message="commands rejected or steps missed" if bad else "ok"))
+            level=level, hardware_id="pybullet", message=message))
 
 
 main = main_for(ArmSimNode)

@@ -52,6 +52,7 @@ from bento_control.graph.values import merge_events
 from bento_control.roles import Role, role_class
 from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
 from bento_control.ros.pauses import p50_p99_max
+from bento_control.ros.source_check import source_guard
 
 #: how far (fraction of a period) a timer role's ticks may sit from their ``tick_phase``
 PHASE_TOLERANCE = 0.04
@@ -83,7 +84,8 @@ class RoleNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_OF[self.ROLE])
         cls = role_class(self.ROLE)
-        names = {**self.DRIVER_PARAMS, self.AGE_PARAM[0]: self.AGE_PARAM[1], **cls.PARAMS}
+        names = {**self.DRIVER_PARAMS, self.AGE_PARAM[0]: self.AGE_PARAM[1], **cls.PARAMS,
+                 "source_check": [""]}  # <topic>=<node>,...: graph.sources
         self.p = {name: self.declare_parameter(name, default).value
                   for name, default in names.items()}
         self.lockstep = self.decide_lockstep(self.p)
@@ -105,6 +107,7 @@ class RoleNode(Node):
                                               raw=True)
                      for t in self.spec.inputs]
         self.born_ns = time.time_ns()
+        self.guard = source_guard(self, self.p["source_check"], self.on_sources_changed)
         self.inputs = StepInputs.of(self.spec, self.dt_ns) if self.spec.inputs else None
         self.latest: dict[str, Any] = {}
         self.phase_ns: int | None = None  #: real time: ticks this long after the arm's (ns)
@@ -169,7 +172,14 @@ class RoleNode(Node):
             return
         if tolerated:
             self.count_bad(topic, tolerated, "used", "passed on: the role answers it itself")
-        self.on_input(topic, stamp, value)
+        self.on_input(topic, stamp, value if self.guard is None else self.guard.filter(topic, value))
+
+    def on_sources_changed(self) -> None:
+        """A foreign publisher came or left (the source check): what this node holds of a
+        blocked topic is replaced by its stop value at once."""
+        for topic in self.guard.blocked:
+            if topic in self.latest:
+                self.latest[topic] = self.guard.filter(topic, self.latest[topic])
 
     def admit(self, topic: str, stamp: int) -> None:
         """Real time: InputError unless ``stamp`` is one this node may use now (the newest

@@ -1,0 +1,105 @@
+"""The source check (bento launch --network): a publisher the plan does not name on a command
+topic stops the arm until it leaves. The rule (ROS-free) and the arm node with it."""
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+
+from bento_control.bench.arm import command_msg
+from bento_control.graph import sources, topics
+from bento_control.graph.plan import plan
+from bento_control.graph.values import Axes, Named
+from bento_control.ros.common import STEP_QOS
+
+from .ros_helpers import DISCOVERY_S
+
+ME = "/test_source_check"  # this module's rclpy node (conftest's ros fixture)
+
+
+def test_the_plan_names_each_command_topics_own_publishers(tmp_path):
+    p = plan(bag_path=tmp_path / "b", source_check=True)
+    by = {n.name: n for n in p.nodes}
+    assert by["arm"].params["source_check"] == [
+        f"{topics.VELOCITY_COMMAND}=/switching_controller"]
+    assert by["controller"].params["source_check"] == [
+        f"{topics.USER_COMMAND}=/input", f"{topics.AUTONOMOUS_SWITCH}=/switch_predictor"]
+    assert all("source_check" not in n.params for n in p.nodes if n.name not in ("arm", "controller"))
+    # one half of a two-host graph names the other half's nodes too
+    half = plan(bag_path=tmp_path / "b", source_check=True, only=["arm", "input", "controller"])
+    assert {n.name for n in half.nodes} == {"arm", "input", "controller"}
+    assert {n.name: n for n in half.nodes}["controller"].params["source_check"] == \
+        by["controller"].params["source_check"]
+    assert "source_check" not in {n.name: n for n in plan(bag_path=tmp_path / "b").nodes}["arm"].params
+    dxl = plan(arm="dxl", port="/dev/null", bag_path=tmp_path / "b", source_check=True)
+    assert {n.name: n for n in dxl.nodes}["arm"].params["source_check"] == \
+        by["arm"].params["source_check"]
+
+
+def test_foreign_publishers_are_those_the_rule_does_not_name():
+    rule = sources.from_param(sources.to_param({"/a": ["/x"], "/b": ["/y", "/z"]}))
+    assert rule == {"/a": {"/x"}, "/b": {"/y", "/z"}}
+    assert sources.foreign(rule, {"/a": ["/x"], "/b": ["/z"]}) == {}
+    assert sources.foreign(rule, {"/a": ["/x", "/intruder", "/intruder"], "/c": ["/q"]}) == \
+        {"/a": ["/intruder"]}
+    assert sources.from_param([""]) == {}
+    with pytest.raises(ValueError, match="expected <topic>=<node>"):
+        sources.from_param(["no-equals-sign"])
+
+
+def test_the_stop_values_move_nothing():
+    v = sources.neutral(topics.VELOCITY_COMMAND, Named.of(["elbow", "gripper"], velocity=[1.0, -0.2]))
+    assert v.names == ("elbow", "gripper") and np.array_equal(v.velocity, [0.0, 0.0])
+    assert sources.neutral(topics.USER_COMMAND, Axes((0.8,), (1,))) == Axes((0.0,), (0,))
+    assert sources.neutral(topics.AUTONOMOUS_SWITCH, Axes((0.6, 0.3), (1, 0))) == \
+        Axes((0.6, 0.3), (0, 0))
+
+
+def _drive(ros, tmp_path, allowed: str, name: str):
+    """A real-time arm whose source check allows ``allowed``; this test's node sends the
+    shoulder 1 rad/s for 1.5 s. Returns (shoulder travel in rad, the arm's last diagnostics,
+    its log)."""
+    from .ros_helpers import node_process
+    states, diags = [], []
+    node = ros.node
+    subs = [node.create_subscription(JointState, topics.JOINT_STATES, states.append, STEP_QOS),
+            node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.extend(
+                {kv.key: kv.value for kv in s.values} | {"level": int.from_bytes(s.level, "little")
+                                                          if isinstance(s.level, bytes) else int(s.level)}
+                for s in m.status if s.name.startswith("arm_sim")), 10)]
+    pub = node.create_publisher(JointState, topics.VELOCITY_COMMAND, STEP_QOS)
+    params = {"lockstep": False, "diagnostics_period": 0.2,
+              "source_check": [f"{topics.VELOCITY_COMMAND}={allowed}"]}
+    try:
+        with node_process("bento_control.ros.arm_node", params, tmp_path, name) as (_, log):
+            ros.spin_until(lambda: states and pub.get_subscription_count() >= 1, DISCOVERY_S,
+                           "the arm")
+            ros.spin_until(lambda: any("foreign_publishers" in d for d in diags), DISCOVERY_S,
+                           "the arm's diagnostics with the source check")
+            start = states[-1].position[0]
+            for _ in range(30):
+                pub.publish(command_msg(node.get_clock().now().to_msg(), {"shoulder": 1.0}))
+                ros.spin_for(0.05)
+            travel = states[-1].position[0] - start
+            ros.spin_until(lambda: diags[-1]["foreign_publishers"] or allowed == ME, 5.0,
+                           "the diagnostics after the commands")
+            last = diags[-1]
+        return travel, last, log.read_text()
+    finally:
+        for s in subs:
+            node.destroy_subscription(s)
+        node.destroy_publisher(pub)
+
+
+def test_an_arm_stops_for_a_publisher_the_plan_does_not_name(ros, tmp_path):
+    travel, diag, log = _drive(ros, tmp_path, "/switching_controller", "arm_guarded")
+    assert abs(travel) < 1e-3, travel
+    assert diag["foreign_publishers"] == f"{topics.VELOCITY_COMMAND}: {ME}"
+    assert diag["level"] == 2
+    assert f"foreign publisher on {topics.VELOCITY_COMMAND}: {ME}: stopping the arm" in log
+
+
+def test_an_arm_follows_the_publisher_the_plan_names(ros, tmp_path):
+    travel, diag, log = _drive(ros, tmp_path, ME, "arm_allowed")
+    assert travel > 0.5, travel  # 1 rad/s for 1.5 s, less the start and the watchdog's margin
+    assert diag["foreign_publishers"] == "" and diag["level"] < 2  # 1: a missed step, on a busy machine
+    assert "foreign publisher" not in log
