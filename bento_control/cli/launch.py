@@ -3,7 +3,8 @@
     bento launch [--config FILE] [--method static|adaptive|autonomous|autonomous-feedback]
                  [--input sim_user|gamepad|emg_lsl|emg_synthetic] [--duration S]
                  [--sim-time|--real-time] [--seed N] [--bag-dir DIR] [--label L]
-                 [--no-record] [--domain-id N] [--nodes a,b,...] [--network]
+                 [--no-record] [--domain-id N] [--nodes a,b,...]
+                 [--network [--interface IF] [--peers HOST,...] [--no-source-check]]
                  [--let-cpus-idle] [--engine graph|inproc] [--json]
                  [--live] [--live-port P] [--live-host H]
                  [--arm sim|dxl|dxl-emulated] [--port DEV] [--baud B]
@@ -29,6 +30,7 @@ from bento_control.cli.args import OneLineParser
 from bento_control.graph.plan import ARMS, INPUTS, METHODS, SIMULATED_INPUTS, PlanError, plan
 from bento_control.launch.emulator import EmulatorError, emulated_bus
 from bento_control.launch.session import LaunchedSession, LaunchError, status
+from bento_control.launch.transport import Network
 from bento_control.live import DEFAULT_HOST, DEFAULT_PORT
 
 
@@ -88,7 +90,15 @@ def parser() -> argparse.ArgumentParser:
                     help="start only these nodes (recorder, learner, predictor, haptic, "
                          "controller, input, arm): one graph over two machines")
     ap.add_argument("--network", action="store_true",
-                    help="let DDS discovery leave this host (two-machine graphs)")
+                    help="let the graph reach other hosts (two-machine graphs; docs/network.md); "
+                         "by default it listens on 127.0.0.1 only")
+    ap.add_argument("--interface", default=None, metavar="IF",
+                    help="--network: only this interface (and loopback), e.g. eth1")
+    ap.add_argument("--peers", default="", metavar="HOST,...",
+                    help="--network: discover only these hosts (unicast; no multicast)")
+    ap.add_argument("--no-source-check", action="store_true",
+                    help="--network: let nodes the plan does not name publish commands "
+                         "(by default such a publisher stops the arm)")
     ap.add_argument("--let-cpus-idle", action="store_true",
                     help="real time: do not hold /dev/cpu_dma_latency at 0 (by default the "
                          "CPUs poll instead of idling deeply while a session runs, as root)")
@@ -121,6 +131,11 @@ def launch(args: argparse.Namespace) -> dict:
         inproc_choices(args)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise PlanError(f"--domain-id must be in 0..232, got {args.domain_id}")
+    if not args.network:
+        given = [f for f, on in (("--interface", args.interface), ("--peers", args.peers),
+                                 ("--no-source-check", args.no_source_check)) if on]
+        if given:
+            raise PlanError(f"{', '.join(given)}: only with --network")
     label = args.label or args.method
     session_dir = new_bag_path(args.bag_dir, label)
     if args.arm == "dxl-emulated":
@@ -146,7 +161,8 @@ def run_launch(args: argparse.Namespace, session_dir: Path, port: str) -> dict:
         session_dir if record else None, record, [Path(c) for c in args.config], only,
         checkpoint_dir=session_dir.with_name(session_dir.name + ".logs") / "checkpoints",
         task=args.task, arm=args.arm, port=port, baud=args.baud,
-        live=(args.live_host, args.live_port) if args.live else None)
+        live=(args.live_host, args.live_port) if args.live else None,
+        source_check=args.network and not args.no_source_check)
     if args.live and not args.json:
         status(f"live view: ws://{args.live_host}:{args.live_port} (Foxglove: Open connection, "
                "Foxglove WebSocket; layout config/foxglove/bento_layout.json)")
@@ -155,8 +171,10 @@ def run_launch(args: argparse.Namespace, session_dir: Path, port: str) -> dict:
                    "it can watch the session")
     if args.engine == "inproc":
         return run_inproc(session_plan, session_dir if record else None, quiet=args.json)
+    network = Network(args.interface, tuple(p for p in args.peers.split(",") if p)) \
+        if args.network else None
     session = LaunchedSession(session_plan, session_dir, session_dir if record else None,
-                              args.domain_id, args.network, quiet=args.json,
+                              args.domain_id, network, quiet=args.json,
                               hold_cpu_latency=not args.let_cpus_idle)
     return session.run()
 

@@ -9,9 +9,9 @@
     bento experiment ...        the paper's Experiments 1 and 2 (bento_control.cli.experiment)
     bento arm estop             emergency stop of the Dynamixel arm (bento_control.cli.arm)
     bento topic|node ...        ros2-style introspection of the live graph (bento_control.introspect.cli)
-    bento bench graph|floor|bag|arm|engine|soak|dxl  the graph, its messaging floor, the recorder, the arm,
+    bento bench graph|floor|bag|arm|engine|soak|dxl|link  the graph, its messaging floor, the recorder, the arm,
                                 the in-process engine against the graph, a long real-time soak,
-                                the Dynamixel bus on the emulator
+                                the Dynamixel bus on the emulator, a two-host link
 
 Verbs are imported only when used, so ``bento --help`` is fast and ROS-free.
 """
@@ -42,7 +42,7 @@ BENCHES = {"graph": "bento_control.bench.launch_speed", "bag": "bento_control.be
            "arm": "bento_control.bench.arm",
            "floor": "bento_control.bench.floor", "engine": "bento_control.bench.engine",
            "soak": "bento_control.bench.soak", "experiments": "bento_control.bench.experiments",
-           "dxl": "bento_control.bench.dxl"}
+           "dxl": "bento_control.bench.dxl", "link": "bento_control.bench.link"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,7 +22,7 @@ from pathlib import Path
 from bento_control.graph import step, topics
 from bento_control.graph.plan import NodeSpec, Plan, summary
 from bento_control.graph.step import NODE_OF
-from bento_control.launch import cpu_latency, shm
+from bento_control.launch import cpu_latency, shm, transport
 from bento_control.launch.monitor import Monitor
 from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
                                         start_node)
@@ -59,18 +59,25 @@ class LaunchedSession:
     launcher's monitor node, the summary."""
 
     def __init__(self, plan: Plan, session_dir: Path, bag: Path | None, domain_id: int | None,
-                 network: bool = False, discovery_timeout_s: float = 30.0,
+                 network: transport.Network | None = None, discovery_timeout_s: float = 30.0,
                  quiet: bool = False, hold_cpu_latency: bool = True) -> None:
         self.plan, self.bag = plan, bag
         self.hold_cpu_latency = hold_cpu_latency
         self.logs = session_dir.with_name(session_dir.name + ".logs")
         self.logs.mkdir(parents=True, exist_ok=True)
-        self.env = ros_env(domain_id, self.logs / "ros")
-        if network:  # the default range (SUBNET) for the nodes and for our monitor
-            self.env.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-            os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
-        else:
-            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        own = any(os.environ.get(v) for v in transport.PROFILE_VARS)
+        try:
+            self.env = transport.environment(ros_env(domain_id, self.logs / "ros"), network,
+                                             self.logs, domain_id, own_profile=own)
+        except transport.TransportError as err:
+            raise LaunchError(str(err)) from err
+        # the launcher's own node (the monitor) joins the graph the same way
+        for var in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS", *transport.PROFILE_VARS):
+            if var in self.env:
+                os.environ[var] = self.env[var]
+            else:
+                os.environ.pop(var, None)
+        self.network = network
         self.discovery_timeout_s = discovery_timeout_s
         self.quiet = quiet
         self.running: dict[str, Running] = {}
