@@ -140,6 +140,19 @@ def test_the_layout_is_json_naming_only_topics_the_graph_publishes(tmp_path):
     assert leaves(layout["layout"]) == ids  # every panel is placed, none is missing
 
 
+def test_a_live_port_in_use_is_a_one_line_error_before_anything_starts(tmp_path):
+    import socket
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        r = subprocess.run(BENTO + ["launch", "--live", "--live-port", str(port), "--bag-dir",
+                                    str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1
+    assert r.stderr.strip().splitlines()[-1].startswith(f"bento launch: --live-port {port} on 127.0.0.1: ")
+    assert not list(tmp_path.iterdir())  # nothing started, nothing written
+
+
 # -- a launched session, watched --------------------------------------------------------------
 def _url(bag_dir: Path, proc: subprocess.Popen, timeout_s: float = 60.0) -> str:
     deadline = time.monotonic() + timeout_s

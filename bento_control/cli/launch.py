@@ -131,6 +131,8 @@ def launch(args: argparse.Namespace) -> dict:
         inproc_choices(args)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise PlanError(f"--domain-id must be in 0..232, got {args.domain_id}")
+    if args.live:
+        live_port_free(args.live_host, args.live_port)
     if not args.network:
         given = [f for f, on in (("--interface", args.interface), ("--peers", args.peers),
                                  ("--no-source-check", args.no_source_check)) if on]
@@ -150,6 +152,22 @@ def launch(args: argparse.Namespace) -> dict:
         raise PlanError(f"--port {args.port}: no such device (is the USB adapter plugged in? "
                         "ls /dev/ttyUSB* /dev/serial/by-id/)")
     return run_launch(args, session_dir, args.port)
+
+
+def live_port_free(host: str, port: int) -> None:
+    """PlanError now, not a recorder failing at start, when the live view cannot listen there."""
+    if not 0 <= port <= 65535:
+        raise PlanError(f"--live-port must be in 0..65535 (0: any free port), got {port}")
+    if port == 0:
+        return
+    import socket
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            s.bind((host, port))
+    except OSError as err:
+        raise PlanError(f"--live-port {port} on {host}: {err.strerror} (another live view? "
+                        "--live-port 0 picks a free port)") from err
 
 
 def run_launch(args: argparse.Namespace, session_dir: Path, port: str) -> dict:
