@@ -159,7 +159,8 @@ def test_two_host_automatic_switches_happen_across_the_link(two_hosts):
     assert link["link_n"] > 1000  # a switch request for each joint state, 20 Hz
     print(f"\ntwo hosts: joint state on a -> switch request from b received on a: "
           f"p50 {link['link_latency_ms_p50']} ms, p99 {link['link_latency_ms_p99']} ms, "
-          f"max {link['link_latency_ms_max']} ms (n {link['link_n']}); automatic switches "
+          f"max {link['link_latency_ms_max']} ms (n {link['link_n']}, after the first second; "
+          f"max {link['link_latency_ms_max_all']} ms with it); automatic switches "
           f"{a['autonomous_switches']}, manual {a['manual_switches']}")
 
 

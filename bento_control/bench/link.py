@@ -7,7 +7,9 @@ Run on the arm's host beside a running session (the same ``--network`` choices a
 ``bento launch``). It subscribes to ``/bento/learning/autonomous_switch``, which the
 predictor publishes for each joint state, stamped like it: receipt here minus the stamp is
 joint state on this host -> the predictor on the other -> its switch request back here.
-Prints ``link_latency_ms_p50``/``_p99``/``_max`` and ``link_n`` (requests received).
+Prints ``link_latency_ms_p50``/``_p99``/``_max`` and ``link_n`` over the requests after the
+first ``--warm-up`` s (default 1: a starting graph's first steps, while subscriptions are
+still being matched), and ``link_latency_ms_max_all`` over every request.
 """
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--network", action="store_true")
     ap.add_argument("--interface", default=None, metavar="IF")
     ap.add_argument("--peers", default="", metavar="HOST,...")
+    ap.add_argument("--warm-up", type=float, default=1.0, metavar="S")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     network = transport.Network(args.interface, tuple(p for p in args.peers.split(",") if p)) \
@@ -42,7 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.update(env)  # before the participant: Fast DDS reads its profile then
     if "ROS_STATIC_PEERS" not in env:
         os.environ.pop("ROS_STATIC_PEERS", None)
-    latencies = _listen(args.duration, args.domain_id)
+    received = _listen(args.duration, args.domain_id)
+    latencies = [lat for stamp, lat in received if stamp - received[0][0] >= args.warm_up * 1e9] \
+        if received else []
     if not latencies:
         print(f"bento bench link: no switch request in {args.duration:g} s (is the predictor "
               "running on the other host, with the same domain and --network choices?)",
@@ -51,12 +56,14 @@ def main(argv: list[str] | None = None) -> int:
     from bento_control.ros.pauses import p50_p99_max
     p50, p99, top = p50_p99_max(latencies)
     print_result({"link_latency_ms_p50": round(p50, 3), "link_latency_ms_p99": round(p99, 3),
-                  "link_latency_ms_max": round(top, 3), "link_n": len(latencies)}, args.json)
+                  "link_latency_ms_max": round(top, 3), "link_n": len(latencies),
+                  "link_latency_ms_max_all": round(max(lat for _, lat in received) / 1e6, 3)},
+                 args.json)
     return 0
 
 
-def _listen(duration_s: float, domain_id: int | None) -> list[int]:
-    """Receipt minus stamp (ns) of every switch request for ``duration_s`` s."""
+def _listen(duration_s: float, domain_id: int | None) -> list[tuple[int, int]]:
+    """(stamp, receipt minus stamp), ns, of every switch request for ``duration_s`` s."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Joy
@@ -65,13 +72,13 @@ def _listen(duration_s: float, domain_id: int | None) -> list[int]:
     context = rclpy.Context()
     rclpy.init(args=[], context=context, domain_id=domain_id)
     node = rclpy.create_node("bench_link", context=context)
-    out: list[int] = []
+    out: list[tuple[int, int]] = []
     born = time.time_ns()
 
     def on_request(msg: Joy) -> None:
         stamp = stamp_ns(msg.header.stamp)
         if stamp > born:  # not a publisher's history
-            out.append(time.time_ns() - stamp)
+            out.append((stamp, time.time_ns() - stamp))
     node.create_subscription(Joy, topics.AUTONOMOUS_SWITCH, on_request, STEP_QOS)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
