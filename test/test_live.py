@@ -140,6 +140,20 @@ def test_the_layout_is_json_naming_only_topics_the_graph_publishes(tmp_path):
     assert leaves(layout["layout"]) == ids  # every panel is placed, none is missing
 
 
+def test_the_recorder_serves_the_live_view_and_an_unrecorded_session_gets_a_live_node(tmp_path):
+    from bento_control.graph.announce import plan_contents
+    rec = {n.name: n for n in plan(bag_path=tmp_path / "b", live=("127.0.0.1", 0)).nodes}
+    assert "live" not in rec
+    assert {k: rec["recorder"].params[k] for k in ("live", "live_host", "live_port")} == \
+        {"live": True, "live_host": "127.0.0.1", "live_port": 0}
+    unrecorded = plan(record=False, live=("0.0.0.0", 8766))
+    by = {n.name: n for n in unrecorded.nodes}
+    assert "recorder" not in by and by["live"].module == "bento_control.bag.ros.live_node"
+    assert by["live"].params["live_port"] == 8766 and by["live"].nice == 10  # off the control path
+    assert "/live" in plan_contents(unrecorded)["nodes"]
+    assert "live" not in {n.name for n in plan(record=False).nodes}
+
+
 def test_a_live_port_in_use_is_a_one_line_error_before_anything_starts(tmp_path):
     import socket
     with socket.socket() as taken:

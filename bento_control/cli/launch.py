@@ -87,7 +87,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--domain-id", type=int, default=None, metavar="N",
                     help="ROS_DOMAIN_ID 0..232 (default: inherited)")
     ap.add_argument("--nodes", default=None, metavar="a,b,...",
-                    help="start only these nodes (recorder, learner, predictor, haptic, "
+                    help="start only these nodes (recorder, live, learner, predictor, haptic, "
                          "controller, input, arm): one graph over two machines")
     ap.add_argument("--network", action="store_true",
                     help="let the graph reach other hosts (two-machine graphs; docs/network.md); "

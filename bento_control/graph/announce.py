@@ -15,7 +15,7 @@ from bento_control.graph.step import NODE_OF
 #: The launcher's own node; it publishes the plan.
 LAUNCHER_NODE = "bento_launch"
 #: The ROS node name of each plan node (each node module names its own node).
-NODE_NAMES = {"recorder": "/recorder", **{role: "/" + node for role, node in NODE_OF.items()}}
+NODE_NAMES = {"recorder": "/recorder", "live": "/live", **{role: "/" + node for role, node in NODE_OF.items()}}
 #: Every node a ``bento launch`` graph can have, fully qualified.
 LAUNCH_NODES = frozenset({"/" + LAUNCHER_NODE, *NODE_NAMES.values()})
 

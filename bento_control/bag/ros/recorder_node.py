@@ -14,8 +14,8 @@ Parameters: ``bag_dir`` (root, default ``bags``), ``label`` (bag name suffix), `
 (a restarted recorder: go on in the existing bag ``path``, skipping what it holds),
 ``discovery_period`` (s), ``flush_period`` (s), ``metadata`` (``key=value`` strings for
 the bag's custom_data), ``use_sim_time``; ``live`` (with ``live_port``, 0: any free port,
-and ``live_host``) serves the live view (:class:`bento_control.live.server.LiveServer`) from this process, relaying what
-it records as it receives it. Node ``live`` (``bento-live``, :func:`live_main`) is the same
+and ``live_host``) serves the live view (:class:`bento_control.live.server.LiveServer`)
+from this process, relaying what it records as it receives it. Node ``live`` (``bento-live``, :func:`live_main`) is the same
 node without a bag: the live view alone (``live_port`` 8765 by default).
 
 No message is deserialised: subscriptions are ``raw``; log time is the receive time on the
@@ -151,7 +151,8 @@ class RecorderNode(Node):
             self.subs[topic] = self.create_subscription(
                 cls, topic, functools.partial(self.on_message, topic), subscription_qos(offered, self.p["depth"]),
                 raw=True, event_callbacks=callbacks)
-            self.get_logger().info(f"recording {topic} [{types[0]}]")
+            self.get_logger().info(f"{'recording' if self.recorder else 'relaying'} {topic} "
+                                   f"[{types[0]}]")
             self.pump.changed = True
 
     def on_clock(self, msg: Clock) -> None:
