@@ -105,8 +105,8 @@ def lists(session) -> dict[str, list[subprocess.CompletedProcess]]:
 def test_the_plan_names_every_node_and_topic_of_the_session():
     assert set(NODE_NAMES) == set(ORDER)  # every node a plan can have is named
     names = expected()
-    # 7 nodes of the graph and the launcher's own
-    assert names["nodes"] == sorted(LAUNCH_NODES) and len(names["nodes"]) == 8
+    # 7 nodes of the graph and the launcher's own (no live view: that is /live, --live --no-record)
+    assert names["nodes"] == sorted(LAUNCH_NODES - {"/live"}) and len(names["nodes"]) == 8
     assert {topics.USER_COMMAND, topics.JOINT_PREDICTIONS, topics.RANKING,
             topics.SWITCH_PREDICTION, topics.AUTONOMOUS_SWITCH, topics.JOINT_STATES,
             topics.LAUNCH_EVENT, topics.LAUNCH_PLAN} <= set(names["topics"])
