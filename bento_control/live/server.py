@@ -3,8 +3,9 @@
 :class:`LiveServer` serves, with ``foxglove-sdk``'s server (``foxglove.start_server``):
 
 - every recorded topic as the CDR bytes it was received with, under its ``ros2msg`` schema
-  (the text the bags carry, :func:`bento_control.bag.msgdef.schema_text`): no message is
-  decoded or re-encoded to be relayed;
+  (``schema_of(type)``: the recorder gives the text the bags carry,
+  :func:`bento_control.bag.msgdef.schema_text`): no message is decoded or re-encoded to be
+  relayed;
 - ``/robot_description`` (``std_msgs/msg/String``): the arm's URDF, sent to each client that
   subscribes;
 - ``/bento/live/transforms`` (``foxglove.FrameTransforms``): the arm's joint frames from the
@@ -21,16 +22,15 @@ advertises no client-publish capability, so a viewer cannot publish into the gra
 """
 from __future__ import annotations
 
-import logging
 import struct
 import time
+from collections.abc import Callable
 
 import foxglove
 from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from foxglove.websocket import ServerListener
 
-from bento_control.bag.msgdef import schema_text
 from bento_control.live import DEFAULT_HOST, DEFAULT_PORT  # noqa: F401 (re-exported)
 from bento_control.live.kinematics import ARM_URDF, Kinematics
 from bento_control.live.view import SUMMARY_SCHEMA, SWITCH_SCHEMA, SwitchingView
@@ -43,7 +43,6 @@ SWITCHES_TOPIC = "/bento/live/switches"
 DERIVED_TOPICS = (DESCRIPTION_TOPIC, TRANSFORMS_TOPIC, SWITCHING_TOPIC, SWITCHES_TOPIC)
 STRING = "std_msgs/msg/String"
 NS_PER_S = 1_000_000_000
-log = logging.getLogger(__name__)
 
 
 class LiveError(RuntimeError):
@@ -63,9 +62,10 @@ def _timestamp(ns: int) -> Timestamp:
 class LiveServer:
     """A Foxglove WebSocket server for one session; :meth:`close` (or ``with``) stops it."""
 
-    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
-                 urdf=ARM_URDF, rate_hz: float = 20.0, backlog: int = 256,
-                 name: str = "bento_switching") -> None:
+    def __init__(self, schema_of: Callable[[str], str], host: str = DEFAULT_HOST,
+                 port: int = DEFAULT_PORT, urdf=ARM_URDF, rate_hz: float = 20.0,
+                 backlog: int = 256, name: str = "bento_switching") -> None:
+        self.schema_of = schema_of
         self.kinematics = Kinematics(urdf)
         self.view = SwitchingView()
         self.period_s = 1.0 / rate_hz
@@ -73,7 +73,7 @@ class LiveServer:
         self.channels: dict[str, foxglove.Channel] = {}
         self.description = foxglove.Channel(
             DESCRIPTION_TOPIC, schema=foxglove.Schema(name=STRING, encoding="ros2msg",
-                                                      data=schema_text(STRING).encode()),
+                                                      data=schema_of(STRING).encode()),
             message_encoding="cdr")
         self._description_cdr = string_cdr(self.kinematics.text)
         self.transforms = FrameTransformsChannel(TRANSFORMS_TOPIC)
@@ -94,11 +94,11 @@ class LiveServer:
         return f"ws://{self.host}:{self.port}"
 
     def add_topic(self, topic: str, type_name: str) -> None:
-        """Advertise ``topic`` (its ``ros2msg`` schema); BagError if the type is unknown."""
+        """Advertise ``topic`` (its ``ros2msg`` schema, ``schema_of(type_name)``)."""
         if topic in self.channels:
             return
         schema = foxglove.Schema(name=type_name, encoding="ros2msg",
-                                 data=schema_text(type_name).encode())
+                                 data=self.schema_of(type_name).encode())
         self.channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding="cdr")
 
     def relay(self, topic: str, data: bytes, log_ns: int) -> None:

@@ -262,7 +262,7 @@ class _RecorderPump:
 
 def live_server(host: str, port: int, logger) -> LiveServer:
     """The live view's server, announced in the log (a warning when it is not on loopback)."""
-    live = LiveServer(host, port)
+    live = LiveServer(schema_text, host, port)
     logger.info(f"live view at {live.url} (Foxglove: Open connection, Foxglove WebSocket)")
     if not _loopback(host):
         logger.warning(f"the live view listens on {host}: anyone who can reach it sees the "
