@@ -1,7 +1,7 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!-- Fast DDS defaults for the processes `bento launch` starts (FASTRTPS_DEFAULT_PROFILES_FILE;
      ROS QoS is applied on top, so only what ROS does not set comes from here). A graph
-     launched with `bento launch --network` gets its own profile instead
+     launched with the network option of bento launch gets its own profile instead
      (bento_control.launch.transport, docs/network.md).
 
      Transports: UDP on 127.0.0.1 only, and shared memory. ROS_AUTOMATIC_DISCOVERY_RANGE=

@@ -119,6 +119,10 @@ def test_node_processes_get_a_host_local_environment():
     period = ET.parse(xml).getroot().find(".//{*}data_writer[@is_default_profile='true']"
                                           "/{*}times/{*}heartbeatPeriod")
     assert (period.findtext("{*}sec"), period.findtext("{*}nanosec")) == ("0", "100000000")
+    # ... and UDP on loopback only, beside shared memory (who may join: docs/network.md)
+    root = ET.parse(xml).getroot()
+    assert [a.text for a in root.findall(".//{*}address")] == ["127.0.0.1"]
+    assert root.find(".//{*}participant/{*}rtps/{*}useBuiltinTransports").text == "false"
     own = ros_env(base={"FASTRTPS_DEFAULT_PROFILES_FILE": "/lab/profiles.xml"})
     assert own["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/lab/profiles.xml"
     assert "FASTDDS_DEFAULT_PROFILES_FILE" not in own

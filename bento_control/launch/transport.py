@@ -81,7 +81,7 @@ def network_profile(addresses: Sequence[str]) -> str:
     whitelist = "".join(f"<address>{a}</address>" for a in addresses)
     udp = (f"<interfaceWhiteList>{whitelist}</interfaceWhiteList>" if addresses else "")
     return f"""<?xml version="1.0" encoding="UTF-8" ?>
-<!-- Written by bento launch --network (bento_control.launch.transport). -->
+<!-- Written by bento launch, network option (bento_control.launch.transport). -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -118,7 +118,7 @@ def environment(env: Mapping[str, str], network: Network | None, folder: Path,
         if domain > NETWORK_MAX_DOMAIN:
             raise TransportError(f"--network: domain id {domain} is too high for its port "
                                  f"base {NETWORK_PORT_BASE} (at most {NETWORK_MAX_DOMAIN})")
-        addresses = [interface_address(network.interface), "127.0.0.1"] \
+        addresses = list(dict.fromkeys([interface_address(network.interface), "127.0.0.1"])) \
             if network.interface else []
         peers = [peer_address(p) for p in network.peers]
         if peers:

@@ -1,0 +1,47 @@
+"""Who may join (ROS-free): the environment and Fast DDS profile of a local and a networked graph."""
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from bento_control.launch import transport
+
+
+def _profile(env) -> ET.Element:
+    path = env[transport.PROFILE_VARS[0]]
+    assert env[transport.PROFILE_VARS[1]] == path
+    return ET.parse(path).getroot()
+
+
+def test_a_local_graph_listens_on_loopback_only(tmp_path):
+    env = transport.environment({"ROS_STATIC_PEERS": "10.0.0.9"}, None, tmp_path)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_STATIC_PEERS" not in env
+    assert [a.text for a in _profile(env).findall(".//{*}address")] == ["127.0.0.1"]
+
+
+def test_a_networked_graph_uses_its_interface_its_peers_and_its_port_base(tmp_path):
+    env = transport.environment({}, transport.Network("lo", ("127.0.0.2", "localhost")), tmp_path, 7)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"  # unicast to the peers only
+    assert env["ROS_STATIC_PEERS"] == "127.0.0.2;127.0.0.1"
+    root = _profile(env)
+    assert [a.text for a in root.findall(".//{*}address")] == ["127.0.0.1"]  # lo's, once
+    assert root.find(".//{*}portBase").text == str(transport.NETWORK_PORT_BASE)
+    assert root.find(".//{*}heartbeatPeriod/{*}nanosec").text == "100000000"
+    assert (tmp_path / "fastdds.xml").is_file()
+    # without peers: multicast on the interface (the default range); without an interface:
+    # every interface
+    open_env = transport.environment({}, transport.Network(), tmp_path, 7)
+    assert open_env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert list(_profile(open_env).findall(".//{*}address")) == []
+
+
+def test_the_labs_own_profile_is_kept_and_bad_choices_are_one_line(tmp_path):
+    own = {transport.PROFILE_VARS[0]: "/lab/profiles.xml"}
+    assert transport.environment(own, transport.Network(), tmp_path, 7, own_profile=True)[
+        transport.PROFILE_VARS[0]] == "/lab/profiles.xml"
+    with pytest.raises(transport.TransportError, match="--interface nosuchif0: no such interface"):
+        transport.environment({}, transport.Network("nosuchif0"), tmp_path, 7)
+    with pytest.raises(transport.TransportError, match="--peers: cannot resolve 'no.such.host.invalid'"):
+        transport.environment({}, transport.Network(None, ("no.such.host.invalid",)), tmp_path, 7)
+    with pytest.raises(transport.TransportError, match="at most 191"):
+        transport.environment({}, transport.Network(), tmp_path, 192)
+    assert transport.NETWORK_PORT_BASE + 250 * transport.NETWORK_MAX_DOMAIN + 250 <= 65535
