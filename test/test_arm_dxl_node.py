@@ -175,3 +175,24 @@ def test_a_recorded_session_through_the_real_driver_and_protocol(tmp_path):
     assert metrics["task_completions"] == s["task_completions"]
     arm_log = (tmp_path / (os.path.basename(s["bag"]) + ".logs") / "arm.log").read_text()
     assert "arm_dxl" in arm_log and "torque on" in arm_log
+
+
+def test_the_real_arms_driver_stops_for_a_publisher_the_plan_does_not_name(ros, probe, emulator,
+                                                                          tmp_path):
+    """The source check of a networked graph on the real arm's driver: this test's node is
+    not the controller the rule names, so its commands move nothing; diagnostics say so."""
+    me = "/" + ros.node.get_name()
+    params = {"port": emulator.path, "diagnostics_period": 0.2,
+              "source_check": ["/bento/arm/velocity_command=/switching_controller"]}
+    with node_process(NODE, params, tmp_path, "arm_dxl") as (proc, log):
+        first_states(ros, probe, log)
+        ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1].get(
+            "foreign_publishers", "").endswith(me), DISCOVERY_S, "the foreign publisher reported")
+        start = probe.states[-1][1].position[0]
+        for _ in range(30):  # 1.5 s of 0.5 rad/s: 0.75 rad if it moved
+            probe.send({"shoulder": 0.5})
+            ros.spin_for(0.05)
+        assert abs(probe.states[-1][1].position[0] - start) < 0.01
+        assert probe.diagnostics[-1]["level"] == 2
+        assert f"foreign publisher on /bento/arm/velocity_command: {me}" in log.read_text()
+        assert proc.poll() is None

@@ -182,8 +182,10 @@ def run_launch(args: argparse.Namespace, session_dir: Path, port: str) -> dict:
         live=(args.live_host, args.live_port) if args.live else None,
         source_check=args.network and not args.no_source_check)
     if args.live and not args.json:
-        status(f"live view: ws://{args.live_host}:{args.live_port} (Foxglove: Open connection, "
-               "Foxglove WebSocket; layout config/foxglove/bento_layout.json)")
+        where = f"ws://{args.live_host}:{args.live_port}" if args.live_port else \
+            f"a free port on {args.live_host} (the recorder's log names it)"
+        status(f"live view: {where} (Foxglove: Open connection, Foxglove WebSocket; "
+               "layout config/foxglove/bento_layout.json)")
         if args.live_host not in ("127.0.0.1", "localhost", "::1"):
             status(f"warning: the live view listens on {args.live_host}: anyone who can reach "
                    "it can watch the session")

@@ -237,6 +237,10 @@ class LaunchedSession:
             self._check_scheduling()
             if not self.quiet:
                 status("graph up; session running (Ctrl-C ends it)")
+                if self.network is not None:
+                    status(f"network: to look at this graph from this host, "
+                           f"FASTRTPS_DEFAULT_PROFILES_FILE={self.env[transport.PROFILE_VARS[0]]} "
+                           f"bento topic list")
             self.started_wall = time.monotonic()
             self._cpu0 = {r.proc.pid: cpu_s(r.proc.pid) for r in self.running.values()}
             self._cpu0[os.getpid()] = cpu_s(os.getpid())
