@@ -9,6 +9,7 @@ from bento_control.bench.arm import command_msg
 from bento_control.graph import sources, topics
 from bento_control.graph.plan import plan
 from bento_control.graph.values import Axes, Named
+from bento_control.paths import config_file
 from bento_control.ros.common import STEP_QOS
 
 from .ros_helpers import DISCOVERY_S
@@ -103,3 +104,45 @@ def test_an_arm_follows_the_publisher_the_plan_names(ros, tmp_path):
     assert travel > 0.5, travel  # 1 rad/s for 1.5 s, less the start and the watchdog's margin
     assert diag["foreign_publishers"] == "" and diag["level"] < 2  # 1: a missed step, on a busy machine
     assert "foreign publisher" not in log
+
+
+def _controller(ros, tmp_path, allowed: str, name: str) -> list[float]:
+    """A real-time static controller whose source check allows ``allowed`` on the user
+    command; this test's node pushes the stick fully (axes[0] = 1) for 1.5 s. Returns the
+    selected joint's velocity commands after the check had a chance to see the publisher."""
+    from sensor_msgs.msg import Joy
+
+    from .ros_helpers import node_process
+    commands, node = [], ros.node
+    sub = node.create_subscription(JointState, topics.VELOCITY_COMMAND,
+                                   lambda m: commands.append(max(abs(v) for v in m.velocity)),
+                                   STEP_QOS)
+    pub = node.create_publisher(Joy, topics.USER_COMMAND, STEP_QOS)
+    params = {"lockstep": False, "method": "static",
+              "source_check": [f"{topics.USER_COMMAND}={allowed}",
+                               f"{topics.AUTONOMOUS_SWITCH}=/switch_predictor"]}
+    try:
+        with node_process("bento_control.ros.controller_node", params, tmp_path, name,
+                          params_file=str(config_file("controller"))) as (_, log):
+            ros.spin_until(lambda: pub.get_subscription_count() >= 1 and
+                           "source check on" in log.read_text(), DISCOVERY_S, "the controller")
+            ros.spin_for(0.6)  # three of the check's looks at the publishers (every 0.2 s)
+            seen = len(commands)
+            for _ in range(30):
+                msg = Joy(axes=[1.0], buttons=[0])
+                msg.header.stamp = node.get_clock().now().to_msg()
+                pub.publish(msg)
+                ros.spin_for(0.05)
+            ros.spin_until(lambda: len(commands) >= seen + 20, 10.0, "the controller's commands")
+            return commands[seen:]
+    finally:
+        node.destroy_subscription(sub)
+        node.destroy_publisher(pub)
+
+
+def test_the_controller_stops_the_arm_for_a_user_command_the_plan_does_not_name(ros, tmp_path):
+    assert max(_controller(ros, tmp_path, "/input", "controller_guarded")) == 0.0
+
+
+def test_the_controller_follows_the_user_command_the_plan_names(ros, tmp_path):
+    assert max(_controller(ros, tmp_path, ME, "controller_allowed")) > 1.0  # 4.7 rad/s at full stick
