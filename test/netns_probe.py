@@ -2,10 +2,11 @@
 publishes velocity commands for the shoulder at 10 Hz and reports, as one JSON line, the
 other nodes it saw and the most subscribers its command publisher matched.
 
-    python netns_probe.py DURATION_S [--until-matched]
+    python netns_probe.py DURATION_S [--until-matched N]
 
 The ROS environment (ROS_DOMAIN_ID, ROS_STATIC_PEERS, a profiles file or none) is the
-caller's. ``--until-matched``: stop 5 s after the publisher first matched a subscriber."""
+caller's. ``--until-matched N``: stop 8 s after the publisher first matched N subscribers
+(a subscriber that matched knows this publisher, so its node's source check sees it)."""
 import json
 import sys
 import time
@@ -20,7 +21,8 @@ from bento_control.ros.common import STEP_QOS
 
 def main() -> None:
     duration = float(sys.argv[1])
-    until_matched = "--until-matched" in sys.argv
+    until_matched = int(sys.argv[sys.argv.index("--until-matched") + 1]) \
+        if "--until-matched" in sys.argv else 0
     rclpy.init(args=[])
     node = rclpy.create_node("intruder")
     pub = node.create_publisher(JointState, topics.VELOCITY_COMMAND, STEP_QOS)
@@ -42,9 +44,9 @@ def main() -> None:
             next_send = now + 0.1
             seen |= {n for n, _ in node.get_node_names_and_namespaces()} - {"intruder"}
             most = max(most, pub.get_subscription_count())
-            if most and matched_at is None:
+            if until_matched and most >= until_matched and matched_at is None:
                 matched_at = now
-            if until_matched and matched_at is not None and now - matched_at > 5.0:
+            if matched_at is not None and now - matched_at > 8.0:
                 break
     print(json.dumps({"nodes_seen": sorted(seen), "most_subscribers": most, "sent": sent}),
           flush=True)

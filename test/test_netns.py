@@ -208,7 +208,8 @@ def test_netns_a_host_let_in_that_publishes_commands_stops_the_arm(hosts, domain
     try:
         run.start("a", "a", _launch(domain, "--network", "--interface", "eth0", "--method",
                                     "static", "--duration", "40", "--bag-dir", str(tmp_path / "a")))
-        run.start("c", "c", PROBE + ["60", "--until-matched"], ROS_DOMAIN_ID=str(domain),
+        # until the arm and the recorder (velocity_command's readers in a static graph) matched
+        run.start("c", "c", PROBE + ["60", "--until-matched", "2"], ROS_DOMAIN_ID=str(domain),
                   **{v: str(profile) for v in transport.PROFILE_VARS})
         out = {name: run.wait(name) for name in ("a", "c")}
         errs = {name: run.err(name) for name in out}
@@ -216,7 +217,7 @@ def test_netns_a_host_let_in_that_publishes_commands_stops_the_arm(hosts, domain
         run.close()
     assert out["a"][0] == 0 and out["c"][0] == 0, errs
     c = json.loads(out["c"][1])
-    assert c["most_subscribers"] >= 1 and "arm_sim" in c["nodes_seen"], c  # let in
+    assert c["most_subscribers"] >= 2 and "arm_sim" in c["nodes_seen"], c  # let in
     a = json.loads(out["a"][1])
     log = next(tmp_path.glob("a/*.logs/arm.log")).read_text()
     assert f"foreign publisher on {topics.VELOCITY_COMMAND}: /intruder: stopping the arm" in log
