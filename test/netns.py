@@ -5,9 +5,12 @@ of the machine's own network is touched and no other address is ever used."""
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 from collections.abc import Mapping, Sequence
+
+from bento_control.launch.procs import _die_with_parent
 
 SUBNET = "10.231.0"
 
@@ -26,6 +29,16 @@ def cannot_make_namespaces() -> str | None:
     return None
 
 
+def remove_stale() -> None:
+    """Namespaces an earlier test process made and could not remove (it was killed)."""
+    listed = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    for name in {m.group(0) for m in re.finditer(r"\bbsw(\d+)[a-z]+\b", listed)}:
+        pid = int(re.match(r"bsw(\d+)", name).group(1))
+        if pid != os.getpid() % 100000 and not any(
+                p.isdigit() and int(p) % 100000 == pid for p in os.listdir("/proc")):
+            subprocess.run(["ip", "netns", "del", name], capture_output=True)
+
+
 def _ip(*args: str) -> None:
     done = subprocess.run(["ip", *args], capture_output=True, text=True)
     if done.returncode:
@@ -36,6 +49,7 @@ class Hosts:
     """Hosts ``names`` (a, b, c, ...) on one bridge: ``address[name]``, :meth:`popen`."""
 
     def __init__(self, names: Sequence[str]) -> None:
+        remove_stale()
         tag = f"bsw{os.getpid() % 100000}"
         self.ns = {n: f"{tag}{n}" for n in names}
         self.switch = f"{tag}sw"
@@ -62,9 +76,10 @@ class Hosts:
 
     def popen(self, host: str, argv: Sequence[str], env: Mapping[str, str],
               **kwargs) -> subprocess.Popen:
-        """``argv`` on ``host`` (its network namespace), with ``env``."""
+        """``argv`` on ``host`` (its network namespace), with ``env``; it dies with this
+        process (``ip netns exec`` execs it, keeping the parent-death signal)."""
         return subprocess.Popen(["ip", "netns", "exec", self.ns[host], *argv], env=dict(env),
-                                **kwargs)
+                                preexec_fn=_die_with_parent, **kwargs)
 
     def close(self) -> None:
         """Remove every namespace (their interfaces and the bridge go with them)."""
