@@ -47,6 +47,19 @@ def test_foreign_publishers_are_those_the_rule_does_not_name():
         sources.from_param(["no-equals-sign"])
 
 
+def test_a_publisher_whose_node_is_not_known_yet_counts_only_after_its_grace():
+    a, b = b"a" * 16, b"b" * 16
+    names, since = sources.named([(a, sources.UNKNOWN), (b, "/input")], 10.0, {})
+    assert names == ["/input"] and since == {a: 10.0}
+    names, since = sources.named([(a, sources.UNKNOWN)], 11.9, since)  # still within 2 s
+    assert names == [] and since == {a: 10.0}
+    names, since = sources.named([(a, sources.UNKNOWN)], 12.0, since)
+    assert names == [sources.NAMELESS]
+    assert sources.foreign({"/t": {"/input"}}, {"/t": names}) == {"/t": [sources.NAMELESS]}
+    names, since = sources.named([(a, "/input")], 12.2, since)  # its name came: forgotten
+    assert names == ["/input"] and since == {}
+
+
 def test_the_stop_values_move_nothing():
     v = sources.neutral(topics.VELOCITY_COMMAND, Named.of(["elbow", "gripper"], velocity=[1.0, -0.2]))
     assert v.names == ("elbow", "gripper") and np.array_equal(v.velocity, [0.0, 0.0])

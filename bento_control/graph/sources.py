@@ -51,6 +51,32 @@ def from_param(values: Sequence[str]) -> dict[str, set[str]]:
     return out
 
 
+#: how rmw names an endpoint whose node it does not know (yet): discovery brings a new
+#: participant's endpoints before its node's name
+UNKNOWN = "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"
+NAMELESS = "(a publisher without a ROS node name)"
+#: s a publisher may stay nameless before it counts as :data:`NAMELESS` (a DDS participant
+#: that is no ROS node never gets a name)
+UNKNOWN_GRACE_S = 2.0
+
+
+def named(endpoints: Sequence[tuple[bytes, str]], t: float, nameless_since: Mapping[bytes, float]
+          ) -> tuple[list[str], dict[bytes, float]]:
+    """The node names of a topic's publishers (endpoint id, fully qualified name) at ``t``
+    (s): a nameless one is left out for its first :data:`UNKNOWN_GRACE_S`, then counts as
+    :data:`NAMELESS`. ``nameless_since``: when each was first seen nameless (from the last
+    call); returned updated with only those still nameless."""
+    names, since = [], {}
+    for gid, name in endpoints:
+        if name == UNKNOWN:
+            since[gid] = nameless_since.get(gid, t)
+            if t - since[gid] < UNKNOWN_GRACE_S:
+                continue
+            name = NAMELESS
+        names.append(name)
+    return names, since
+
+
 def foreign(rule: Mapping[str, set[str]], seen: Mapping[str, Sequence[str]]) -> dict[str, list[str]]:
     """Per guarded topic with any, the publishers (fully qualified node names) ``seen`` on
     it that the rule does not name."""

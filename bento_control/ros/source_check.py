@@ -28,7 +28,9 @@ def qualified(namespace: str, name: str) -> str:
 
 class SourceGuard:
     """Watches the publishers of ``rule``'s topics; :attr:`blocked` names the topics that
-    have a foreign one now. ``on_change()`` is called when that set changes."""
+    have a foreign one now. ``on_change()`` is called when that set changes. A publisher
+    whose node is not known yet counts once it has stayed nameless for ``UNKNOWN_GRACE_S``
+    (a DDS participant that is no ROS node never gets a name)."""
 
     REPORT_EVERY_S = 5.0
 
@@ -38,6 +40,7 @@ class SourceGuard:
         self.foreign: dict[str, list[str]] = {}
         self.replaced = 0  #: messages replaced by their stop value
         self._reported = 0.0
+        self._nameless: dict[bytes, float] = {}  #: endpoint gid -> when first seen nameless
         self.timer = steady_timer(node, period_s, self.check)
         node.get_logger().info("source check on " + "; ".join(
             f"{t} (allowed: {', '.join(sorted(n)) or 'none'})" for t, n in rule.items()))
@@ -47,8 +50,13 @@ class SourceGuard:
         return self.foreign
 
     def check(self) -> None:
-        seen = {t: [qualified(e.node_namespace, e.node_name)
-                    for e in self.node.get_publishers_info_by_topic(t)] for t in self.rule}
+        t, nameless, seen = time.monotonic(), {}, {}
+        for topic in self.rule:
+            endpoints = [(bytes(e.endpoint_gid), qualified(e.node_namespace, e.node_name))
+                         for e in self.node.get_publishers_info_by_topic(topic)]
+            seen[topic], still = sources.named(endpoints, t, self._nameless)
+            nameless |= still
+        self._nameless = nameless
         now = sources.foreign(self.rule, seen)
         log = self.node.get_logger()
         if now != self.foreign:
