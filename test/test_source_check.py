@@ -87,15 +87,14 @@ def _drive(ros, tmp_path, allowed: str, name: str):
         with node_process("bento_control.ros.arm_node", params, tmp_path, name) as (_, log):
             ros.spin_until(lambda: states and pub.get_subscription_count() >= 1, DISCOVERY_S,
                            "the arm")
-            ros.spin_until(lambda: any("foreign_publishers" in d for d in diags), DISCOVERY_S,
-                           "the arm's diagnostics with the source check")
+            # the arm's check has seen this node by name (as foreign, or as the one allowed)
+            ros.spin_until(lambda: diags and ME in diags[-1].get("command_publishers", ""),
+                           DISCOVERY_S, "the arm's source check to see this node")
             start = states[-1].position[0]
             for _ in range(30):
                 pub.publish(command_msg(node.get_clock().now().to_msg(), {"shoulder": 1.0}))
                 ros.spin_for(0.05)
             travel = states[-1].position[0] - start
-            ros.spin_until(lambda: diags[-1]["foreign_publishers"] or allowed == ME, 5.0,
-                           "the diagnostics after the commands")
             last = diags[-1]
         return travel, last, log.read_text()
     finally:

@@ -164,7 +164,8 @@ class ArmDxlNode(Node):
             else message.get(arm.state, arm.state)
         if self.guard is not None:
             values["foreign_publishers"] = self.guard.describe()
-            if self.guard.blocked and level < 2:
+            values["command_publishers"] = self.guard.describe_seen()
+            if self.guard.foreign and level < 2:
                 level, text = 2, "stopped: a foreign publisher on the command topic"
         self.diag_pub.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, "arm_dxl: Bento Arm (Dynamixel)", values,

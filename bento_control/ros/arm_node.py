@@ -212,7 +212,8 @@ class ArmSimNode(RoleNode):
         level, message = (1, "commands rejected or steps missed") if bad else (0, "ok")
         if self.guard is not None:
             values["foreign_publishers"] = self.guard.describe()
-            if self.guard.blocked:
+            values["command_publishers"] = self.guard.describe_seen()
+            if self.guard.foreign:
                 level, message = 2, "stopped: a foreign publisher on the command topic"
         self.diag_pub.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, "arm_sim: simulated Bento Arm", values,

@@ -27,10 +27,11 @@ def qualified(namespace: str, name: str) -> str:
 
 
 class SourceGuard:
-    """Watches the publishers of ``rule``'s topics; :attr:`blocked` names the topics that
-    have a foreign one now. ``on_change()`` is called when that set changes. A publisher
-    whose node is not known yet counts once it has stayed nameless for ``UNKNOWN_GRACE_S``
-    (a DDS participant that is no ROS node never gets a name)."""
+    """Watches the publishers of ``rule``'s topics. :attr:`blocked`: the topics whose
+    messages get their stop value now — those with a foreign publisher (:attr:`foreign`,
+    reported) and those with a publisher whose node's name discovery has not brought yet
+    (stopped, not reported: after :data:`~bento_control.graph.sources.UNKNOWN_GRACE_S` it is
+    foreign). ``on_change()`` is called when the blocked set changes."""
 
     REPORT_EVERY_S = 5.0
 
@@ -38,6 +39,8 @@ class SourceGuard:
                  period_s: float = 0.2) -> None:
         self.node, self.rule, self.on_change = node, rule, on_change
         self.foreign: dict[str, list[str]] = {}
+        self.blocked: set[str] = set()
+        self.seen: dict[str, list[str]] = {}  #: the named publishers of each topic, last look
         self.replaced = 0  #: messages replaced by their stop value
         self._reported = 0.0
         self._nameless: dict[bytes, float] = {}  #: endpoint gid -> when first seen nameless
@@ -45,18 +48,16 @@ class SourceGuard:
         node.get_logger().info("source check on " + "; ".join(
             f"{t} (allowed: {', '.join(sorted(n)) or 'none'})" for t, n in rule.items()))
 
-    @property
-    def blocked(self) -> dict[str, list[str]]:
-        return self.foreign
-
     def check(self) -> None:
-        t, nameless, seen = time.monotonic(), {}, {}
+        t, nameless, seen, pending = time.monotonic(), {}, {}, set()
         for topic in self.rule:
             endpoints = [(bytes(e.endpoint_gid), qualified(e.node_namespace, e.node_name))
                          for e in self.node.get_publishers_info_by_topic(topic)]
             seen[topic], still = sources.named(endpoints, t, self._nameless)
+            if any(t - since < sources.UNKNOWN_GRACE_S for since in still.values()):
+                pending.add(topic)
             nameless |= still
-        self._nameless = nameless
+        self._nameless, self.seen = nameless, seen
         now = sources.foreign(self.rule, seen)
         log = self.node.get_logger()
         if now != self.foreign:
@@ -66,22 +67,29 @@ class SourceGuard:
                 log.error(f"foreign publisher on {self.describe()}: stopping the arm until "
                           "it leaves (a node the launch plan does not name; --no-source-check "
                           "turns this off)")
-                self._reported = time.monotonic()
+                self._reported = t
             if left:
                 log.warning(f"foreign publishers left {', '.join(left)}: commands accepted again")
-            self.on_change()
-        elif now and time.monotonic() - self._reported >= self.REPORT_EVERY_S:
+        elif now and t - self._reported >= self.REPORT_EVERY_S:
             log.error(f"still a foreign publisher on {self.describe()}; the arm stays stopped "
                       f"({self.replaced} messages stopped so far)")
-            self._reported = time.monotonic()
+            self._reported = t
+        blocked = set(now) | pending
+        if blocked != self.blocked:
+            self.blocked = blocked
+            self.on_change()
 
     def describe(self) -> str:
         """``topic: node, node; topic: ...`` of the foreign publishers now."""
         return "; ".join(f"{t}: {', '.join(n)}" for t, n in self.foreign.items())
 
+    def describe_seen(self) -> str:
+        """``topic: node, node; ...`` of every named publisher at the last look."""
+        return "; ".join(f"{t}: {', '.join(sorted(n))}" for t, n in self.seen.items())
+
     def filter(self, topic: str, value):
-        """``value`` of ``topic``, or its stop value while the topic has a foreign publisher."""
-        if topic in self.foreign:
+        """``value`` of ``topic``, or its stop value while the topic is blocked."""
+        if topic in self.blocked:
             self.replaced += 1
             return sources.neutral(topic, value)
         return value
