@@ -175,8 +175,8 @@ class RoleNode(Node):
         self.on_input(topic, stamp, value if self.guard is None else self.guard.filter(topic, value))
 
     def on_sources_changed(self) -> None:
-        """A foreign publisher came or left (the source check): what this node holds of a
-        blocked topic is replaced by its stop value at once."""
+        """The source check's blocked topics changed (a foreign or a still nameless publisher
+        came or left): what this node holds of a blocked topic gets its stop value at once."""
         for topic in self.guard.blocked:
             if topic in self.latest:
                 self.latest[topic] = self.guard.filter(topic, self.latest[topic])
