@@ -34,7 +34,7 @@ bench: $(STAMP)
 	$(VENV)/bin/bento bench
 	$(VENV)/bin/bento bench arm
 	$(VENV)/bin/bento bench bag
-	$(VENV)/bin/bento bench graph
+	$(VENV)/bin/bento bench graph --live
 	$(VENV)/bin/bento bench floor
 	$(VENV)/bin/bento bench engine
 	$(VENV)/bin/bento bench dxl
