@@ -31,7 +31,7 @@ from bento_control.graph.plan import ARMS, INPUTS, METHODS, SIMULATED_INPUTS, Pl
 from bento_control.launch.emulator import EmulatorError, emulated_bus
 from bento_control.launch.session import LaunchedSession, LaunchError, status
 from bento_control.launch.transport import Network
-from bento_control.live import DEFAULT_HOST, DEFAULT_PORT
+from bento_control.live import DEFAULT_HOST, DEFAULT_PORT, loopback
 
 
 def _interrupt(signum, frame) -> None:
@@ -186,7 +186,7 @@ def run_launch(args: argparse.Namespace, session_dir: Path, port: str) -> dict:
             f"a free port on {args.live_host} (the recorder's log names it)"
         status(f"live view: {where} (Foxglove: Open connection, Foxglove WebSocket; "
                "layout config/foxglove/bento_layout.json)")
-        if args.live_host not in ("127.0.0.1", "localhost", "::1"):
+        if not loopback(args.live_host):
             status(f"warning: the live view listens on {args.live_host}: anyone who can reach "
                    "it can watch the session")
     if args.engine == "inproc":

@@ -31,7 +31,7 @@ from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from foxglove.websocket import ServerListener
 
-from bento_control.live import DEFAULT_HOST, DEFAULT_PORT  # noqa: F401 (re-exported)
+from bento_control.live import DEFAULT_HOST, DEFAULT_PORT
 from bento_control.live.kinematics import ARM_URDF, Kinematics
 from bento_control.live.view import SUMMARY_SCHEMA, SWITCH_SCHEMA, SwitchingView
 

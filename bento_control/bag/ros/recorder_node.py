@@ -26,8 +26,6 @@ fast simulated session slows down rather than lose messages.
 from __future__ import annotations
 
 import functools
-import ipaddress
-import socket
 import time
 
 import rclpy
@@ -44,7 +42,7 @@ from bento_control.bag.msgdef import message_class, schema_text
 from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, Recorder,
                                       new_bag_path, wanted)
 from bento_control.graph.topics import RECORDER_PROGRESS
-from bento_control.live import DEFAULT_HOST, DEFAULT_PORT
+from bento_control.live import DEFAULT_HOST, DEFAULT_PORT, loopback
 from bento_control.live.server import LiveError, LiveServer
 from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, set_stamp
 
@@ -264,17 +262,10 @@ def live_server(host: str, port: int, logger) -> LiveServer:
     """The live view's server, announced in the log (a warning when it is not on loopback)."""
     live = LiveServer(schema_text, host, port)
     logger.info(f"live view at {live.url} (Foxglove: Open connection, Foxglove WebSocket)")
-    if not _loopback(host):
+    if not loopback(host):
         logger.warning(f"the live view listens on {host}: anyone who can reach it sees the "
                        "session (it cannot publish into the graph)")
     return live
-
-
-def _loopback(host: str) -> bool:
-    try:
-        return ipaddress.ip_address(socket.gethostbyname(host)).is_loopback
-    except (OSError, ValueError):
-        return False
 
 
 def live_main(args: list[str] | None = None) -> None:
