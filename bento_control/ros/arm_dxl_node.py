@@ -106,8 +106,7 @@ class ArmDxlNode(Node):
             return
         self.newest = stamp
         if self.guard is not None and topics.VELOCITY_COMMAND in self.guard.blocked:
-            self.guard.replaced += 1
-            command = {name: 0.0 for name in command}  # the source check: nothing moves
+            command = parse_command(self.guard.filter(topics.VELOCITY_COMMAND, value))
         self.command, self.command_stamp, self.command_used = command, stamp, False
         self.last_command = time.monotonic()
 
@@ -163,10 +162,7 @@ class ArmDxlNode(Node):
         text = ("overheated: " + values["overheated"]) if arm.hot.any() and level == 2 \
             else message.get(arm.state, arm.state)
         if self.guard is not None:
-            values["foreign_publishers"] = self.guard.describe()
-            values["command_publishers"] = self.guard.describe_seen()
-            if self.guard.foreign and level < 2:
-                level, text = 2, "stopped: a foreign publisher on the command topic"
+            level, text = self.guard.report(values, level, text)
         self.diag_pub.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, "arm_dxl: Bento Arm (Dynamixel)", values,
             level=level, hardware_id=self.p["port"], message=text))

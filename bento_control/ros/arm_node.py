@@ -211,10 +211,7 @@ class ArmSimNode(RoleNode):
         bad = self.stats["rejected_commands"] or self.stats["missed_steps"]
         level, message = (1, "commands rejected or steps missed") if bad else (0, "ok")
         if self.guard is not None:
-            values["foreign_publishers"] = self.guard.describe()
-            values["command_publishers"] = self.guard.describe_seen()
-            if self.guard.foreign:
-                level, message = 2, "stopped: a foreign publisher on the command topic"
+            level, message = self.guard.report(values, level, message)
         self.diag_pub.publish(diagnostic_array(
             self.get_clock().now().nanoseconds, "arm_sim: simulated Bento Arm", values,
             level=level, hardware_id="pybullet", message=message))

@@ -87,6 +87,16 @@ class SourceGuard:
         """``topic: node, node; ...`` of every named publisher at the last look."""
         return "; ".join(f"{t}: {', '.join(sorted(n))}" for t, n in self.seen.items())
 
+    def report(self, values: dict[str, str], level: int, message: str) -> tuple[int, str]:
+        """An arm's diagnostics with the check in them: ``foreign_publishers`` and
+        ``command_publishers`` added to ``values``; (level, message) raised to 2, "stopped"
+        while a publisher is foreign (a worse level is kept)."""
+        values["foreign_publishers"] = self.describe()
+        values["command_publishers"] = self.describe_seen()
+        if self.foreign and level < 2:
+            return 2, "stopped: a foreign publisher on the command topic"
+        return level, message
+
     def filter(self, topic: str, value):
         """``value`` of ``topic``, or its stop value while the topic is blocked."""
         if topic in self.blocked:
