@@ -42,8 +42,9 @@ def _live(tmp: Path, dom: list[str], args) -> dict:
     for w in (fast, rt):
         if w.error:
             print(f"bento bench graph: live view: {w.error}", file=sys.stderr)
+    p50, p99 = rt.latency_ms()
     return {"live_x_realtime": lock["x_realtime"], "live_frames": fast.frames,
-            "live_latency_ms_p50": rt.latency_ms(50), "live_latency_ms_p99": rt.latency_ms(99),
+            "live_latency_ms_p50": p50, "live_latency_ms_p99": p99,
             "live_latency_n": len(rt.latencies_ns)}
 
 

@@ -15,11 +15,10 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
-
 from bento_control.graph import topics
 from bento_control.graph.codec import cdr_stamp_ns
 from bento_control.live.client import LiveClient, LiveClientError, announced_url
+from bento_control.ros.pauses import p50_p99_max
 
 
 class Watcher:
@@ -55,11 +54,13 @@ class Watcher:
         except LiveClientError as err:
             self.error = str(err)
 
-    def latency_ms(self, q: float) -> float | None:
-        """The ``q``-th percentile of the joint states' latency (ms), None without any."""
+    def latency_ms(self) -> tuple[float, float] | tuple[None, None]:
+        """p50 and p99 of the joint states' latency (ms; nearest rank, as every latency the
+        project reports: ``ros.pauses.p50_p99_max``), None without any."""
         if not self.latencies_ns:
-            return None
-        return round(float(np.percentile(np.asarray(self.latencies_ns) / 1e6, q)), 3)
+            return None, None
+        p50, p99, _ = p50_p99_max(self.latencies_ns)
+        return round(p50, 3), round(p99, 3)
 
     def __enter__(self) -> Watcher:
         self._thread.start()
