@@ -20,6 +20,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml")) + ["config/lsl_api.cfg", "config/fastdds.xml"]),
         (f"share/{PACKAGE}/config/foxglove", ["config/foxglove/bento_layout.json"]),
+        (f"share/{PACKAGE}/config/studies", sorted(glob("config/studies/*.yaml"))),
         (f"share/{PACKAGE}/urdf", sorted(glob("bento_sim/urdf/*.urdf"))),
     ],
     install_requires=[
@@ -37,7 +38,8 @@ setup(
         # the Dynamixel driver (bento-arm-dxl); 3.7.31+: see bento_control/devices/dxl.py
         "dynamixel-sdk>=3.7.31",
         "matplotlib>=3.8",
-        "mcap-ros2-support>=0.5",  # bento evaluate decodes bags from their own schemas
+        "mcap-ros2-support>=0.5",
+        "rich>=13.0",  # bento study run: the experimenter's console  # bento evaluate decodes bags from their own schemas
         "dask>=2024.1",  # bento experiment: sessions on worker processes, local or a cluster
         "distributed>=2024.1",
         "tqdm>=4.66",  # bento experiment: the progress bar over sessions

@@ -7,6 +7,7 @@
     bento launch ...            the whole graph, recorded and summarised (bento_control.cli.launch)
     bento evaluate BAG...       metrics and figures from bags (bento_control.cli.evaluate)
     bento experiment ...        the paper's Experiments 1 and 2 (bento_control.cli.experiment)
+    bento study run|calibrate   a study with people: protocols, calibration, console (bento_control.cli.study)
     bento arm estop             emergency stop of the Dynamixel arm (bento_control.cli.arm)
     bento topic|node ...        ros2-style introspection of the live graph (bento_control.introspect.cli)
     bento bench graph|floor|bag|arm|engine|soak|dxl|link  the graph, its messaging floor, the recorder, the arm,
@@ -35,6 +36,7 @@ VERBS = {
     "topic": ("bento_control.introspect.cli", "topic list|info|echo|hz on the live graph (like ros2 topic)"),
     "node": ("bento_control.introspect.cli", "node list|info on the live graph (like ros2 node)"),
     "session": ("bento_control.cli.session", "a whole simulated session without ROS (quick studies, figures)"),
+    "study": ("bento_control.cli.study", "run a study with people (protocol, subject, EMG calibration, console); rehearse it with the simulated user"),
     "arm": ("bento_control.cli.arm", "arm estop: torque off on the real (or emulated) Bento Arm at once"),
 }
 #: ``bento bench WHAT``: the other benchmarks

@@ -26,6 +26,7 @@ from bento_control.graph import codec, step, topics
 from bento_control.graph.config import node_params
 from bento_control.graph.lockstep import StepInputs
 from bento_control.graph.plan import Plan, summary
+from bento_control.graph.values import Status
 from bento_control.launch.procs import pss_mb, rss_mb
 from bento_control.roles import Role, make
 
@@ -114,38 +115,24 @@ class Engine:
     def run(self, bag: Path | None = None, custom_data: Mapping[str, str] | None = None,
             progress: Callable[[float, dict], None] | None = None) -> EngineResult:
         """Steps 0..N (or until the simulated user's task is done, or Ctrl-C)."""
-        last = round(self.plan.duration_s * NS_PER_S) // self.dt_ns
-        inputs = {r: StepInputs.of(self.steps[r], self.dt_ns) for r in self.order}
-        inputs["arm"].start_at(0)
-        self.timing = dict.fromkeys([*self.order, "codec", "bag"], 0.0)
-        result = EngineResult(self.roles, 0, 0, bag=bag)
-        recorder = None
-        if bag is not None:
-            recorder = Recorder(bag, "sim_time", custom_data=custom_data)
-            for t in step.step_topics(self.steps.values()):
-                recorder.add_topic(t, codec.TYPES[t], [STEP_QOS_PROFILE])
-        start, cpu0 = time.monotonic(), time.process_time()
-        next_report = start + 5.0
+        run = self.start(bag, custom_data)
+        next_report = time.monotonic() + 5.0
         try:
-            for k in range(last + 1):
-                t_ns = k * self.dt_ns
-                self._step(k, t_ns, inputs, recorder, result)
-                result.steps, result.end_ns = k + 1, t_ns
-                if recorder is not None:
-                    recorder.maybe_flush()
+            while run.step():
                 if progress is not None and time.monotonic() >= next_report:
                     next_report += 5.0
-                    progress(t_ns / NS_PER_S, result.state)
-                if result.task is not None and result.task.get("done") == "true":
-                    break
+                    progress(run.result.end_ns / NS_PER_S, run.result.state)
         except KeyboardInterrupt:
-            result.interrupted = True
+            run.result.interrupted = True
         finally:
-            result.wall_s = time.monotonic() - start
-            result.cpu_s = time.process_time() - cpu0
-            if recorder is not None:
-                recorder.close()
-        return result
+            run.close()
+        return run.result
+
+    def start(self, bag: Path | None = None,
+              custom_data: Mapping[str, str] | None = None) -> EngineRun:
+        """A run to step by hand (:class:`EngineRun`: a study's console steps it, pauses it,
+        marks its bag); :meth:`run` steps one to its end."""
+        return EngineRun(self, bag, custom_data)
 
     def _step(self, k: int, t_ns: int, inputs: dict[str, StepInputs], recorder, result) -> None:
         """Step k of every role in order; its time split into :attr:`timing` (each role's
@@ -181,6 +168,67 @@ class Engine:
                         _watch(result, topic, decoded)
                 timing["codec"] += (t1 - t0) + (clock() - t2)
                 timing["bag"] += t2 - t1
+
+
+class EngineRun:
+    """One session of an :class:`Engine`, one :meth:`step` at a time; :meth:`close` ends it
+    (and closes its bag). :meth:`mark` writes an event into the bag (``/bento/launch/event``,
+    as the launcher writes its own), stamped with the last step's time."""
+
+    def __init__(self, engine: Engine, bag: Path | None,
+                 custom_data: Mapping[str, str] | None) -> None:
+        self.engine = engine
+        self.last = round(engine.plan.duration_s * NS_PER_S) // engine.dt_ns
+        self.inputs = {r: StepInputs.of(engine.steps[r], engine.dt_ns) for r in engine.order}
+        self.inputs["arm"].start_at(0)
+        engine.timing = dict.fromkeys([*engine.order, "codec", "bag"], 0.0)
+        self.result = EngineResult(engine.roles, 0, 0, bag=bag)
+        self.recorder = None
+        if bag is not None:
+            self.recorder = Recorder(bag, "sim_time", custom_data=custom_data)
+            for t in step.step_topics(engine.steps.values()):
+                self.recorder.add_topic(t, codec.TYPES[t], [STEP_QOS_PROFILE])
+        self.k = 0
+        self._start, self._cpu0 = time.monotonic(), time.process_time()
+
+    @property
+    def done(self) -> bool:
+        """Every step has run, or the simulated user's task is done."""
+        task = self.result.task
+        return self.k > self.last or (task is not None and task.get("done") == "true")
+
+    def step(self) -> bool:
+        """Run the next step; False (and nothing run) once :attr:`done`."""
+        if self.done:
+            return False
+        t_ns = self.k * self.engine.dt_ns
+        self.engine._step(self.k, t_ns, self.inputs, self.recorder, self.result)
+        self.k += 1
+        self.result.steps, self.result.end_ns = self.k, t_ns
+        if self.recorder is not None:
+            self.recorder.maybe_flush()
+        return True
+
+    def mark(self, values: Mapping[str, str]) -> None:
+        """An event in the bag at the last step's time (e.g. a study's pause or e-stop)."""
+        if self.recorder is None:
+            return
+        if topics.LAUNCH_EVENT not in self.recorder.topics:
+            self.recorder.add_topic(topics.LAUNCH_EVENT, codec.TYPES[topics.LAUNCH_EVENT],
+                                    [STEP_QOS_PROFILE])
+        data = codec.encode(topics.LAUNCH_EVENT, self.result.end_ns,
+                            Status("launch", dict(values)))
+        self.recorder.write(topics.LAUNCH_EVENT, data, self.result.end_ns, self.result.end_ns)
+
+    def close(self) -> EngineResult:
+        """End the run (again: nothing); the bag is closed, the timing kept."""
+        if self._start is not None:
+            self.result.wall_s = time.monotonic() - self._start
+            self.result.cpu_s = time.process_time() - self._cpu0
+            self._start = None
+            if self.recorder is not None:
+                self.recorder.close()
+        return self.result
 
 
 #: what the summary reads, as the launcher's monitor does

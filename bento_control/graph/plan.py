@@ -91,8 +91,10 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
          checkpoint_dir: Path | None = None, task: str = "experiment2",
          recorder_lag_steps: int = 40, arm: str = "sim", port: str = "",
          baud: int = 0, live: tuple[str, int] | None = None,
-         source_check: bool = False) -> Plan:
+         source_check: bool = False, metadata: Mapping[str, str] | None = None) -> Plan:
     """The graph of one session; :class:`PlanError` for an impossible choice.
+
+    ``metadata``: more key/values for the bag's custom data (a study's subject and trial).
 
     ``live``: (host, port) of the live view (Foxglove WebSocket), served by the recorder,
     or by a node ``live`` of its own when nothing is recorded; None: no live view.
@@ -146,7 +148,8 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
             "metadata": [f"method={method}", f"input={input}", f"seed={seed}", f"task={task}",
                          f"duration_s={duration_s:g}", f"arm={arm}",
                          f"move_threshold={','.join(str(float(v)) for v in move)}",
-                         f"switch_threshold={float(threshold)}"]}
+                         f"switch_threshold={float(threshold)}",
+                         *(f"{k}={v}" for k, v in (metadata or {}).items())]}
             | live_params(live), ()))
     elif live is not None:
         nodes.append(NodeSpec("live", "bento_control.bag.ros.live_node", extra,

@@ -15,3 +15,4 @@ HAPTIC = "/bento/feedback/haptic"
 VIBRATION = "/bento/feedback/vibration"
 RANKING = "/bento/learning/ranking"
 RECORDER_PROGRESS = "/bento/recorder/progress"
+STUDY_HOLD = "/bento/study/hold"  #: std_msgs/String: "", "pause", "estop" (bento study run)

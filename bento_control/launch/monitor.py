@@ -20,6 +20,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, wanted
 from bento_control.graph import codec, topics, validate
@@ -46,6 +47,7 @@ class Monitor:
         node = rclpy.create_node(LAUNCHER_NODE, context=self.context)
         self.node = node
         self.event_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_EVENT, STEP_QOS)
+        self.hold_pub = node.create_publisher(String, topics.STUDY_HOLD, PLAN_QOS)
         contents = plan_contents(plan)
         self.plan_pub = node.create_publisher(DiagnosticArray, topics.LAUNCH_PLAN, PLAN_QOS)
         self.plan_pub.publish(diagnostic_array(
@@ -94,6 +96,10 @@ class Monitor:
     def event(self, values: Mapping[str, str]) -> None:
         """Publish a launch event (a node died, restarted) on /bento/launch/event."""
         self.event_pub.publish(diagnostic_array(time.time_ns(), "launch", dict(values), level=1))
+
+    def hold(self, value: str) -> None:
+        """Hold the controller ("pause", "estop": every velocity 0) or let it run ("")."""
+        self.hold_pub.publish(String(data=value))
 
     # -- what the session's nodes publish -------------------------------------------------
     @staticmethod

@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,6 +79,10 @@ class LaunchedSession:
             else:
                 os.environ.pop(var, None)
         self.network = network
+        #: called with the session ~20 times a second while it runs (a study's console)
+        self.on_tick: Callable[[LaunchedSession], None] | None = None
+        self.end_requested = False  #: set (by on_tick) to end the session now
+        self.extend_s = 0.0  #: s added to the plan's duration (a study's pauses)
         self.discovery_timeout_s = discovery_timeout_s
         self.quiet = quiet
         self.running: dict[str, Running] = {}
@@ -280,7 +285,6 @@ class LaunchedSession:
         return 0.0 if self.started_wall is None else time.monotonic() - self.started_wall
 
     def _wait_for_end(self) -> None:
-        end = self.plan.duration_s
         last_report = time.monotonic()
         next_supervise = 0.0
         progress = (self.monitor.state_ns, time.monotonic())
@@ -289,9 +293,11 @@ class LaunchedSession:
                 self._supervise()
                 next_supervise = time.monotonic() + 0.1
             self.monitor.pump.pump(0.05)
-            t = self._t()
+            if self.on_tick is not None:
+                self.on_tick(self)
+            t, end = self._t(), self.plan.duration_s + self.extend_s
             task_done = self.monitor.task is not None and self.monitor.task.get("done") == "true"
-            if t >= end - 1e-9 or (task_done and self.monitor.state_ns >= 0):
+            if t >= end - 1e-9 or self.end_requested or (task_done and self.monitor.state_ns >= 0):
                 self._finish()
                 self._await_last_step()
                 self._await_recorder()

@@ -56,6 +56,9 @@ class ControllerRole(Role):
                          "rejected_autonomous": 0, "ignored_joint_states": 0}
         self._nonfinite_burst = False
         self._stale = False
+        #: "" (running), "pause" or "estop" (a study's console): while held, the user's
+        #: command and the autonomous request are not used and every velocity is 0
+        self.hold = ""
 
     # -- inputs ---------------------------------------------------------------------------
     def _velocity(self, js: Named | None) -> list[float]:
@@ -84,6 +87,8 @@ class ControllerRole(Role):
         button = bool(user.buttons[0]) if user is not None and user.buttons else False
         auto = inputs.get(topics.AUTONOMOUS_SWITCH)
         request = bool(auto.buttons[0]) if auto is not None and auto.buttons else False
+        if self.hold:
+            proportional, button, request = 0.0, False, False
         self._stale = False
         t = t_ns / NS_PER_S
         result = self.core.step(t, proportional, button,
@@ -95,7 +100,8 @@ class ControllerRole(Role):
                 self.log.warning(f"non-finite proportional input {proportional}: using 0")
         self._nonfinite_burst = result.nonfinite_input
         self.counters["rejected_autonomous"] += int(result.auto_rejected)
-        out: Outputs = [(topics.VELOCITY_COMMAND, velocity_value(result.velocity))]
+        velocity = {j: 0.0 for j in self.core.joints} if self.hold else result.velocity
+        out: Outputs = [(topics.VELOCITY_COMMAND, velocity_value(velocity))]
         sl = self.core.list
         for e in result.events:
             out.append((topics.SWITCHING_EVENT, Status("switch", {
@@ -119,6 +125,7 @@ class ControllerRole(Role):
             "sequences": str(sl.sequences.count),
             "time_switching_s": f"{sl.sequences.total_time:.3f}",
             "presentation": ",".join(sl.presentation()),
+            "hold": self.hold,
             **{k: str(v) for k, v in self.counters.items()},
             SNAPSHOT_KEY: json.dumps(self.snapshot(), separators=(",", ":"))})))
         return out

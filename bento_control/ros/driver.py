@@ -119,16 +119,22 @@ class RoleNode(Node):
                            if folder else None)
         if self.p.get("resume") and self.checkpoint is not None and self.checkpoint.exists():
             self.resume(self.checkpoint)
+        waited = self.subs + self.more_subscriptions()  # each message handled on arrival
         if self.lockstep:
-            self.pump = SubscriptionPump(self, self.subs)
+            self.pump = SubscriptionPump(self, waited)
             self.lockstep_timer = steady_timer(self, 0.5, self.check_lockstep)
         elif self.subs:
-            self.pump = SubscriptionPump(self, self.subs, tick=(self.p["dt"], self.real_time_tick))
+            self.pump = SubscriptionPump(self, waited, tick=(self.p["dt"], self.real_time_tick))
             phase = self.p.get("tick_phase", -1.0)
             if not self.spec.trigger and topics.JOINT_STATES in self.spec.current and phase >= 0:
                 self.phase_ns = round(phase * self.dt_ns) % self.dt_ns
         else:
             self.timer = steady_timer(self, self.p["dt"], self.real_time_tick)
+
+    def more_subscriptions(self) -> list:
+        """Subscriptions beside the step's inputs that the node waits on as it waits on
+        them (subclasses; e.g. the controller's hold)."""
+        return []
 
     # -- restarts -------------------------------------------------------------------------
     def read_checkpoint(self, path: Path) -> Any:

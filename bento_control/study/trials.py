@@ -1,0 +1,190 @@
+"""One trial of a study, run by a driver the console can pause, e-stop and end (ROS-free).
+
+Both drivers — :class:`EngineTrial` (the in-process engine: the simulated user, in
+simulated time, or paced to the wall clock when a person watches the console) and
+:class:`~bento_control.study.graph_trial.GraphTrial` (the launched graph: people, real
+time) — offer the same calls: :meth:`run` with a ``tick(trial)`` callback (the console:
+keys and screen, ~20 times a second), :meth:`status`, :meth:`pause`, :meth:`resume`,
+:meth:`estop`, :meth:`end`. A hold (pause, e-stop) is the controller's: from its next step
+the user's command and the autonomous request are not used and every velocity command is 0
+(:attr:`bento_control.roles.controller.ControllerRole.hold`). Every action is marked in the
+trial's bag (``/bento/launch/event``: ``event=study``, ``action``, ``t`` s), so the bag
+alone says how the trial went (:func:`outcome_of`).
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from bento_control.graph import topics
+
+ACTIONS = ("start", "pause", "resume", "abort", "estop", "end")
+
+
+@dataclass
+class TrialStatus:
+    """What the console shows of a running trial."""
+
+    t_s: float  #: trial time so far, s (pauses excluded)
+    duration_s: float
+    manual: int = 0
+    auto: int = 0
+    sequences: int = 0
+    completions: int | None = None
+    prediction: float | None = None  #: the largest switch prediction (autonomous methods)
+    threshold: float = 0.3
+    selected: str = ""
+    held: str = ""  #: "", "pause", "estop"
+    task_done: bool = False
+    moving: bool = False  #: the controller sees the arm move
+
+
+def status_from(t_s: float, duration_s: float, state: Mapping[str, str],
+                task: Mapping[str, str] | None, predictions: Mapping[str, Mapping[str, float]],
+                threshold: float, held: str) -> TrialStatus:
+    """A :class:`TrialStatus` from the switching state, the task report and the switch
+    predictions, as the launcher's monitor and the engine both keep them."""
+    def count(key: str) -> int:
+        try:
+            return int(state.get(key, 0))
+        except ValueError:
+            return 0
+    preds = predictions.get(topics.SWITCH_PREDICTION) or {}
+    completions = None
+    if task is not None and "completions" in task:
+        try:
+            completions = int(task["completions"])
+        except ValueError:
+            completions = None
+    return TrialStatus(t_s, duration_s, count("manual_switches"), count("autonomous_switches"),
+                       count("sequences"), completions,
+                       max(preds.values()) if preds else None, threshold,
+                       state.get("selected", ""), held,
+                       task is not None and task.get("done") == "true",
+                       state.get("arm_moving") == "true")
+
+
+def mark(action: str, t_s: float, **extra: str) -> dict[str, str]:
+    """The values of a study event in the bag."""
+    if action not in ACTIONS:
+        raise ValueError(f"study event: action must be one of {ACTIONS}, got {action!r}")
+    return {"event": "study", "action": action, "t": f"{t_s:.3f}", **extra}
+
+
+def outcome_of(events: Sequence[Mapping[str, str]]) -> str:
+    """A trial's outcome from its bag's launch events: ``estopped``, ``aborted``, ``done``
+    (an ``end`` mark), or ``unfinished`` (no end: the study was killed)."""
+    study = [e for e in events if e.get("event") == "study"]
+    actions = [e.get("action") for e in study]
+    if "estop" in actions:
+        return "estopped"
+    if "abort" in actions:
+        return "aborted"
+    return "done" if "end" in actions else "unfinished"
+
+
+class EngineTrial:
+    """A trial on the in-process engine (simulated inputs). ``paced``: one step per ``dt``
+    of wall time (a person watches); else as fast as it goes. Pausing stops the steps, so
+    simulated time stands still; an e-stop runs one more step (its velocity command is 0:
+    in the bag) and ends the trial."""
+
+    def __init__(self, plan, bag: Path | None, custom_data: Mapping[str, str] | None,
+                 paced: bool, threshold: float = 0.3,
+                 restore: Callable[[dict], None] | None = None) -> None:
+        from bento_control.engine.engine import Engine
+        self.plan, self.paced, self.threshold = plan, paced, threshold
+        self.engine = Engine(plan)
+        if restore is not None:
+            restore(self.engine.roles)
+        self.run_ = self.engine.start(bag, custom_data)
+        self.dt_s = self.engine.dt_ns / 1e9
+        self.held, self.ended, self.outcome = "", False, "done"
+        self.quit, self.estop_message = False, ""
+        #: called with the roles before they are closed (e.g. to keep the learners)
+        self.on_end: Callable[[dict], None] | None = None
+        self._wall0: float | None = None
+        self._paused_at: float | None = None
+        self._paused_s = 0.0
+
+    @property
+    def t_s(self) -> float:
+        return self.run_.result.end_ns / 1e9 if self.run_.k else 0.0
+
+    def status(self) -> TrialStatus:
+        r = self.run_.result
+        return status_from(self.t_s, self.plan.duration_s, r.state, r.task, r.predictions,
+                           self.threshold, self.held)
+
+    def run(self, tick: Callable[[EngineTrial], None]) -> dict:
+        """Step the trial to its end, calling ``tick(self)`` between steps (~20 Hz of wall
+        time); returns the session summary (``bento launch --json``'s keys)."""
+        from bento_control.engine.engine import session_summary
+        self._wall0 = time.monotonic()
+        self.run_.mark(mark("start", 0.0))
+        next_tick = 0.0
+        try:
+            while not self.ended:
+                now = time.monotonic()
+                if self.held != "pause":
+                    if self.run_.done:
+                        self.end("done")
+                        break
+                    if not self.paced or self.run_.k * self.dt_s <= now - self._wall0 - self._paused_s:
+                        self.run_.step()
+                    elif now < next_tick:
+                        time.sleep(min(self.dt_s / 4, next_tick - now))
+                if now >= next_tick:
+                    tick(self)
+                    next_tick = now + 0.05
+                elif self.held == "pause":
+                    time.sleep(0.01)
+        except KeyboardInterrupt:  # Ctrl-C: the trial is aborted, its bag closed and marked
+            self.run_.result.interrupted = True
+            self.end("aborted")
+        finally:
+            self.run_.close()
+            try:
+                if self.on_end is not None and self.outcome == "done":
+                    self.on_end(self.engine.roles)
+            finally:
+                self.engine.close()
+        return session_summary(self.plan, self.run_.result)
+
+    def pause(self) -> None:
+        if self.held or self.ended:
+            return
+        self.held = self.engine.roles["controller"].hold = "pause"
+        self._paused_at = time.monotonic()
+        self.run_.mark(mark("pause", self.t_s))
+
+    def resume(self) -> None:
+        if self.held != "pause" or self.ended:
+            return
+        self.held = self.engine.roles["controller"].hold = ""
+        self._paused_s += time.monotonic() - (self._paused_at or time.monotonic())
+        self.run_.mark(mark("resume", self.t_s))
+
+    def estop(self) -> None:
+        """Zero the velocity commands from the next step on, run that step, mark, end."""
+        if self.ended:
+            return
+        self.held = self.engine.roles["controller"].hold = "estop"
+        self.run_.mark(mark("estop", self.t_s))
+        if not self.run_.done:
+            self.run_.step()  # its velocity command is 0: the bag shows the stop
+        self._finish("estopped")
+
+    def end(self, outcome: str = "done") -> None:
+        """End the trial now (``done``: complete; ``aborted``: the experimenter stopped it)."""
+        if self.ended:
+            return
+        if outcome == "aborted":
+            self.run_.mark(mark("abort", self.t_s))
+        self._finish(outcome)
+
+    def _finish(self, outcome: str) -> None:
+        self.run_.mark(mark("end", self.t_s, outcome=outcome))
+        self.outcome, self.ended = outcome, True
