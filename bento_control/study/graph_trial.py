@@ -17,6 +17,9 @@ from pathlib import Path
 from bento_control.study.trials import TrialStatus, mark, status_from
 
 
+HELD_AFTER_ESTOP_S = 1.0  #: s the graph runs on, held, after an e-stop
+
+
 class GraphTrial:
     """One trial as a :class:`~bento_control.launch.session.LaunchedSession`."""
 
@@ -27,6 +30,7 @@ class GraphTrial:
         self.session = LaunchedSession(plan, session_dir, bag, domain_id, quiet=True)
         self.held, self.ended, self.outcome = "", False, "done"
         self.quit = False
+        self._end_at = 0.0
         self._paused_at: float | None = None
         self.estop_message = ""
 
@@ -54,7 +58,10 @@ class GraphTrial:
             if not started:
                 started = True
                 self._mark("start")
-            tick(self)
+            if not self.ended:
+                tick(self)
+            elif time.monotonic() >= self._end_at:
+                session.end_requested = True
         self.session.on_tick = on_tick
         self.session.monitor = None
         return self.session.run()
@@ -98,6 +105,8 @@ class GraphTrial:
         self._finish(outcome)
 
     def _finish(self, outcome: str) -> None:
+        """Mark the end; an e-stopped graph runs on held for :data:`HELD_AFTER_ESTOP_S`, so
+        its bag shows the arm's commands at 0 (and the arm at rest)."""
         self._mark("end", outcome=outcome)
         self.outcome, self.ended = outcome, True
-        self.session.end_requested = True
+        self._end_at = time.monotonic() + (HELD_AFTER_ESTOP_S if outcome == "estopped" else 0.0)

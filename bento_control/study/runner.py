@@ -15,6 +15,7 @@ real time (``--engine graph``: the graph for simulated inputs too; lockstep with
 """
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -164,16 +165,23 @@ class StudyRun:
                                      if carry else None)
                 if carry:
                     driver.on_end = lambda roles: save_learners(roles, carry)
+                summary = driver.run(lambda d: self.tick(d, trial))
             else:
                 from bento_control.study.graph_trial import GraphTrial
                 if carry:
                     config.append(carry_config(carry))
                 sim_time = self.auto and self.input in SIMULATED_INPUTS
-                p = plan(trial.method, self.input, sim_time, seed, duration, bag, True, config,
-                         checkpoint_dir=carry, task=trial.task, arm=self.arm, port=self.port,
-                         metadata=metadata)
-                driver = GraphTrial(p, bag, bag, self.domain_id, torque_off=self.arm != "sim")
-            summary = driver.run(lambda d: self.tick(d, trial))
+                with contextlib.ExitStack() as stack:
+                    port = self.port
+                    if self.arm == "dxl-emulated":  # the servo-bus emulator, for this trial
+                        from bento_control.launch.emulator import emulated_bus
+                        port = stack.enter_context(emulated_bus(bag.with_name(bag.name + ".logs")))
+                    p = plan(trial.method, self.input, sim_time, seed, duration, bag, True,
+                             config, checkpoint_dir=carry, task=trial.task, arm=self.arm,
+                             port=port, metadata=metadata)
+                    driver = GraphTrial(p, bag, bag, self.domain_id,
+                                        torque_off=self.arm != "sim")
+                    summary = driver.run(lambda d: self.tick(d, trial))
         except Exception as err:
             self.manifest.attempt(trial, bag, "failed", error=str(err), started=started)
             raise

@@ -1,0 +1,163 @@
+"""The experimenter's console in a real terminal (tmux: keys sent, the screen read) and the
+e-stop of a trial on the launched graph (real time), both checked from the bags."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from test.test_study import TINY, events_and_commands
+
+import numpy as np
+import pytest
+
+from bento_control.graph.plan import plan
+from bento_control.study.graph_trial import GraphTrial
+from bento_control.study.trials import outcome_of
+
+DT_NS = 50_000_000
+
+
+class Tmux:
+    """A tmux server of its own (socket per test) running one command in a 110x45 pane."""
+
+    def __init__(self, tmp: Path, command: str) -> None:
+        self.socket = f"bento-test-{os.getpid()}-{time.monotonic_ns()}"
+        self.exit_file = tmp / "exit_code"
+        wrapped = f"{command}; echo $? > {shlex.quote(str(self.exit_file))}; sleep 600"
+        self.tmux("new-session", "-d", "-x", "110", "-y", "45", "-s", "study", wrapped)
+
+    def tmux(self, *args: str) -> str:
+        return subprocess.run(["tmux", "-L", self.socket, "-f", "/dev/null", *args],
+                              capture_output=True, text=True, check=True, timeout=10).stdout
+
+    def screen(self) -> str:
+        return self.tmux("capture-pane", "-p", "-t", "study")
+
+    def keys(self, *keys: str) -> None:
+        self.tmux("send-keys", "-t", "study", "-l", *keys)
+
+    def wait_for(self, pattern: str, timeout: float = 60.0) -> str:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            text = self.screen()
+            if re.search(pattern, text):
+                return text
+            time.sleep(0.05)
+        raise AssertionError(f"the console never showed {pattern!r}; screen:\n{self.screen()}")
+
+    def exit_code(self, timeout: float = 60.0) -> int:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.exit_file.exists() and self.exit_file.read_text().strip():
+                return int(self.exit_file.read_text())
+            time.sleep(0.05)
+        raise AssertionError(f"the study did not exit; screen:\n{self.screen()}")
+
+    def close(self) -> None:
+        subprocess.run(["tmux", "-L", self.socket, "kill-server"], capture_output=True,
+                       timeout=10)
+
+
+def trial_time(screen: str) -> float:
+    return float(re.search(r"time\s+([\d.]+) s of", screen).group(1))
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="needs tmux")
+def test_console_keys_start_pause_resume_and_emergency_stop_in_a_real_terminal(tmp_path):
+    (tmp_path / "tiny.yaml").write_text(TINY)
+    out = tmp_path / "studies"
+    cmd = (f"cd {shlex.quote(os.getcwd())} && ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "
+           f"{shlex.quote(sys.executable)} -m bento_control.cli.study run "
+           f"{tmp_path / 'tiny.yaml'} --subject S03 --input sim_user --trial-seconds 20 "
+           f"--out {out}")
+    term = Tmux(tmp_path, cmd)
+    try:
+        screen = term.wait_for(r"press s to start")
+        assert "WAITING" in screen and "trial 1 of 2" in screen and "[s] start trial" in screen
+        term.keys("s")
+        term.wait_for(r"RUNNING[\s\S]*time\s+[1-9][\d.]* s of 20 s")
+        term.keys("p")
+        paused = term.wait_for(r"PAUSED[\s\S]*hold: pause")
+        t_paused = trial_time(paused)
+        time.sleep(0.5)  # paused: simulated time stands still whatever the wall clock does
+        assert trial_time(term.wait_for(r"PAUSED")) == t_paused
+        term.keys("p")
+        deadline = time.monotonic() + 30
+        while trial_time(term.wait_for(r"RUNNING")) < t_paused + 0.5:  # it goes on again
+            assert time.monotonic() < deadline, term.screen()
+            time.sleep(0.05)
+        term.keys(" ")
+        stopped = term.wait_for(r"EMERGENCY STOP: check the subject and the arm")
+        assert "E-STOPPED" in stopped and "attempt 2" in stopped
+        term.keys("q")
+        assert term.exit_code() == 130
+    finally:
+        term.close()
+    data = json.loads((out / "S03" / "study.json").read_text())
+    assert data["status"] == "interrupted"
+    assert [t["status"] for t in data["trials"]] == ["estopped", "pending"]
+    bag = Path(data["trials"][0]["attempts"][0]["bag"])
+    events, commands = events_and_commands(bag)
+    study = [(stamp, e) for stamp, e in events if e.get("event") == "study"]
+    assert [e["action"] for _, e in study] == ["start", "pause", "resume", "estop", "end"]
+    assert outcome_of([e for _, e in study]) == "estopped"
+    estop_ns = dict((e["action"], s) for s, e in study)["estop"]
+    after = [v for s, v in commands if s > estop_ns]
+    assert after and all(np.all(v == 0.0) for v in after)
+    assert min(s for s, _ in commands if s > estop_ns) == estop_ns + DT_NS  # the next step
+
+
+def test_estop_on_the_launched_graph_zeroes_the_commands_within_a_step(tmp_path):
+    bag = tmp_path / "graph-estop"
+    p = plan("static", "sim_user", False, 5, 40.0, bag, True, task="experiment2")
+    trial = GraphTrial(p, bag, bag)
+    seen = {}
+
+    def tick(t: GraphTrial) -> None:
+        st = t.status()
+        if not t.ended and st.t_s >= 2.0 and st.moving:
+            seen["at"] = st.t_s
+            t.estop()
+        elif not t.ended and st.t_s >= 30.0:
+            t.end("done")
+    summary = trial.run(tick)
+    assert "at" in seen, "the simulated user never moved the arm in 30 s"
+    assert trial.outcome == "estopped" and not summary["interrupted"]
+    events, commands = events_and_commands(bag)
+    study = [(stamp, e) for stamp, e in events if e.get("event") == "study"]
+    assert [e["action"] for _, e in study] == ["start", "estop", "end"]
+    estop_ns = dict((e["action"], s) for s, e in study)["estop"]
+    before = [v for s, v in commands if estop_ns - 1_000_000_000 <= s < estop_ns]
+    assert any(np.any(v != 0.0) for v in before)  # it was moving ...
+    late = [v for s, v in commands if s >= estop_ns + DT_NS]
+    assert len(late) >= 10  # the graph ran on, held, for 1 s
+    assert all(np.all(v == 0.0) for v in late)  # ... and one step later every command is 0
+    assert any(np.all(v == 0.0) for s, v in commands if s >= estop_ns - DT_NS)
+
+
+def test_estop_on_the_emulated_dynamixel_arm_also_turns_torque_off(tmp_path):
+    from bento_control.launch.emulator import emulated_bus
+    bag = tmp_path / "dxl-estop"
+    logs = tmp_path / "dxl-estop.logs"
+    with emulated_bus(logs) as port:
+        p = plan("static", "sim_user", False, 5, 40.0, bag, True, task="experiment2",
+                 arm="dxl-emulated", port=port)
+        trial = GraphTrial(p, bag, bag, torque_off=True)
+
+        def tick(t: GraphTrial) -> None:
+            if not t.ended and t.status().t_s >= 2.0:
+                t.estop()
+        trial.run(tick)
+    assert trial.outcome == "estopped"
+    assert "torque off on every servo" in trial.estop_message
+    rows = [json.loads(x) for x in (logs / "dxl_emulator.jsonl").read_text().splitlines()[:-1]]
+    assert rows[-1]["torque"] == [0] * 5
+    events, commands = events_and_commands(bag)
+    estop_ns = next(s for s, e in events if e.get("action") == "estop")
+    assert all(np.all(v == 0.0) for s, v in commands if s >= estop_ns + DT_NS)
