@@ -246,3 +246,23 @@ def test_the_cli_gives_one_line_errors(tiny, tmp_path, capsys):
     assert "need --engine graph" in capsys.readouterr().err
     assert study_cli.main(["list"]) == 0
     assert "experiment2" in capsys.readouterr().out
+
+
+def test_carried_learners_go_on_from_the_methods_previous_trial(tmp_path):
+    path = tmp_path / "carry.yaml"
+    path.write_text(TINY.replace("methods: [static, autonomous-feedback]", "methods: [adaptive]")
+                    .replace("blocks: 1", "blocks: 2").replace("rest_s: 5", "learners: carry")
+                    .replace("  autonomous-feedback: Feel the vibration.\n", "")
+                    .replace("  static: Static list.", "  adaptive: Adaptive list."))
+    out = tmp_path / "studies"
+    assert study_cli.main(["run", str(path), "--subject", "S01", "--auto", "--trial-seconds",
+                           "10", "--out", str(out)]) == 0
+    data = json.loads((out / "S01" / "study.json").read_text())
+    assert (out / "S01" / "learners" / "adaptive" / "switching_learner.npz").exists()
+
+    def first_predictions(bag: str) -> np.ndarray:
+        for topic, raw, *_ in open_bag(bag).messages([topics.JOINT_PREDICTIONS]):
+            return np.asarray(codec.decode(topic, raw)[1].position, float)
+    fresh, carried = (first_predictions(t["attempts"][0]["bag"]) for t in data["trials"])
+    assert np.all(fresh == 0.0)  # new weights predict 0 at the first step
+    assert np.any(carried != 0.0)  # the second trial starts from the first one's weights

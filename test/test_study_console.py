@@ -16,6 +16,8 @@ from test.test_study import TINY, events_and_commands
 import numpy as np
 import pytest
 
+from bento_control.bag.reader import open_bag
+from bento_control.graph import codec, topics
 from bento_control.graph.plan import plan
 from bento_control.study.graph_trial import GraphTrial
 from bento_control.study.trials import outcome_of
@@ -161,3 +163,22 @@ def test_estop_on_the_emulated_dynamixel_arm_also_turns_torque_off(tmp_path):
     events, commands = events_and_commands(bag)
     estop_ns = next(s for s, e in events if e.get("action") == "estop")
     assert all(np.all(v == 0.0) for s, v in commands if s >= estop_ns + DT_NS)
+
+
+def test_carried_learners_on_the_graph_resume_from_the_previous_trial(tmp_path):
+    from bento_control.study.runner import carry_config
+    folder = tmp_path / "learners" / "adaptive"
+    first = []
+    for i in range(2):
+        bag = tmp_path / f"carry-{i}"
+        p = plan("adaptive", "sim_user", False, 5, 40.0, bag, True, [carry_config(folder)],
+                 checkpoint_dir=folder, task="experiment2")
+        trial = GraphTrial(p, bag, bag)
+        trial.run(lambda t: t.end("done") if not t.ended and t.status().t_s >= 3.0 else None)
+        for topic, raw, *_ in open_bag(bag).messages([topics.JOINT_PREDICTIONS]):
+            first.append(np.asarray(codec.decode(topic, raw)[1].position, float))
+            break
+        assert (folder / "switching_learner.npz").exists()  # written on shutdown
+    assert np.all(first[0] == 0.0) and np.any(first[1] != 0.0)
+    log = (tmp_path / "carry-1.logs" / "learner.log").read_text()
+    assert "resumed from" in log

@@ -72,6 +72,10 @@ class StudyRun:
     # -- the study ------------------------------------------------------------------------
     def run(self) -> int:
         """Every unfinished trial; 0 when the study is complete, 130 when quit."""
+        if self.protocol.learners == "carry" and self.engine == "graph" and self.auto:
+            raise StudyError("learners: carry on the graph needs real time (a lockstep session "
+                             "starts again at t = 0; a resumed learner would wait for its old "
+                             "step): run without --auto, or with --engine inproc")
         self.manifest = StudyManifest.open(self.folder, self.protocol, self.subject, self.input,
                                            self.engine, self.trial_seconds)
         self.history: list[str] = [f"trial {t['index']}: {t['method']} {t['status']}"
@@ -168,9 +172,9 @@ class StudyRun:
                 summary = driver.run(lambda d: self.tick(d, trial))
             else:
                 from bento_control.study.graph_trial import GraphTrial
+                sim_time = self.auto and self.input in SIMULATED_INPUTS
                 if carry:
                     config.append(carry_config(carry))
-                sim_time = self.auto and self.input in SIMULATED_INPUTS
                 with contextlib.ExitStack() as stack:
                     port = self.port
                     if self.arm == "dxl-emulated":  # the servo-bus emulator, for this trial
