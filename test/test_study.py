@@ -15,12 +15,13 @@ import pytest
 
 from bento_control.bag.reader import open_bag
 from bento_control.cli import study as study_cli
+from bento_control.evaluation.marks import outcome_of
 from bento_control.graph import codec, topics
 from bento_control.graph.plan import plan
 from bento_control.study import protocol as proto
 from bento_control.study.manifest import StudyError, StudyManifest
 from bento_control.study.subject import Subject, SubjectError
-from bento_control.study.trials import EngineTrial, outcome_of
+from bento_control.study.trials import EngineTrial
 
 TINY = """\
 study: tiny

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 from bento_control.bag.reader import open_bag
+from bento_control.evaluation.marks import outcome_of
 from bento_control.graph import codec, topics
 from bento_control.graph.plan import plan
 from bento_control.study.graph_trial import GraphTrial
-from bento_control.study.trials import outcome_of
 
 DT_NS = 50_000_000
 

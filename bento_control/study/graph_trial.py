@@ -14,8 +14,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from bento_control.study.trials import TrialStatus, mark, status_from
-
+from bento_control.evaluation.marks import mark
+from bento_control.study.trials import TrialStatus, status_from
 
 HELD_AFTER_ESTOP_S = 1.0  #: s the graph runs on, held, after an e-stop
 

@@ -8,19 +8,18 @@ keys and screen, ~20 times a second), :meth:`status`, :meth:`pause`, :meth:`resu
 :meth:`estop`, :meth:`end`. A hold (pause, e-stop) is the controller's: from its next step
 the user's command and the autonomous request are not used and every velocity command is 0
 (:attr:`bento_control.roles.controller.ControllerRole.hold`). Every action is marked in the
-trial's bag (``/bento/launch/event``: ``event=study``, ``action``, ``t`` s), so the bag
-alone says how the trial went (:func:`outcome_of`).
+trial's bag (:mod:`bento_control.evaluation.marks`), so the bag alone says how the trial
+went.
 """
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from bento_control.evaluation.marks import mark
 from bento_control.graph import topics
-
-ACTIONS = ("start", "pause", "resume", "abort", "estop", "end")
 
 
 @dataclass
@@ -64,25 +63,6 @@ def status_from(t_s: float, duration_s: float, state: Mapping[str, str],
                        state.get("selected", ""), held,
                        task is not None and task.get("done") == "true",
                        state.get("arm_moving") == "true")
-
-
-def mark(action: str, t_s: float, **extra: str) -> dict[str, str]:
-    """The values of a study event in the bag."""
-    if action not in ACTIONS:
-        raise ValueError(f"study event: action must be one of {ACTIONS}, got {action!r}")
-    return {"event": "study", "action": action, "t": f"{t_s:.3f}", **extra}
-
-
-def outcome_of(events: Sequence[Mapping[str, str]]) -> str:
-    """A trial's outcome from its bag's launch events: ``estopped``, ``aborted``, ``done``
-    (an ``end`` mark), or ``unfinished`` (no end: the study was killed)."""
-    study = [e for e in events if e.get("event") == "study"]
-    actions = [e.get("action") for e in study]
-    if "estop" in actions:
-        return "estopped"
-    if "abort" in actions:
-        return "aborted"
-    return "done" if "end" in actions else "unfinished"
 
 
 class EngineTrial:
