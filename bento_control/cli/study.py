@@ -99,7 +99,12 @@ def run_main(argv: list[str]) -> int:
     emg_check = None
     if input_ == "emg_lsl":
         from bento_control.cli.study_calibrate import check_before_trial
+        from bento_control.cli.study_calibrate import main as calibrate
         emg_check = check_before_trial
+        if not (Path(args.out) / subject.code / "emg.yaml").exists():  # the study's first step
+            print(f"{subject.code} has no EMG calibration yet: calibrating first", flush=True)
+            if calibrate(["--subject", subject.code, "--out", args.out]) != 0:
+                return 1
     from bento_control.cli.launch import end_sessions_on_termination
     end_sessions_on_termination()
     try:
