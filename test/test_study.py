@@ -186,7 +186,8 @@ def run_cli(*args: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
-def test_a_short_protocol_runs_end_to_end_and_resumes_after_an_interruption(tiny, tmp_path):
+def test_a_short_protocol_runs_end_to_end_and_resumes_after_an_interruption(tiny, tmp_path,
+                                                                            capsys):
     out = tmp_path / "studies"
     args = ["run", str(tiny), "--subject", "S07", "--input", "sim_user", "--auto",
             "--trial-seconds", "20", "--out", str(out), "--handedness", "right",
@@ -228,6 +229,17 @@ def test_a_short_protocol_runs_end_to_end_and_resumes_after_an_interruption(tiny
         events, _ = events_and_commands(bag)
         assert outcome_of([e for _, e in events]) == "done"
         assert done["summary"]["duration_s"] == pytest.approx(20.0)
+    # the subject's table from the bags alone: one done trial per method, its own numbers
+    from bento_control.cli import evaluate
+    capsys.readouterr()
+    assert evaluate.main([str(out / "S07"), "--json"]) == 0
+    table = json.loads(capsys.readouterr().out)["subjects"]["S07"]
+    assert table["done"] == 2 and table["trials"] == 2
+    for t in data["trials"]:
+        entry = table["methods"][t["method"]]
+        assert entry["sessions"] == 1
+        for key in ("manual_switches_per_sequence", "time_switching_s"):
+            assert entry[key] == pytest.approx(t["attempts"][-1]["summary"][key], abs=1e-3)
     aborted = [a for t in data["trials"] for a in t["attempts"] if a["outcome"] != "done"]
     for a in aborted:  # the interrupted attempt (if SIGTERM came mid-trial) is kept, marked
         events, _ = events_and_commands(Path(a["bag"]))

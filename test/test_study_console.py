@@ -182,3 +182,81 @@ def test_carried_learners_on_the_graph_resume_from_the_previous_trial(tmp_path):
     assert np.all(first[0] == 0.0) and np.any(first[1] != 0.0)
     log = (tmp_path / "carry-1.logs" / "learner.log").read_text()
     assert "resumed from" in log
+
+
+EMG_PROTOCOL = """\
+study: emg-rehearsal
+task: experiment2
+input: emg_lsl
+methods: [static, autonomous-feedback]
+blocks: 1
+order: semi_random
+duration_s: 4
+rest_s: 1
+instructions:
+  before_study: Practice first.
+  static: Static list.
+  autonomous-feedback: Feel the vibration.
+"""
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="needs tmux")
+def test_an_emg_study_from_one_command_calibration_prompts_pause_estop_table(tmp_path):
+    """The issue's "done when", on a small EMG protocol: one command calibrates the subject
+    over a real LSL outlet, runs the trials on the launched graph in real time from the
+    console (pause, resume, an e-stop and its repeat), and `bento evaluate` gives the table."""
+    from test.test_study_emg import Player
+
+    from bento_control.study.emg_calibration import PROMPTS, load
+    player = Player()
+    (tmp_path / "emg.yaml").write_text(EMG_PROTOCOL)
+    out = tmp_path / "studies"
+    cmd = (f"cd {shlex.quote(os.getcwd())} && ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "
+           f"{shlex.quote(sys.executable)} -m bento_control.cli.study run "
+           f"{tmp_path / 'emg.yaml'} --subject S05 --stream {player.name} "
+           f"--calibration-seconds 1,1 --out {out} --limb-status amputee")
+    term = Tmux(tmp_path, cmd)
+    try:
+        for i, (phase, text) in enumerate(PROMPTS.items()):  # the calibration, step by step
+            deadline = time.monotonic() + 60
+            while term.screen().count("Press Enter when ready") < i + 1 or text not in term.screen():
+                assert time.monotonic() < deadline, term.screen()
+                time.sleep(0.05)
+            player.phase(phase)
+            term.tmux("send-keys", "-t", "study", "Enter")
+        screen = term.wait_for(r"press s to start", timeout=90)
+        assert "Practice first." in screen and "trial 1 of 2" in screen
+        term.keys("s")
+        term.wait_for(r"RUNNING", timeout=60)  # the EMG check passed, the graph is up
+        term.keys("p")
+        term.wait_for(r"PAUSED[\s\S]*hold: pause")
+        term.keys("p")
+        term.wait_for(r"RUNNING")
+        term.wait_for(r"trial 2 of 2[\s\S]*press s to start", timeout=60)  # rest, then trial 2
+        term.keys("s")
+        term.wait_for(r"RUNNING[\s\S]*trial 2 of 2|trial 2 of 2[\s\S]*RUNNING", timeout=60)
+        term.keys("x")
+        term.wait_for(r"EMERGENCY STOP: check the subject and the arm", timeout=30)
+        term.keys("s")  # the e-stopped trial again
+        assert term.exit_code(timeout=90) == 0
+    finally:
+        term.close()
+        player.close()
+    cal = load(out / "S05" / "emg.yaml")
+    assert cal.subject == "S05" and cal.stream == f"name={player.name}"
+    data = json.loads((out / "S05" / "study.json").read_text())
+    assert data["status"] == "complete" and data["subject"]["limb_status"] == "amputee"
+    outcomes = [[a["outcome"] for a in t["attempts"]] for t in data["trials"]]
+    assert outcomes == [["done"], ["estopped", "done"]]
+    bags = [Path(a["bag"]) for t in data["trials"] for a in t["attempts"]]
+    for bag in bags:
+        custom = open_bag(bag).custom_data
+        assert custom["input"] == "emg_lsl" and custom["subject.code"] == "S05"
+        assert custom["clock"] == "system_time" and custom["study.name"] == "emg-rehearsal"
+    events, _ = events_and_commands(bags[0])
+    assert [e["action"] for _, e in events if e.get("event") == "study"] == [
+        "start", "pause", "resume", "end"]
+    table = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "evaluate",
+                            str(out / "S05")], capture_output=True, text=True, timeout=120)
+    assert table.returncode == 0, table.stderr
+    assert "static" in table.stdout and "autonomous-feedback" in table.stdout

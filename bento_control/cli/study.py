@@ -4,6 +4,7 @@
                     [--auto] [--trial-seconds S] [--handedness H] [--arm-used A]
                     [--limb-status S] [--notes TEXT] [--engine inproc|graph] [--config FILE]
                     [--arm sim|dxl|dxl-emulated] [--port DEV] [--domain-id N]
+                    [--stream NAME] [--calibration-seconds REST,MVC]
     bento study calibrate --subject ID [--out DIR] ...   per-subject EMG calibration over LSL
     bento study list                                     the protocols shipped in config/studies
 
@@ -60,6 +61,11 @@ def run_parser() -> OneLineParser:
     ap.add_argument("--arm", default="sim", choices=("sim", "dxl", "dxl-emulated"))
     ap.add_argument("--port", default="", metavar="DEV", help="--arm dxl: the servo bus")
     ap.add_argument("--domain-id", type=int, default=None, metavar="N")
+    ap.add_argument("--stream", default=None, metavar="NAME",
+                    help="emg_lsl: the LSL stream to calibrate on (default: config/input.yaml's "
+                         "lsl.name, else the first of type EMG); the trials read the same")
+    ap.add_argument("--calibration-seconds", default="5,3", metavar="REST,MVC",
+                    help="emg_lsl: s of rest and of each maximal contraction (default 5,3)")
     return ap
 
 
@@ -102,8 +108,11 @@ def run_main(argv: list[str]) -> int:
         from bento_control.cli.study_calibrate import main as calibrate
         emg_check = check_before_trial
         if not (Path(args.out) / subject.code / "emg.yaml").exists():  # the study's first step
+            rest_s, _, mvc_s = args.calibration_seconds.partition(",")
             print(f"{subject.code} has no EMG calibration yet: calibrating first", flush=True)
-            if calibrate(["--subject", subject.code, "--out", args.out]) != 0:
+            if calibrate(["--subject", subject.code, "--out", args.out, "--rest-s", rest_s,
+                          "--contraction-s", mvc_s or rest_s,
+                          *(["--stream", args.stream] if args.stream else [])]) != 0:
                 return 1
     from bento_control.cli.launch import end_sessions_on_termination
     end_sessions_on_termination()

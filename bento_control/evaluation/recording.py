@@ -98,8 +98,9 @@ def key_values(msg) -> dict[str, str]:
     return {kv.key: kv.value for kv in msg.status[0].values} if msg.status else {}
 
 
-#: topics whose messages may share a stamp (a step's switch and sequence events)
-SHARED_STAMPS = (topics.SWITCHING_EVENT,)
+#: topics whose messages may share a stamp (a step's switch and sequence events; a study's
+#: marks: an abort and its end)
+SHARED_STAMPS = (topics.SWITCHING_EVENT, topics.LAUNCH_EVENT)
 
 
 def usable(bag: Bag, wanted: list[str], skipped: collections.Counter):

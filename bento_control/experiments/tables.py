@@ -25,19 +25,21 @@ def mean(values) -> float | None:
     return round(float(np.mean(vals)), 4) if vals else None
 
 
-def entry(rows: Sequence[dict], keys: Sequence[str], intervals: bool) -> dict:
+def entry(rows: Sequence[dict], keys: Sequence[str], intervals: bool,
+          group: str = "seed_group") -> dict:
     """Means of ``keys`` over the rows; with ``intervals``, the 95 % interval of the mean
-    over seeds (``seed_group``: each seed's mean over its trials). A session whose value is
-    None (no sequence, never learned) is left out of that key's numbers; ``n`` counts them in."""
+    over seeds (``group``, default ``seed_group``: each seed's mean over its trials; a study
+    groups by trial or by subject). A session whose value is None (no sequence, never
+    learned) is left out of that key's numbers; ``n`` counts them in."""
     ok = [r for r in rows if "error" not in r]
     out: dict = {k: mean(r.get(k) for r in ok) for k in keys}
     out["n"] = {k: sum(r.get(k) is not None for r in ok) for k in keys}
     out["sessions"], out["failed"] = len(ok), len(rows) - len(ok)
     if intervals:
-        seeds = sorted({r["seed_group"] for r in ok})
+        seeds = sorted({r[group] for r in ok})
         out["intervals"] = {}
         for k in keys:
-            per_seed = [mean(r.get(k) for r in ok if r["seed_group"] == s) for s in seeds]
+            per_seed = [mean(r.get(k) for r in ok if r[group] == s) for s in seeds]
             lo_hi = mean_interval([v for v in per_seed if v is not None])[1]
             out["intervals"][k] = [None if np.isnan(x) else round(x, 4) for x in lo_hi]
     return out

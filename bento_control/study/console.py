@@ -11,6 +11,7 @@ task), ``q`` quit (a running trial is aborted first).
 """
 from __future__ import annotations
 
+import math
 import os
 import select
 import sys
@@ -54,6 +55,8 @@ def bar(value: float | None, threshold: float, width: int = 30) -> Text:
     """The switch prediction as a bar with the threshold marked (``|``)."""
     if value is None:
         return Text("(no autonomous switching in this method)", style="dim")
+    if not math.isfinite(value):
+        return Text("(no prediction: stale)", style="yellow")
     v = min(max(value, 0.0), 1.0)
     filled, mark = round(v * width), min(width - 1, round(threshold * width))
     cells = ["#" if i < filled else "." for i in range(width)]

@@ -171,7 +171,18 @@ def _params(cal: SubjectEmg) -> dict:
                 "switch_release": float(cal.switch_release),
                 "calibration": {"rest": [float(v) for v in cal.rest],
                                 "mvc": [float(v) for v in cal.mvc]}},
-        "lsl": {"channel_map": [int(c) for c in cal.channel_map]}}}}
+        "lsl": {"channel_map": [int(c) for c in cal.channel_map], **_stream(cal.stream)}}}}
+
+
+def _stream(stream: str) -> dict:
+    """The stream calibrated on (``name=X`` or ``type=T``) as the input node's ``lsl.*``, so
+    the subject's trials read the same stream."""
+    kind, _, value = stream.partition("=")
+    if kind == "name" and value:
+        return {"name": value}
+    if kind == "type" and value:
+        return {"name": "", "type": value}
+    return {}
 
 
 def save(path: str | Path, cal: SubjectEmg) -> Path:

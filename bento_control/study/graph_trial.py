@@ -60,7 +60,10 @@ class GraphTrial:
                 self._mark("start")
             if not self.ended:
                 tick(self)
-            elif time.monotonic() >= self._end_at:
+            if not self.ended and (self.t_s >= self.plan.duration_s - 1e-9
+                                   or self.status().task_done):
+                self.end("done")  # marked while the recorder still records
+            if self.ended and time.monotonic() >= self._end_at:
                 session.end_requested = True
         self.session.on_tick = on_tick
         self.session.monitor = None

@@ -13,6 +13,7 @@ went.
 """
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -51,6 +52,7 @@ def status_from(t_s: float, duration_s: float, state: Mapping[str, str],
         except ValueError:
             return 0
     preds = predictions.get(topics.SWITCH_PREDICTION) or {}
+    finite = [v for v in preds.values() if math.isfinite(v)]
     completions = None
     if task is not None and "completions" in task:
         try:
@@ -59,7 +61,7 @@ def status_from(t_s: float, duration_s: float, state: Mapping[str, str],
             completions = None
     return TrialStatus(t_s, duration_s, count("manual_switches"), count("autonomous_switches"),
                        count("sequences"), completions,
-                       max(preds.values()) if preds else None, threshold,
+                       (max(finite) if finite else math.nan) if preds else None, threshold,
                        state.get("selected", ""), held,
                        task is not None and task.get("done") == "true",
                        state.get("arm_moving") == "true")
