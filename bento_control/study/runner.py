@@ -117,6 +117,7 @@ class StudyRun:
         """Show the trial and wait for ``s`` (``--auto``: go on at once); ``q``: Quit."""
         if self.auto:
             return
+        self.console.keys.read()  # keys pressed while the last trial stopped do not count
         while True:
             self.console.show(self.screen(phase, trial, instruction=instruction, message=message,
                                           keys="wait"))
@@ -131,6 +132,7 @@ class StudyRun:
         if self.auto or self.protocol.rest_s <= 0:
             return
         end = time.monotonic() + self.protocol.rest_s
+        self.console.keys.read()
         while (left := end - time.monotonic()) > 0:
             self.console.show(self.screen("REST", instruction=self.protocol.instructions.get(
                 "rest", "Rest."), rest_left_s=left, keys="rest"))
@@ -143,6 +145,9 @@ class StudyRun:
     # -- one trial ------------------------------------------------------------------------
     def run_trial(self, trial: Trial, attempt: int) -> str:
         if self.emg_check is not None and self.emg_yaml is not None:
+            self.console.show(self.screen("STARTING", trial, instruction=trial.instruction,
+                                          message="checking the EMG channels (1 s at rest)",
+                                          keys="done"), force=True)
             try:
                 self.emg_check(self.emg_yaml)
             except ValueError as err:  # CalibrationError: stop, the electrodes need a look
