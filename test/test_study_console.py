@@ -66,6 +66,13 @@ class Tmux:
                        timeout=10)
 
 
+def study_command(protocol: Path, *args: str) -> str:
+    """``bento study run PROTOCOL ARGS`` as a shell command for the tmux pane."""
+    return (f"cd {shlex.quote(os.getcwd())} && ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "
+            f"{shlex.quote(sys.executable)} -m bento_control.cli.study run {protocol} "
+            + shlex.join(args))
+
+
 def trial_time(screen: str) -> float:
     return float(re.search(r"time\s+([\d.]+) s of", screen).group(1))
 
@@ -74,11 +81,8 @@ def trial_time(screen: str) -> float:
 def test_console_keys_start_pause_resume_and_emergency_stop_in_a_real_terminal(tmp_path):
     (tmp_path / "tiny.yaml").write_text(TINY)
     out = tmp_path / "studies"
-    cmd = (f"cd {shlex.quote(os.getcwd())} && ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "
-           f"{shlex.quote(sys.executable)} -m bento_control.cli.study run "
-           f"{tmp_path / 'tiny.yaml'} --subject S03 --input sim_user --trial-seconds 20 "
-           f"--out {out}")
-    term = Tmux(tmp_path, cmd)
+    term = Tmux(tmp_path, study_command(tmp_path / "tiny.yaml", "--subject", "S03", "--input",
+                                        "sim_user", "--trial-seconds", "20", "--out", str(out)))
     try:
         screen = term.wait_for(r"press s to start")
         assert "WAITING" in screen and "trial 1 of 2" in screen and "[s] start trial" in screen
@@ -211,11 +215,9 @@ def test_an_emg_study_from_one_command_calibration_prompts_pause_estop_table(tmp
     player = Player()
     (tmp_path / "emg.yaml").write_text(EMG_PROTOCOL)
     out = tmp_path / "studies"
-    cmd = (f"cd {shlex.quote(os.getcwd())} && ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST "
-           f"{shlex.quote(sys.executable)} -m bento_control.cli.study run "
-           f"{tmp_path / 'emg.yaml'} --subject S05 --stream {player.name} "
-           f"--calibration-seconds 1,1 --out {out} --limb-status amputee")
-    term = Tmux(tmp_path, cmd)
+    term = Tmux(tmp_path, study_command(tmp_path / "emg.yaml", "--subject", "S05", "--stream",
+                                        player.name, "--calibration-seconds", "1,1", "--out",
+                                        str(out), "--limb-status", "amputee"))
     try:
         for i, (phase, text) in enumerate(PROMPTS.items()):  # the calibration, step by step
             deadline = time.monotonic() + 60
