@@ -19,10 +19,9 @@ import pytest
 from bento_control.bag.reader import open_bag
 from bento_control.evaluation.marks import outcome_of
 from bento_control.graph import codec, topics
-from bento_control.graph.plan import plan
-from bento_control.study.graph_trial import GraphTrial
 
 DT_NS = 50_000_000
+ROOT = Path(__file__).resolve().parents[1]
 
 
 class Tmux:
@@ -119,23 +118,21 @@ def test_console_keys_start_pause_resume_and_emergency_stop_in_a_real_terminal(t
     assert min(s for s, _ in commands if s > estop_ns) == estop_ns + DT_NS  # the next step
 
 
-def test_estop_on_the_launched_graph_zeroes_the_commands_within_a_step(tmp_path):
-    bag = tmp_path / "graph-estop"
-    p = plan("static", "sim_user", False, 5, 40.0, bag, True, task="experiment2")
-    trial = GraphTrial(p, bag, bag)
-    seen = {}
+def probe(scenario: str, out: Path) -> dict:
+    """A graph scenario of test/study_graph_probe.py in a process of its own (as `bento study
+    run` is one), so no earlier test's ROS participant in this process shares its DDS."""
+    run = subprocess.run([sys.executable, "-m", "test.study_graph_probe", scenario, str(out)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=300,
+                         env=os.environ | {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+    assert run.returncode == 0, run.stderr[-3000:]
+    return json.loads(run.stdout.strip().splitlines()[-1])
 
-    def tick(t: GraphTrial) -> None:
-        st = t.status()
-        if not t.ended and st.t_s >= 2.0 and st.moving:
-            seen["at"] = st.t_s
-            t.estop()
-        elif not t.ended and st.t_s >= 30.0:
-            t.end("done")
-    summary = trial.run(tick)
-    assert "at" in seen, "the simulated user never moved the arm in 30 s"
-    assert trial.outcome == "estopped" and not summary["interrupted"]
-    events, commands = events_and_commands(bag)
+
+def test_estop_on_the_launched_graph_zeroes_the_commands_within_a_step(tmp_path):
+    r = probe("estop", tmp_path)
+    assert r["moving_at"] is not None, "the simulated user never moved the arm in 30 s"
+    assert r["outcome"] == "estopped" and not r["interrupted"]
+    events, commands = events_and_commands(Path(r["bag"]))
     study = [(stamp, e) for stamp, e in events if e.get("event") == "study"]
     assert [e["action"] for _, e in study] == ["start", "estop", "end"]
     estop_ns = dict((e["action"], s) for s, e in study)["estop"]
@@ -148,41 +145,24 @@ def test_estop_on_the_launched_graph_zeroes_the_commands_within_a_step(tmp_path)
 
 
 def test_estop_on_the_emulated_dynamixel_arm_also_turns_torque_off(tmp_path):
-    from bento_control.launch.emulator import emulated_bus
-    bag = tmp_path / "dxl-estop"
-    logs = tmp_path / "dxl-estop.logs"
-    with emulated_bus(logs) as port:
-        p = plan("static", "sim_user", False, 5, 40.0, bag, True, task="experiment2",
-                 arm="dxl-emulated", port=port)
-        trial = GraphTrial(p, bag, bag, torque_off=True)
-
-        def tick(t: GraphTrial) -> None:
-            if not t.ended and t.status().t_s >= 2.0:
-                t.estop()
-        trial.run(tick)
-    assert trial.outcome == "estopped"
-    assert "torque off on every servo" in trial.estop_message
-    rows = [json.loads(x) for x in (logs / "dxl_emulator.jsonl").read_text().splitlines()[:-1]]
+    r = probe("dxl", tmp_path)
+    assert r["outcome"] == "estopped"
+    assert "torque off on every servo" in r["message"]
+    rows = [json.loads(x) for x in Path(r["emulator_log"]).read_text().splitlines()[:-1]]
     assert rows[-1]["torque"] == [0] * 5
-    events, commands = events_and_commands(bag)
+    events, commands = events_and_commands(Path(r["bag"]))
     estop_ns = next(s for s, e in events if e.get("action") == "estop")
     assert all(np.all(v == 0.0) for s, v in commands if s >= estop_ns + DT_NS)
 
 
 def test_carried_learners_on_the_graph_resume_from_the_previous_trial(tmp_path):
-    from bento_control.study.runner import carry_config
-    folder = tmp_path / "learners" / "adaptive"
+    r = probe("carry", tmp_path)
     first = []
-    for i in range(2):
-        bag = tmp_path / f"carry-{i}"
-        p = plan("adaptive", "sim_user", False, 5, 40.0, bag, True, [carry_config(folder)],
-                 checkpoint_dir=folder, task="experiment2")
-        trial = GraphTrial(p, bag, bag)
-        trial.run(lambda t: t.end("done") if not t.ended and t.status().t_s >= 3.0 else None)
+    for bag in r["bags"]:
         for topic, raw, *_ in open_bag(bag).messages([topics.JOINT_PREDICTIONS]):
             first.append(np.asarray(codec.decode(topic, raw)[1].position, float))
             break
-        assert (folder / "switching_learner.npz").exists()  # written on shutdown
+    assert Path(r["checkpoint"]).exists()  # written on shutdown
     assert np.all(first[0] == 0.0) and np.any(first[1] != 0.0)
     log = (tmp_path / "carry-1.logs" / "learner.log").read_text()
     assert "resumed from" in log
