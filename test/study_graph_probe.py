@@ -47,15 +47,24 @@ def dxl(out: Path) -> dict:
 
 def carry(out: Path) -> dict:
     from bento_control.study.runner import carry_config
-    folder, bags = out / "learners" / "adaptive", []
+    folder, bags, moved = out / "learners" / "adaptive", [], []
     for i in range(2):
         bag = out / f"carry-{i}"
         p = plan("adaptive", "sim_user", False, 5, 40.0, bag, True, [carry_config(folder)],
                  checkpoint_dir=folder)
-        GraphTrial(p, bag, bag).run(
-            lambda t: t.end("done") if not t.ended and t.status().t_s >= 3.0 else None)
+        seen = {"moving_s": 0.0, "last": None}
+
+        def tick(t: GraphTrial) -> None:  # ends after the arm has moved for 1 s (or 30 s)
+            st = t.status()
+            if st.moving and seen["last"] is not None:
+                seen["moving_s"] += st.t_s - seen["last"]
+            seen["last"] = st.t_s
+            if not t.ended and (seen["moving_s"] >= 1.0 or st.t_s >= 30.0):
+                t.end("done")
+        GraphTrial(p, bag, bag).run(tick)
         bags.append(str(bag))
-    return {"bags": bags, "checkpoint": str(folder / "switching_learner.npz")}
+        moved.append(seen["moving_s"])
+    return {"bags": bags, "moved_s": moved, "checkpoint": str(folder / "switching_learner.npz")}
 
 
 if __name__ == "__main__":
