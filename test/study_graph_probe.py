@@ -5,7 +5,6 @@ JSON line for test/test_study_console.py, which checks the bags.
 
 estop  a real-time trial e-stopped the first time the arm moves after 2 s
 dxl    the same on the emulated Dynamixel arm, e-stopped at 2 s (torque off)
-carry  two real-time adaptive trials sharing a learners folder (learners: carry)
 """
 from __future__ import annotations
 
@@ -45,28 +44,6 @@ def dxl(out: Path) -> dict:
             "emulator_log": str(logs / "dxl_emulator.jsonl")}
 
 
-def carry(out: Path) -> dict:
-    from bento_control.study.runner import carry_config
-    folder, bags, moved = out / "learners" / "adaptive", [], []
-    for i in range(2):
-        bag = out / f"carry-{i}"
-        p = plan("adaptive", "sim_user", False, 5, 40.0, bag, True, [carry_config(folder)],
-                 checkpoint_dir=folder)
-        seen = {"moving_s": 0.0, "last": None}
-
-        def tick(t: GraphTrial) -> None:  # ends after the arm has moved for 1 s (or 30 s)
-            st = t.status()
-            if st.moving and seen["last"] is not None:
-                seen["moving_s"] += st.t_s - seen["last"]
-            seen["last"] = st.t_s
-            if not t.ended and (seen["moving_s"] >= 1.0 or st.t_s >= 30.0):
-                t.end("done")
-        GraphTrial(p, bag, bag).run(tick)
-        bags.append(str(bag))
-        moved.append(seen["moving_s"])
-    return {"bags": bags, "moved_s": moved, "checkpoint": str(folder / "switching_learner.npz")}
-
-
 if __name__ == "__main__":
     scenario, out = sys.argv[1], Path(sys.argv[2])
-    print(json.dumps({"estop": estop, "dxl": dxl, "carry": carry}[scenario](out)))
+    print(json.dumps({"estop": estop, "dxl": dxl}[scenario](out)))

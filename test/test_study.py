@@ -257,6 +257,11 @@ def test_the_cli_gives_one_line_errors(tiny, tmp_path, capsys):
     assert study_cli.main(["run", "experiment2", "--subject", "S01", "--auto", "--input",
                            "sim_user", "--engine", "inproc", "--arm", "dxl"]) == 1
     assert "need --engine graph" in capsys.readouterr().err
+    carry = tmp_path / "carry.yaml"
+    carry.write_text(TINY.replace("rest_s: 5", "learners: carry"))
+    assert study_cli.main(["run", str(carry), "--subject", "S01", "--auto", "--engine",
+                           "graph", "--out", str(tmp_path / "s")]) == 1
+    assert "learners: carry runs on the in-process engine only" in capsys.readouterr().err
     assert study_cli.main(["list"]) == 0
     assert "experiment2" in capsys.readouterr().out
 

@@ -18,7 +18,6 @@ import pytest
 
 from bento_control.bag.reader import open_bag
 from bento_control.evaluation.marks import outcome_of
-from bento_control.graph import codec, topics
 
 DT_NS = 50_000_000
 ROOT = Path(__file__).resolve().parents[1]
@@ -153,21 +152,6 @@ def test_estop_on_the_emulated_dynamixel_arm_also_turns_torque_off(tmp_path):
     events, commands = events_and_commands(Path(r["bag"]))
     estop_ns = next(s for s, e in events if e.get("action") == "estop")
     assert all(np.all(v == 0.0) for s, v in commands if s >= estop_ns + DT_NS)
-
-
-def test_carried_learners_on_the_graph_resume_from_the_previous_trial(tmp_path):
-    r = probe("carry", tmp_path)
-    assert r["moved_s"][0] >= 1.0  # the first trial had something to learn from
-    first = []
-    for bag in r["bags"]:
-        for topic, raw, *_ in open_bag(bag).messages([topics.JOINT_PREDICTIONS]):
-            first.append(np.asarray(codec.decode(topic, raw)[1].position, float))
-            break
-    assert Path(r["checkpoint"]).exists()  # written on shutdown
-    assert np.all(first[0] == 0.0)
-    assert np.all(np.isfinite(first[1])) and np.any(first[1] != 0.0)
-    log = (tmp_path / "carry-1.logs" / "learner.log").read_text()
-    assert "resumed from" in log
 
 
 EMG_PROTOCOL = """\

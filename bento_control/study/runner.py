@@ -72,10 +72,10 @@ class StudyRun:
     # -- the study ------------------------------------------------------------------------
     def run(self) -> int:
         """Every unfinished trial; 0 when the study is complete, 130 when quit."""
-        if self.protocol.learners == "carry" and self.engine == "graph" and self.auto:
-            raise StudyError("learners: carry on the graph needs real time (a lockstep session "
-                             "starts again at t = 0; a resumed learner would wait for its old "
-                             "step): run without --auto, or with --engine inproc")
+        if self.protocol.learners == "carry" and self.engine == "graph":
+            raise StudyError(f"{self.protocol.path}: learners: carry runs on the in-process "
+                             "engine only (simulated inputs); on the graph it is not yet "
+                             "reliable (docs/study.md): use learners: fresh")
         self.manifest = StudyManifest.open(self.folder, self.protocol, self.subject, self.input,
                                            self.engine, self.trial_seconds)
         self.history: list[str] = [f"trial {t['index']}: {t['method']} {t['status']}"
@@ -178,15 +178,13 @@ class StudyRun:
             else:
                 from bento_control.study.graph_trial import GraphTrial
                 sim_time = self.auto and self.input in SIMULATED_INPUTS
-                if carry:
-                    config.append(carry_config(carry))
                 with contextlib.ExitStack() as stack:
                     port = self.port
                     if self.arm == "dxl-emulated":  # the servo-bus emulator, for this trial
                         from bento_control.launch.emulator import emulated_bus
                         port = stack.enter_context(emulated_bus(bag.with_name(bag.name + ".logs")))
                     p = plan(trial.method, self.input, sim_time, seed, duration, bag, True,
-                             config, checkpoint_dir=carry, task=trial.task, arm=self.arm,
+                             config, task=trial.task, arm=self.arm,
                              port=port, metadata=metadata)
                     driver = GraphTrial(p, bag, bag, self.domain_id,
                                         torque_off=self.arm != "sim")
@@ -238,14 +236,6 @@ class StudyRun:
 
 
 # -- learners carried over between a method's trials ---------------------------------------
-def carry_config(folder: Path) -> Path:
-    """A parameter file that makes the learner nodes resume from ``folder``'s checkpoints."""
-    path = folder / "resume.yaml"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("".join(f"{node}:\n  ros__parameters:\n    resume: true\n" for node in CARRIED))
-    return path
-
-
 def save_learners(roles: dict, folder: Path) -> None:
     """The engine's learners into ``folder`` as the learner nodes' checkpoints."""
     from bento_learning import checkpoint
