@@ -87,9 +87,11 @@ class Monitor:
                 self.node.destroy_subscription(sub)
 
     def close(self) -> None:
-        """Take what is left (the last steps' counters), then leave the graph."""
-        for _ in range(5):
-            self.pump.pump(0.01)
+        """Take what is left (the last steps' counters: until 3 waits of 20 ms in a row bring
+        nothing, at most 1 s), then leave the graph."""
+        quiet, deadline = 0, time.monotonic() + 1.0
+        while quiet < 3 and time.monotonic() < deadline:
+            quiet = 0 if self.pump.pump(0.02) else quiet + 1
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
