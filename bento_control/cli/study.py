@@ -19,9 +19,8 @@ import sys
 from pathlib import Path
 
 from bento_control.cli.args import OneLineParser
-
-INPUTS = ("gamepad", "emg_lsl", "sim_user", "emg_synthetic")
-SIMULATED = ("sim_user", "emg_synthetic")
+from bento_control.graph.plan import INPUTS
+from bento_control.graph.plan import SIMULATED_INPUTS as SIMULATED
 
 
 def protocol_path(name: str) -> Path:

@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-METHODS = ("static", "adaptive", "autonomous", "autonomous-feedback")
+from bento_control.graph.plan import INPUTS, METHODS  # the launcher's choices
+
 TASKS = ("experiment1", "experiment2")
-INPUTS = ("gamepad", "emg_lsl", "sim_user", "emg_synthetic")
 ORDERS = ("semi_random", "fixed", "random")
 STOPS = ("duration", "task")
 LEARNERS = ("fresh", "carry")
