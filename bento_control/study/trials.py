@@ -101,8 +101,8 @@ class EngineTrial:
                            self.threshold, self.held)
 
     def run(self, tick: Callable[[EngineTrial], None]) -> dict:
-        """Step the trial to its end, calling ``tick(self)`` between steps (~20 Hz of wall
-        time); returns the session summary (``bento launch --json``'s keys)."""
+        """Step the trial to its end, calling ``tick(self)`` after every step (and every 50 ms
+        of wall time while paused); returns the session summary (``bento launch --json``'s keys)."""
         from bento_control.engine.engine import session_summary
         self._wall0 = time.monotonic()
         self.run_.mark(mark("start", 0.0))
@@ -116,7 +116,10 @@ class EngineTrial:
                         break
                     if not self.paced or self.run_.k * self.dt_s <= now - self._wall0 - self._paused_s:
                         self.run_.step()
-                    elif now < next_tick:
+                        tick(self)  # after every step: what it sees does not depend on speed
+                        next_tick = now + 0.05
+                        continue
+                    if now < next_tick:
                         time.sleep(min(self.dt_s / 4, next_tick - now))
                 if now >= next_tick:
                     tick(self)
