@@ -48,3 +48,6 @@ def collect(ros):
     yield make
     for c in made:
         c.close()
+
+# the time budget (test/budget.py): a test over 20 s needs a slow marker with its reason
+from .budget import pytest_collection_modifyitems, pytest_runtest_makereport  # noqa: E402,F401

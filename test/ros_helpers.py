@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -73,6 +75,32 @@ class Collector:
 
     def close(self) -> None:
         self.ros.node.destroy_subscription(self.sub)
+
+
+@contextlib.contextmanager
+def launched(ros: RosHarness, argv: list[str], subscriptions=()):
+    """``bento launch ARGV`` (stdout and stderr piped, text) beside the test; yields the
+    process. However the test ends, the test's ``subscriptions`` are destroyed and a launcher
+    still running is killed (its nodes die with it: ``PR_SET_PDEATHSIG``) and reaped: the
+    one teardown of every test that starts a session and signals it."""
+    proc = subprocess.Popen([sys.executable, "-m", "bento_control.cli.main", "launch", *argv],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        yield proc
+    finally:
+        for sub in subscriptions:
+            ros.node.destroy_subscription(sub)
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+
+def end(proc: subprocess.Popen, timeout: float = 120.0) -> tuple[str, str]:
+    """SIGTERM to a :func:`launched` session (what a terminal's close sends: it stops its nodes
+    in order, exit 130); its (stdout, stderr)."""
+    import signal
+    proc.send_signal(signal.SIGTERM)
+    return proc.communicate(timeout=timeout)
 
 
 # -- node processes as /proc shows them, and what they leave on disk --------------------------

@@ -151,7 +151,7 @@ def test_the_node_refuses_to_start_without_a_bus(tmp_path, ros):
     assert "arm_dxl: not starting" in log.read_text() and "no-such-tty" in log.read_text()
 
 
-@pytest.mark.slow
+@pytest.mark.slow("a 60 s lockstep session on the emulated servo bus")
 def test_a_recorded_session_through_the_real_driver_and_protocol(tmp_path):
     """60 s: the simulated user's first task repetition completes at about 38 s on either arm
     (the same seed on the simulated arm gives 0 completions in 30 s, 2 in 60 s)."""

@@ -106,8 +106,10 @@ def node_counts(log_text: str) -> tuple[dict, collections.Counter]:
     return counts, warnings
 
 
-def published(log_text: str) -> dict[str, int]:
-    line = next(x for x in log_text.splitlines() if "published at shutdown:" in x)
+def published(log_text: str, what: str = "published at shutdown:") -> dict[str, int]:
+    """A node's shutdown counts per topic (or, with ``what="last stamps at shutdown:"``, the
+    stamp of its last publication per topic, ns)."""
+    line = next(x for x in log_text.splitlines() if what in x)
     return {t: int(n) for t, n in re.findall(r"(/\S+)=(\d+)", line)}
 
 
@@ -193,10 +195,15 @@ def test_a_real_time_session_under_fuzzed_input(ros, tmp_path):
         assert not ours - recorded[topic], topic  # every one sent is in the bag
         own[topic] = recorded[topic] - ours  # the session's own messages
     for role in SPEC:
-        for topic, n in published((logs / f"{role}.log").read_text()).items():
+        text = (logs / f"{role}.log").read_text()
+        last = published(text, "last stamps at shutdown:")
+        for topic, n in published(text).items():
             if topic in bag.topics:
                 mine = own.get(topic, recorded[topic])
                 assert sum(mine.values()) == n, (role, topic, sum(mine.values()), n)
+                # its very last publication too: the node handed it off before it left
+                assert max(map(codec.cdr_stamp_ns, mine)) == last[topic], (role, topic)
+        assert "hand-off:" in text and "not within" not in text, role
     for a, b in ((topics.JOINT_PREDICTIONS, topics.RANKING), (topics.USER_COMMAND, topics.EMG_ENVELOPE),
                  (topics.AUTONOMOUS_SWITCH, topics.SWITCH_PREDICTION),
                  (topics.VIBRATION, topics.HAPTIC)):

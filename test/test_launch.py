@@ -21,6 +21,7 @@ from bento_control.core.switching import STATIC_ORDER
 from bento_control.evaluation import metrics as evaluation_metrics
 from bento_control.evaluation import recording, relearn
 from bento_control.graph import codec, step, topics
+from bento_control.graph.plan import summary as plan_summary
 from bento_control.paths import config_file
 from bento_control.roles.controller import SNAPSHOT_KEY
 from bento_control.ros.common import STEP_QOS, stamp_ns
@@ -28,7 +29,7 @@ from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 from bento_sim.arm import LATCH_SPEED
 
-from .ros_helpers import alive, child, learner_checkpoint_t_ns
+from .ros_helpers import alive, child, end, launched, learner_checkpoint_t_ns
 from .test_plan import fifo_permitted
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -81,6 +82,11 @@ def test_a_launched_session_is_recorded_and_evaluates_as_it_summarised(two_sessi
     # the controller's own sequence events agree with the sequences rebuilt from the bag
     s = recording.load(summary["bag"])
     assert len(s.recorded_sequences) == len(evaluation_metrics.sequences(s))
+    # and its counters (the last switching state's) with its switch events, as evaluated
+    last_state = recording.key_values(list(bag.decoded([topics.SWITCHING_STATE]))[-1][1])
+    counted = plan_summary(last_state, None, 30.0)
+    for key in ("manual_switches", "autonomous_switches", "sequences", "time_switching_s"):
+        assert counted[key] == pytest.approx(metrics[key], abs=2e-3), key
 
 
 def test_every_recorded_message_decodes_in_rosbags_and_mcap_ros2(two_sessions):
@@ -111,11 +117,9 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     predicted = []  # receive times (monotonic s) of joint predictions
     pred_sub = ros.node.create_subscription(JointState, topics.JOINT_PREDICTIONS,
                                             lambda m: predicted.append(time.monotonic()), STEP_QOS)
-    launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--method", "adaptive",
-                                         "--duration", "120", "--bag-dir", str(tmp_path),
-                                         "--json", "--domain-id", DOMAIN],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    with launched(ros, ["--real-time", "--method", "adaptive", "--duration", "120",
+                        "--bag-dir", str(tmp_path), "--json", "--domain-id", DOMAIN],
+                  [sub, pred_sub]) as launcher:
         ros.spin_until(lambda: len(moving) > 60 and moving[-1], 60.0, "the arm moving")
         moved_ns = time.time_ns()  # the learner has had steps with a moving arm before this
         controller = child(launcher.pid, "bento_control.ros.controller_node")
@@ -138,13 +142,7 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
         back = time.monotonic()
         ros.spin_until(lambda: predicted and predicted[-1] > back + 0.5, 60.0,
                        "predictions from the resumed learner")
-        launcher.send_signal(signal.SIGTERM)  # the session ends when the test has seen it all
-        out, err = launcher.communicate(timeout=120)
-    finally:
-        ros.node.destroy_subscription(sub)
-        ros.node.destroy_subscription(pred_sub)
-        if launcher.poll() is None:
-            launcher.kill()
+        out, err = end(launcher)  # the session ends when the test has seen it all
     assert launcher.returncode == 130, err
     summary = json.loads(out)
     assert summary["restarts"] == 2
@@ -155,8 +153,8 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     s = recording.load(summary["bag"])
     restarted = [e for e in s.launch_events if e["event"] == "restarted"]
     assert [e["node"] for e in restarted] == ["controller", "learner"]
-    # the restarted controller counted on from the dead one's snapshot, as the bag does
-    assert abs(summary["manual_switches"] - evaluation_metrics.metrics(s)["manual_switches"]) <= 1
+    # the summary is the bag's (read once the recorder closed it)
+    assert summary["manual_switches"] == evaluation_metrics.metrics(s)["manual_switches"]
     # from the bag: joint_states (stamped when the arm published them) after the watchdog
     # ran out and before the restarted controller's first command was stamped (its stamp is
     # the user command's, earlier than the arm's receipt; the recorder's log time can be
@@ -204,10 +202,6 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         ros.node.create_subscription(
         JointState, topics.VELOCITY_COMMAND,
         lambda m: commands.append((stamp_ns(m.header.stamp), time.time_ns())), STEP_QOS)]
-    launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--method", "adaptive",
-                                         "--duration", "120", "--bag-dir", str(tmp_path),
-                                         "--json", "--domain-id", DOMAIN],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
     def mid_sequence() -> bool:
         if not states:
@@ -216,7 +210,9 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         snap = json.loads(kv[SNAPSHOT_KEY])["core"]["list"]
         return (kv["in_sequence"] == "true" and snap["presentation"] is not None
                 and int(kv["manual_switches"]) >= 2)
-    try:
+    with launched(ros, ["--real-time", "--method", "adaptive", "--duration", "120",
+                        "--bag-dir", str(tmp_path), "--json", "--domain-id", DOMAIN],
+                  subs) as launcher:
         ros.spin_until(mid_sequence, 60.0, "a switching sequence with a frozen presentation")
         controller = child(launcher.pid, "bento_control.ros.controller_node")
         os.kill(controller, signal.SIGKILL)
@@ -227,13 +223,7 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         ros.spin_until(lambda: len(states) > old, 60.0, "the restarted controller's first state")
         ros.spin_until(lambda: any(stamp > killed_ns for stamp, _ in commands), 30.0,
                        "the restarted controller's first command")
-        launcher.send_signal(signal.SIGTERM)  # the session ends when the test has seen it all
-        out, err = launcher.communicate(timeout=120)
-    finally:
-        for sub in subs:
-            ros.node.destroy_subscription(sub)
-        if launcher.poll() is None:
-            launcher.kill()
+        out, err = end(launcher)  # the session ends when the test has seen it all
     assert launcher.returncode == 130, err
     summary = json.loads(out)
     assert summary["restarts"] == 1
@@ -253,7 +243,7 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         assert after["sequences"]["count"] == before["sequences"]["count"]
     else:  # the first step ended it: the sequence that began before the kill
         assert after["sequences"]["count"] == before["sequences"]["count"] + 1
-    # the summary (the last state's counters) is what the bag gives
+    # the summary is what the bag gives (by construction: it is read from the bag)
     metrics = evaluation_metrics.metrics(recording.load(summary["bag"]))
     for key in ("manual_switches", "sequences"):
         assert metrics[key] == summary[key], key
@@ -274,10 +264,8 @@ def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros,
     args = ["--duration", "30", "--seed", "2"] if clock == "lockstep" else \
         ["--real-time", "--duration", "120"]
     end_ns = 2**63  # lockstep: the session ends itself, every step is asserted
-    launcher = subprocess.Popen(BENTO + ["launch", *args, "--bag-dir", str(tmp_path), "--json",
-                                         "--domain-id", DOMAIN],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    with launched(ros, [*args, "--bag-dir", str(tmp_path), "--json", "--domain-id", DOMAIN],
+                  subs) as launcher:
         js = seen[topics.JOINT_STATES]
         ros.spin_until(lambda: len(js) > 120, 120.0, "6 s of joint states")
         recorder = child(launcher.pid, "bento_control.bag.ros.recorder_node")
@@ -291,14 +279,10 @@ def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros,
             n = len(js)
             ros.spin_until(lambda: len(js) > n + 40, 60.0, "2 s more of joint states")
             end_ns = time.time_ns()  # what is published while the nodes stop: not asserted
-            launcher.send_signal(signal.SIGTERM)
-        out, err = launcher.communicate(timeout=180)
+            out, err = end(launcher)
+        else:
+            out, err = launcher.communicate(timeout=180)
         ros.spin_for(0.2)  # nothing is published after the launch ends; take what is queued
-    finally:
-        for sub in subs:
-            ros.node.destroy_subscription(sub)
-        if launcher.poll() is None:
-            launcher.kill()
     assert launcher.returncode == (0 if clock == "lockstep" else 130), err
     summary = json.loads(out)
     assert summary["restarts"] == 1, err
@@ -326,11 +310,8 @@ def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, t
     states = []
     sub = ros.node.create_subscription(JointState, topics.JOINT_STATES,
                                        lambda m: states.append(m), STEP_QOS)
-    launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--method", "static",
-                                         "--duration", "120", "--bag-dir", str(tmp_path),
-                                         "--json", "--domain-id", DOMAIN],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
+    with launched(ros, ["--real-time", "--method", "static", "--duration", "120", "--bag-dir",
+                        str(tmp_path), "--json", "--domain-id", DOMAIN], [sub]) as launcher:
         ros.spin_until(lambda: child(launcher.pid, "bento_control.ros.arm_node") is not None, 60.0,
                        "the arm node")
         children = [child(launcher.pid, m) for m in ("bento_control.ros.arm_node", "bento_control.ros.controller_node",
@@ -342,12 +323,7 @@ def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, t
         # the recorder's reader is matched: every state published from now on reaches it
         seen = len(states)
         ros.spin_until(lambda: len(states) >= seen + 20, 60.0, "20 more joint states")
-        launcher.send_signal(signal.SIGTERM)
-        out, err = launcher.communicate(timeout=60)
-    finally:
-        ros.node.destroy_subscription(sub)
-        if launcher.poll() is None:
-            launcher.kill()
+        out, err = end(launcher, timeout=60)
     assert launcher.returncode == 130, err
     summary = json.loads(out)
     assert summary["interrupted"] and open_bag(summary["bag"]).topics[topics.JOINT_STATES].count >= 20

@@ -10,6 +10,7 @@ from sensor_msgs.msg import JointState, Joy, JoyFeedback, JoyFeedbackArray
 from bento_control.core.haptic import HapticMapper, HapticSettings, parse_line, serial_line
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import topics
+from bento_control.launch.session import STOP_GRACE_S
 from bento_control.paths import config_file
 from bento_control.ros.common import STEP_QOS, diagnostic_array, joint_array, key_values, stamp_ns
 from bento_learning.adaptive import AdaptiveSwitching
@@ -172,6 +173,13 @@ def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tm
             ros.spin_until(lambda: len([m for _, m in preds.items
                                         if stamp_ns(m.header.stamp) > c * DT]) >= 40,
                            20.0, "40 predictions after the checkpoint")
+            # SIGINT, as the launcher stops it: gone within the launcher's grace period, exit 0
+            # (a SIGKILL would leave TimeoutExpired here), its hand-off logged
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(STOP_GRACE_S) == 0
+            assert "hand-off:" in log.read_text()
+        # its final checkpoint is the last step's (the periodic ones came before it)
+        assert checkpoint_step(path) == c + 40
         got = [np.array(m.position) for _, m in preds.items if stamp_ns(m.header.stamp) > c * DT]
         np.testing.assert_allclose(got[:40], expected, atol=1e-9, rtol=0)
         # it had learned something to resume: the reference differs from a fresh learner

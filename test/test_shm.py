@@ -66,9 +66,13 @@ def holders():
     h.close()
 
 
-def make(directory: Path, *names: str) -> None:
+def make(directory: Path, *names: str, age_s: float = 60.0) -> None:
+    """Fast DDS-like files, last modified ``age_s`` s ago (settled, unless younger than
+    shm.SETTLE_S)."""
+    then = time.time() - age_s
     for name in names:
         (directory / name).write_bytes(b"" if name.endswith(("_el", "_sl")) else b"\0" * 4096)
+        os.utime(directory / name, (then, then))
 
 
 def segment(name: str) -> tuple[str, str]:
@@ -103,6 +107,22 @@ def test_a_segment_locked_by_a_live_process_stays_and_one_whose_holder_was_kille
     assert shm.clean(before, tmp_path) == sorted(segment(SEG2))
     assert present(tmp_path) == set(segment(SEG))
     assert shm.clean(before, tmp_path) == []  # the live one's lock is still held
+
+
+def test_a_young_group_stays_though_its_locks_are_free_until_it_has_settled(tmp_path, holders):
+    """A participant starting meanwhile creates its files before it locks them: nothing
+    modified within shm.SETTLE_S is tested (so never locked by clean) or removed."""
+    before = shm.snapshot(tmp_path)
+    make(tmp_path, *segment(SEG), age_s=0.0)
+    make(tmp_path, *port(7412, "_el"), age_s=shm.SETTLE_S + 1)
+    (tmp_path / port(7412, "_el")[-1]).touch()  # a new reader's lock on an old port
+    assert shm.clean(before, tmp_path) == []
+    assert not shm.settled(tmp_path, segment(SEG))
+    old = time.time() - shm.SETTLE_S - 1
+    for name in (*segment(SEG), *port(7412, "_el")):
+        os.utime(tmp_path / name, (old, old))
+    assert shm.settled(tmp_path, segment(SEG))
+    assert shm.clean(before, tmp_path) == sorted([*segment(SEG), *port(7412, "_el")])
 
 
 def test_what_was_there_before_the_session_stays_even_when_stale(tmp_path, holders):
@@ -255,6 +275,10 @@ def test_a_killed_nodes_segments_are_removed_and_a_live_participants_stay(tmp_pa
                 theirs, ours, now = held_by(proc.pid), held_by(os.getpid()), shm.snapshot()
                 os.kill(proc.pid, signal.SIGKILL)
                 proc.wait()
+                # its files settle (shm.SETTLE_S after their last modification), then go
+                poll(lambda: all(shm.settled(shm.SHM_DIR, files) for files in
+                                 shm.groups(shm.snapshot()).values() if files & theirs),
+                     DISCOVERY_S, "the killed arm's files to settle")
                 removed = shm.clean(before)  # (a concurrent session's end may clean first)
             left = shm.snapshot()
             theirs = set().union(*(files for k, files in shm.groups(now).items()

@@ -1,4 +1,5 @@
 """Switching list presentation, events, and sequence segmentation (paper II.E)."""
+import numpy as np
 import pytest
 
 from bento_control.core.switching import STATIC_ORDER, SwitchingList
@@ -35,6 +36,22 @@ def test_correcting_an_automatic_switch_costs_one_press():
     assert sl.press(0.4) == "shoulder"
     assert [(e.kind, e.from_joint, e.to_joint) for e in sl.events] == [
         ("auto", "shoulder", "gripper"), ("manual", "gripper", "shoulder")]
+
+
+def test_the_events_kept_are_bounded_and_a_step_still_gets_its_own():
+    """A long session's switches do not pile up in the list (the bag keeps them); the
+    controller's step result still carries exactly that step's switches."""
+    from bento_control.core.controller import SwitchingController
+    from bento_control.core.switching import EVENTS_KEPT
+    c = SwitchingController()
+    still = np.zeros(5)
+    made = []
+    for k in range(2 * EVENTS_KEPT + 3):  # a press every other step
+        made.append(c.step(k * 0.05, 0.0, k % 2 == 0, still).events)
+    assert [len(e) for e in made] == [1, 0] * (EVENTS_KEPT + 1) + [1]
+    assert len(c.list.events) == EVENTS_KEPT and c.list.switched == EVENTS_KEPT + 2
+    assert list(c.list.events)[-1] == made[-1][0] and c.list.counts["manual"] == EVENTS_KEPT + 2
+    assert c.list.events_since(c.list.switched - 2) == [made[-3][0], made[-1][0]]
 
 
 def test_unknown_joints_and_bad_rankings_are_refused():

@@ -91,10 +91,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="ROS_DOMAIN_ID for the lockstep run (default: a free one, claimed)")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    claim = None if args.domain_id is not None else domains.claim()
-    domain_id = args.domain_id if claim is None else claim.domain_id
-    result = {"sim_x_realtime": sim_x_realtime(args.steps),
-              "lockstep_x_realtime": lockstep_x_realtime(args.steps, domain_id)}
+    with domains.given_or_claimed(args.domain_id) as domain_id:
+        result = {"sim_x_realtime": sim_x_realtime(args.steps),
+                  "lockstep_x_realtime": lockstep_x_realtime(args.steps, domain_id)}
     if args.json:
         print(json.dumps(result))
     else:

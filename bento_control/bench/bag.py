@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from bento_control.bag.reader import open_bag
+from bento_control.launch import domains
 from bento_control.launch.procs import cpu_s, node_command, ros_env, stop
 
 NORMAL_RATE = 12 * 20.0  # msg/s: the graph's per-step topics at 20 Hz
@@ -70,14 +71,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=4.0, help="s per rate")
     ap.add_argument("--normal-duration", type=float, default=10.0, help="s at the normal rate")
     ap.add_argument("--publishers", type=int, default=3, help="load processes")
-    ap.add_argument("--domain-id", type=int, default=131)
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID (default: a free one, claimed)")
     args = ap.parse_args(argv)
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     runs = []
-    with tempfile.TemporaryDirectory(prefix="bento-bag-bench-") as tmp:
-        normal = run_load(NORMAL_RATE, args.normal_duration, args.publishers, args.domain_id, Path(tmp), "normal")
+    with domains.given_or_claimed(args.domain_id) as domain_id, \
+            tempfile.TemporaryDirectory(prefix="bento-bag-bench-") as tmp:
+        normal = run_load(NORMAL_RATE, args.normal_duration, args.publishers, domain_id, Path(tmp), "normal")
         for rate in (float(r) for r in args.rates.split(",")):
-            runs.append(run_load(rate, args.duration, args.publishers, args.domain_id, Path(tmp),
+            runs.append(run_load(rate, args.duration, args.publishers, domain_id, Path(tmp),
                                  f"rate{int(rate)}"))
             if not args.json:
                 r = runs[-1]

@@ -19,6 +19,7 @@ from bento_control.bag.compare import compare
 from bento_control.cli.args import OneLineParser, print_result
 from bento_control.cli.launch import end_sessions_on_termination, run_session
 from bento_control.graph import step
+from bento_control.launch import domains
 
 
 def timed_run(duration_s: float, bag: Path) -> dict[str, float]:
@@ -41,8 +42,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None, help="the graph's ROS domain")
     args = ap.parse_args(argv)
     end_sessions_on_termination()
-    dom = [] if args.domain_id is None else ["--domain-id", str(args.domain_id)]
-    with tempfile.TemporaryDirectory(prefix="bento-engine-bench-") as tmp:
+    with domains.given_or_claimed(args.domain_id) as domain_id, \
+            tempfile.TemporaryDirectory(prefix="bento-engine-bench-") as tmp:
+        dom = ["--domain-id", str(domain_id)]
         common = ["--duration", str(args.duration), "--json", "--method", "autonomous-feedback"]
         inproc = run_session(common + ["--bag-dir", f"{tmp}/inproc", "--engine", "inproc"])
         graph = run_session(common + ["--bag-dir", f"{tmp}/graph", *dom])

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from bento_control.cli.args import OneLineParser, print_result
 from bento_control.graph import codec, step, topics
+from bento_control.launch import domains
 from bento_sim.joints import JOINTS
 
 DT_NS = 50_000_000
@@ -235,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(prog="bento bench floor", description=__doc__.split("\n\n")[0])
     ap.add_argument("--steps", type=int, default=3600, help="lockstep steps (default 3600 = 180 s)")
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID (default: a free one, claimed)")
     ap.add_argument("--no-clock", action="store_true", help="variant: no /clock, no use_sim_time")
     ap.add_argument("--lean", action="store_true",
                     help="variant: leave out the outputs no lockstep node reads")
@@ -244,14 +246,15 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--steps must be >= 1")
     variant = tuple(f for f, on in (("--no-clock", args.no_clock), ("--lean", args.lean)) if on)
     out = {"steps": args.steps, "variant": [v[2:] for v in variant]}
-    for key, record, one in (("floor_x_realtime", False, False),
-                             ("floor_x_realtime_record", True, False),
-                             ("floor_one_process_x_realtime", False, True)):
-        try:
-            out[key] = round(measure(args.steps, record, args.domain_id, one, variant)["x_realtime"], 2)
-        except RuntimeError as err:
-            print(f"bento bench floor: {err}", file=sys.stderr)
-            return 1
+    with domains.given_or_claimed(args.domain_id) as domain_id:
+        for key, record, one in (("floor_x_realtime", False, False),
+                                 ("floor_x_realtime_record", True, False),
+                                 ("floor_one_process_x_realtime", False, True)):
+            try:
+                out[key] = round(measure(args.steps, record, domain_id, one, variant)["x_realtime"], 2)
+            except RuntimeError as err:
+                print(f"bento bench floor: {err}", file=sys.stderr)
+                return 1
     print_result(out, args.json)
     return 0
 

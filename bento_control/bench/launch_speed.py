@@ -23,6 +23,7 @@ from pathlib import Path
 
 from bento_control.cli.args import OneLineParser, print_result
 from bento_control.cli.launch import end_sessions_on_termination, run_session
+from bento_control.launch import domains
 
 
 def _run(argv: list[str]) -> dict:
@@ -58,8 +59,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="also the sessions with the live view, watched by a client")
     args = ap.parse_args(argv)
     end_sessions_on_termination()
-    dom = [] if args.domain_id is None else ["--domain-id", str(args.domain_id)]
-    with tempfile.TemporaryDirectory(prefix="bento-graph-bench-") as tmp:
+    with domains.given_or_claimed(args.domain_id) as domain_id, \
+            tempfile.TemporaryDirectory(prefix="bento-graph-bench-") as tmp:
+        dom = ["--domain-id", str(domain_id)]
         base = ["--bag-dir", tmp, *dom]
         rec = _run(base + ["--duration", str(args.duration), "--label", "bench"])
         t0 = time.perf_counter()

@@ -27,13 +27,20 @@ from bento_control.launch import transport
 def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(prog="bento bench link", description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=30.0, metavar="S")
-    ap.add_argument("--domain-id", type=int, default=None, metavar="N")
+    ap.add_argument("--domain-id", type=int, default=None, metavar="N",
+                    help="the running session's ROS domain (default: $ROS_DOMAIN_ID; one of "
+                         "the two is required)")
     ap.add_argument("--network", action="store_true")
     ap.add_argument("--interface", default=None, metavar="IF")
     ap.add_argument("--peers", default="", metavar="HOST,...")
     ap.add_argument("--warm-up", type=float, default=1.0, metavar="S")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    if args.domain_id is None and not os.environ.get("ROS_DOMAIN_ID", "").isdigit():
+        ap.error("name the session's domain: --domain-id N or ROS_DOMAIN_ID (this bench "
+                 "listens to a running session; it never picks one)")
+    if args.domain_id is None:
+        args.domain_id = int(os.environ["ROS_DOMAIN_ID"])
     network = transport.Network(args.interface, tuple(p for p in args.peers.split(",") if p)) \
         if args.network else None
     folder = Path(tempfile.mkdtemp(prefix="bento-link-"))

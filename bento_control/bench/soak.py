@@ -46,6 +46,7 @@ from bento_control.cli.args import OneLineParser, print_result
 from bento_control.evaluation import recording
 from bento_control.graph import topics
 from bento_control.graph.codec import DIAGNOSTICS_TOPIC, cdr_stamp_ns
+from bento_control.launch import domains
 from bento_control.launch.procs import rss_mb
 
 #: node name -> the module its process runs
@@ -171,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sample", type=float, default=10.0, help="RSS sampling period, s")
     ap.add_argument("--method", default="autonomous-feedback")
     ap.add_argument("--bag-dir", default=None, help="keep the bag here (default: a temporary dir)")
-    ap.add_argument("--domain-id", type=int, default=None)
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="ROS_DOMAIN_ID (default: a free one, claimed)")
     ap.add_argument("--config", action="append", default=[], metavar="FILE",
                     help="more parameter files for the launch (repeatable), as `bento launch --config`")
     ap.add_argument("--let-cpus-idle", action="store_true",
@@ -180,12 +182,13 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if not args.minutes > 0 or not args.window > 0 or not args.sample > 0:
         ap.error("--minutes, --window and --sample must be > 0")
-    with tempfile.TemporaryDirectory(prefix="bento-soak-") as tmp:
+    with domains.given_or_claimed(args.domain_id) as domain_id, \
+            tempfile.TemporaryDirectory(prefix="bento-soak-") as tmp:
         bag_dir = Path(args.bag_dir or tmp)
         cmd = [sys.executable, "-m", "bento_control.cli.main", "launch", "--real-time",
                "--method", args.method, "--duration", f"{args.minutes * 60:g}", "--label", "soak",
                "--bag-dir", str(bag_dir), "--json"]
-        cmd += [] if args.domain_id is None else ["--domain-id", str(args.domain_id)]
+        cmd += ["--domain-id", str(domain_id)]
         cmd += [a for c in args.config for a in ("--config", c)]
         cmd += ["--let-cpus-idle"] if args.let_cpus_idle else []
         out = _watch(cmd, args, bag_dir / "soak-rss.csv")

@@ -87,7 +87,7 @@ class SwitchingController:
             self.list.moved(t)
         if ranking is not None and self.method != "static":
             self.list.set_order(ranking)
-        n_events = len(self.list.events)
+        switched = self.list.switched
         pressed = bool(button) and not self._button
         self._button = bool(button)
         rejected = False
@@ -106,4 +106,4 @@ class SwitchingController:
         velocity = {j: 0.0 for j in self.joints}
         j = self.joints.index(self.list.selected)
         velocity[self.list.selected] = p * float(self.max_velocity[j])
-        return StepResult(velocity, self.list.events[n_events:], nonfinite, rejected)
+        return StepResult(velocity, self.list.events_since(switched), nonfinite, rejected)

@@ -9,6 +9,7 @@ ranking, correcting an automatic switch back to the previous joint normally cost
 """
 from __future__ import annotations
 
+import collections
 from collections.abc import Sequence as Seq
 from dataclasses import dataclass
 
@@ -28,6 +29,10 @@ class SwitchEvent:
     t: float
 
 
+#: switch events a :class:`SwitchingList` keeps (a step makes at most two)
+EVENTS_KEPT = 1000
+
+
 class SwitchingList:
     """Selected joint, presentation order, events and switching sequences."""
 
@@ -40,7 +45,10 @@ class SwitchingList:
         self.ranking: tuple[str, ...] | None = None
         self._presentation: tuple[str, ...] | None = None  # frozen until motion / auto switch
         self._cursor = 0
-        self.events: list[SwitchEvent] = []
+        #: the latest switches, oldest first: at most :data:`EVENTS_KEPT` (a session's long
+        #: tail is in its bag, not here); a step's own are its ``StepResult.events``
+        self.events: collections.deque[SwitchEvent] = collections.deque(maxlen=EVENTS_KEPT)
+        self.switched = 0  #: switches since construction or the last restore (events made)
         self.counts = {"manual": 0, "auto": 0}  #: switches by kind (a restore's included)
         self.sequences = SequenceTracker()
 
@@ -103,13 +111,21 @@ class SwitchingList:
         self._presentation = None if state["presentation"] is None else tuple(state["presentation"])
         self._cursor = int(state["cursor"])
         self.counts = {"manual": int(state["counts"]["manual"]), "auto": int(state["counts"]["auto"])}
-        self.events = []
+        self.events.clear()
+        self.switched = 0
         self.sequences.restore(state["sequences"])
+
+    def events_since(self, switched: int) -> list[SwitchEvent]:
+        """The events made since :attr:`switched` was ``switched`` (at most
+        :data:`EVENTS_KEPT`, the latest)."""
+        n = min(self.switched - switched, len(self.events))
+        return list(self.events)[len(self.events) - n:] if n > 0 else []
 
     def _switch(self, kind: str, target: str, now: float) -> str:
         event = SwitchEvent(kind, self.selected, target, now)
         self.counts[kind] += 1
         self.events.append(event)
+        self.switched += 1
         self.sequences.switch(kind, self.selected, target, now)
         self.selected = target
         return target

@@ -9,10 +9,11 @@ rarely contend for the same file; a held lock is skipped, never waited for.
 """
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 #: Valid ids for Fast DDS on loopback are 0..232; 0 is everybody's default, so left out.
@@ -73,3 +74,15 @@ def claim(lock_dir: Path | None = None, ids: Sequence[int] = CLAIMABLE) -> Domai
         return DomainClaim(domain_id, fd, path)
     raise DomainsExhausted(f"{lock_dir}: all {len(ids)} ROS domain ids are held by other "
                            f"processes")
+
+
+@contextlib.contextmanager
+def given_or_claimed(domain_id: int | None) -> Iterator[int]:
+    """``domain_id`` if one is given, else an id claimed here and held for the ``with`` block:
+    what every command that starts nodes without an explicit ``--domain-id`` uses, so that two
+    of them (or one beside a test run) never share a domain."""
+    if domain_id is not None:
+        yield domain_id
+        return
+    with claim() as held:
+        yield held.domain_id

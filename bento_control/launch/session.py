@@ -20,6 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from bento_control.bag.errors import BagError
+from bento_control.evaluation import metrics, recording
 from bento_control.graph import step, topics
 from bento_control.graph.plan import NodeSpec, Plan, summary
 from bento_control.graph.step import NODE_OF
@@ -30,6 +32,11 @@ from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_e
 from bento_control.ros.common import NS_PER_S
 
 MAX_RESTARTS = 5
+#: s a node has between SIGINT and SIGKILL (its hand-off, at most
+#: :data:`~bento_control.ros.common.HANDOFF_S`, and its final writes, e.g. a learner's
+#: checkpoint); the recorder's, which drains and closes the bag
+STOP_GRACE_S = 5.0
+RECORDER_GRACE_S = 10.0
 #: lockstep nodes whose state cannot be rebuilt mid-session (the clock, the switching list,
 #: the simulated user): their death ends a simulated session
 LOCKSTEP_FATAL = ("arm", "controller", "input")
@@ -192,7 +199,7 @@ class LaunchedSession:
                 continue
             r.proc.send_signal(signal.SIGINT)
             try:
-                r.proc.wait(10 if spec.name == "recorder" else 5)
+                r.proc.wait(RECORDER_GRACE_S if spec.name == "recorder" else STOP_GRACE_S)
             except subprocess.TimeoutExpired:
                 status(f"{spec.name} did not stop on SIGINT; killing it")
                 r.proc.kill()
@@ -366,9 +373,26 @@ class LaunchedSession:
                       for r in alive}
         self.cpu_s["launcher"] = round(cpu_s(os.getpid()) - self._cpu0[os.getpid()], 2)
 
+    def switching_summary(self, t: float) -> dict:
+        """The summary's switching keys at session time ``t`` (s). From the bag when the
+        session recorded one, read once the recorder has closed it: what ``bento evaluate``
+        gives for that bag, so the two agree by construction (one stream, read once). Without
+        a bag (or with one that has no switching session in it), from the launcher's last
+        switching state, which can miss the last states a stalled graph sent before it
+        stopped."""
+        out = summary(self.monitor.counters(), self.monitor.task, t)
+        if self.bag is None or not self.bag.exists():
+            return out
+        try:
+            from_bag = metrics.metrics(recording.load(self.bag))
+        except BagError as err:
+            status(f"note: the summary is the launcher's last state, not the bag's: {err}")
+            return out
+        return out | {k: from_bag[k] for k in out if k != "duration_s"}
+
     def result(self) -> dict:
         t = self.end_t if self.end_t is not None else self._t()
-        out = summary(self.monitor.counters(), self.monitor.task, t)
+        out = self.switching_summary(t)
         out |= {"method": self.plan.method, "input": self.plan.input, "seed": self.plan.seed,
                 "clock": "sim_time" if self.plan.sim_time else "system_time", "engine": "graph",
                 "restarts": sum(r.restarts for r in self.running.values()),

@@ -27,6 +27,13 @@ which ``flock(LOCK_EX | LOCK_NB)`` succeeds belongs to nobody alive; it goes wit
 * the locks stay held while the files are removed, so that no participant takes one
   meanwhile (Fast DDS re-checks the path after locking, ``open_and_lock_file``).
 
+Files younger than :data:`SETTLE_S` are left alone too, whatever their locks say: a
+participant starting meanwhile (another session's) creates a segment's or a port's files and
+only then takes their locks, and a clean that tested (and so held) such a lock in between
+would take the files from under it, or make its ``flock`` fail. A group counts as young while
+any of its files was modified less than :data:`SETTLE_S` ago; a node killed in a session's
+last seconds leaves its files for a later clean to find stale... or for good, as before.
+
 A port can also be left *without* a lock file: its reader closed normally and removed its
 lock, but a killed writer's reference count kept the segment. That is most of what a session
 with a ``kill -9`` leaves, and what piles up in ``/dev/shm``; ``fastdds shm clean`` has no test
@@ -44,6 +51,7 @@ import logging
 import os
 import re
 import stat
+import time
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -56,6 +64,8 @@ _SEGMENT = re.compile(rf"^(?P<key>{_DOMAIN}_[0-9a-z]{{16}})(?P<lock>_el|_sl)?$")
 _PORT = re.compile(rf"^(?P<key>{_DOMAIN}_port\d{{1,5}})(?P<lock>_el|_sl)?$")
 _MUTEX = re.compile(rf"^sem\.(?P<key>{_DOMAIN}_port\d{{1,5}})_mutex$")
 LOCK_SUFFIXES = ("_el", "_sl")
+#: s since its newest file's modification before a segment or port may be removed
+SETTLE_S = 3.0
 
 
 def key_of(name: str) -> str | None:
@@ -93,17 +103,19 @@ def snapshot(directory: str | os.PathLike = SHM_DIR) -> set[str] | None:
 
 
 def clean(before: set[str] | None, directory: str | os.PathLike = SHM_DIR,
-          proc: str | os.PathLike = PROC_DIR) -> list[str]:
+          proc: str | os.PathLike = PROC_DIR, settle_s: float = SETTLE_S) -> list[str]:
     """Remove the stale Fast DDS files of ``directory`` that are not in ``before`` (a
-    :func:`snapshot`); returns the names removed, sorted. Never raises: what cannot be
-    examined or removed is kept and logged."""
+    :func:`snapshot`) and have settled (none modified in the last ``settle_s`` s); returns
+    the names removed, sorted. Never raises: what cannot be examined or removed is kept and
+    logged."""
     removed: list[str] = []
     if before is None:
         return removed
     directory = Path(directory)
     try:
         new = {key: files for key, files in groups(_listing(directory)).items()
-               if not files & before and _ours(directory, files)}
+               if not files & before and _ours(directory, files)
+               and settled(directory, files, settle_s)}
     except OSError as err:
         log.warning("cannot list %s (%s): no Fast DDS leftovers removed", directory, err)
         return removed
@@ -125,6 +137,20 @@ def clean(before: set[str] | None, directory: str | os.PathLike = SHM_DIR,
         log.exception("cleaning Fast DDS leftovers in %s failed after removing %d files",
                       directory, len(removed))
     return sorted(removed)
+
+
+def settled(directory: str | os.PathLike, files: Iterable[str], settle_s: float = SETTLE_S) -> bool:
+    """No file of ``files`` (those still there) was modified in the last ``settle_s`` s; False
+    when one cannot be examined."""
+    newest = 0.0
+    for name in files:
+        try:
+            newest = max(newest, os.lstat(os.path.join(directory, name)).st_mtime)
+        except FileNotFoundError:
+            continue
+        except OSError:
+            return False
+    return time.time() - newest >= settle_s
 
 
 def _ours(directory: Path, files: set[str]) -> bool:

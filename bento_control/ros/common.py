@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import logging
 import math
+import signal
 import sys
 import time
 from collections.abc import Callable, Sequence
 
 import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -51,42 +51,101 @@ def steady_timer(node: Node, period_s: float, callback: Callable[[], None]):
     return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
-def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Init, build the node, spin until Ctrl-C/shutdown; returns the process exit code.
+#: s a stopping node waits, at most, for every reader matched so far to acknowledge what it
+#: published (the recorder's last step among them); well inside the launcher's grace period
+#: (:data:`bento_control.launch.session.STOP_GRACE_S`), so its final writes come after it
+HANDOFF_S = 2.0
 
-    A :class:`NodeFailure` raised from a callback is logged and gives exit code 1.
+
+class StopRequest:
+    """SIGINT and SIGTERM as a request to stop, not an exception: the node's loop ends at its
+    next wake-up (at most a housekeeping period), the node hands off what it published and
+    writes what it keeps, then leaves. rclpy's own handlers would shut the context down at
+    once, so that a node could neither wait for its readers nor finish a step's publishing.
+    Before :meth:`arm` (the node's start-up) a signal still raises KeyboardInterrupt."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.armed = False
+
+    def install(self) -> StopRequest:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+        return self
+
+    def arm(self) -> None:
+        self.armed = True
+
+    def __call__(self) -> bool:
+        return self.requested
+
+    def _on_signal(self, signum, frame) -> None:
+        self.requested = True
+        if not self.armed:
+            raise KeyboardInterrupt
+
+
+def hand_off(node: Node, timeout_s: float = HANDOFF_S) -> tuple[int, list[str]]:
+    """Wait until every reader matched so far has acknowledged every message ``node``
+    published (reliable publishers; best-effort ones have nothing to wait for), at most
+    ``timeout_s`` s in all; returns (publishers, the topics still unacknowledged then)."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout_s
+    pubs = list(node.publishers)
+    short = []
+    for pub in pubs:
+        left = deadline - time.monotonic()
+        if left <= 0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * NS_PER_S))):
+            short.append(pub.topic_name)
+    return len(pubs), short
+
+
+def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Init, build the node, spin until SIGINT/SIGTERM; returns the process exit code.
+
+    The stop (:class:`StopRequest`) is explicit: the loop ends, :func:`hand_off` waits for
+    the readers' acknowledgements, then the node is destroyed (its final writes: a learner's
+    checkpoint, the exit log) and the context shut down. A :class:`NodeFailure` raised from
+    a callback is logged and gives exit code 1.
     """
-    rclpy.init(args=args)
+    from rclpy.signals import SignalHandlerOptions
+    stop = StopRequest().install()
     node = None
     code = 0
     pauses = GcPauses()
     try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         node = node_factory()
         freeze_startup()  # later full collections scan only what the session allocates
         pauses.install()
+        stop.arm()
         # Not rclpy.experimental.EventsExecutor: on Jazzy it ignored SIGTERM and its
         # timers' publications never arrived here.
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         pump = getattr(node, "pump", None)  # a SubscriptionPump for a lockstep hot path
         if pump is not None:
-            pump.spin(executor)
+            pump.spin(executor, until=stop)
         else:
-            executor.spin()
+            while not stop.requested and rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)  # wakes for the stop at least every 50 ms
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RCLError:
-        # SIGINT shuts the context down under a running executor: its next wait set fails
-        # with "the given context is not valid" instead of ExternalShutdownException
-        if rclpy.ok():
-            raise
     except NodeFailure as err:
         (node.get_logger().fatal if node else logging.getLogger(__name__).critical)(str(err))
         code = 1
     finally:
         pauses.uninstall()
         if node is not None:
-            rclpy.logging.get_logger(node.get_name()).info(pauses.summary())
+            log = rclpy.logging.get_logger(node.get_name())
+            if rclpy.ok():
+                started = time.monotonic()
+                n, short = hand_off(node)
+                (log.warning if short else log.info)(
+                    f"hand-off: {n - len(short)} of {n} publishers acknowledged in "
+                    f"{time.monotonic() - started:.3f} s"
+                    + (f"; not within {HANDOFF_S:g} s: {', '.join(short)}" if short else ""))
+            log.info(pauses.summary())
             node.destroy_node()
         rclpy.try_shutdown()
     return code
@@ -139,11 +198,13 @@ class SubscriptionPump:
                 ran += 1
         return ran
 
-    def spin(self, executor, housekeeping_period_s: float = 0.05) -> None:
-        """Pump forever; every ``housekeeping_period_s`` let ``executor`` run what is ready;
-        run the ``tick`` callback every period (steady clock, no drift)."""
+    def spin(self, executor, housekeeping_period_s: float = 0.05,
+             until: Callable[[], bool] = lambda: False) -> None:
+        """Pump until ``until()`` (checked at least every ``housekeeping_period_s``); every
+        ``housekeeping_period_s`` let ``executor`` run what is ready; run the ``tick``
+        callback every period (steady clock, no drift)."""
         next_housekeeping = 0.0
-        while self.node.context.ok():
+        while self.node.context.ok() and not until():
             wait = housekeeping_period_s
             if self.tick is not None:
                 now = time.monotonic()

@@ -27,7 +27,8 @@ topic (:mod:`bento_control.graph.validate`, through ``role.check``) or, in real 
 stamp it cannot use is dropped and counted by (topic, kind) (:attr:`RoleNode.bad_inputs`);
 the first of each (topic, kind) is logged as a warning, the rest only counted, and the
 counts are logged at shutdown (``bad inputs at shutdown: <topic> [<kind>]=<n>, ...``, beside
-``published at shutdown: <topic>=<n>, ...``). A defect the role answers itself (a non-finite
+``published at shutdown: <topic>=<n>, ...`` and ``last stamps at shutdown: <topic>=<ns>,
+...``). A defect the role answers itself (a non-finite
 stick: the controller stops) is counted the same way and the value passed on. The kinds and
 the rules: docs/topics.md, "Bad input".
 
@@ -99,6 +100,7 @@ class RoleNode(Node):
         self.bad_inputs: collections.Counter[tuple[str, str]] = collections.Counter()
         self.newest: dict[str, int] = {}  #: real time: the last stamp used, by topic
         self.published: collections.Counter[str] = collections.Counter()
+        self.last_stamp: dict[str, int] = {}  #: topic -> stamp (ns) of the last publication
         self.pubs = {t: self.create_publisher(codec.message_class(codec.TYPES[t]), t,
                                               self.qos_of(t))
                      for t in self.spec.every_output()}
@@ -275,6 +277,7 @@ class RoleNode(Node):
         for topic, value in outputs:
             self.pubs[topic].publish(codec.encode(topic, t_ns, value))
             self.published[topic] += 1
+            self.last_stamp[topic] = t_ns
 
     def real_time_tick(self) -> None:
         """Every dt in real time: the step of a timer role; the stale outputs of the others."""
@@ -294,5 +297,7 @@ class RoleNode(Node):
         log.info(f"bad inputs at shutdown: {self.bad_input_summary()}")
         log.info("published at shutdown: " + (", ".join(
             f"{t}={n}" for t, n in sorted(self.published.items())) or "none"))
+        log.info("last stamps at shutdown: " + (", ".join(
+            f"{t}={n}" for t, n in sorted(self.last_stamp.items())) or "none"))
         self.role.close()
         super().destroy_node()

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Callable
 
 import rclpy
 import rclpy.logging
@@ -44,7 +45,7 @@ from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT
 from bento_control.graph.topics import RECORDER_PROGRESS
 from bento_control.live import DEFAULT_HOST, DEFAULT_PORT, loopback
 from bento_control.live.server import LiveError, LiveServer
-from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, set_stamp
+from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, StopRequest, set_stamp
 
 
 def offered_profile(q) -> dict:
@@ -194,7 +195,6 @@ class _RecorderPump:
 
     def __init__(self, node: RecorderNode) -> None:
         self.node, self.changed, self._wait_set = node, True, None
-        self.stop_requested = False
 
     def _entities(self) -> list:
         clock = [self.node.clock_sub] if self.node.clock_sub is not None else []
@@ -234,11 +234,12 @@ class _RecorderPump:
             ready = still
         return taken
 
-    def spin(self, executor, housekeeping_period_s: float = 0.05) -> None:
+    def spin(self, executor, housekeeping_period_s: float = 0.05,
+             until: Callable[[], bool] = lambda: False) -> None:
         node = self.node
         next_discovery = 0.0
         while node.context.ok():
-            if self.stop_requested:
+            if until():
                 # SIGINT/SIGTERM: take what is still queued, then close (nothing lost); at
                 # most 5 s, in case publishers go on publishing
                 deadline = time.monotonic() + 5.0
@@ -276,27 +277,20 @@ def live_main(args: list[str] | None = None) -> None:
 def main(args: list[str] | None = None, name: str = "recorder", record: bool = True) -> None:
     """Entry point: like the other nodes, but SIGINT/SIGTERM let the recorder drain its
     subscriptions before it closes the bag (rclpy's own handlers would end it at once)."""
-    import signal
     import sys
 
     from rclpy.signals import SignalHandlerOptions
-    rclpy.init(args=sys.argv if args is None else args,
-               signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest().install()
     node = None
     code = 0
-
-    def request_stop(signum, frame):
-        if node is not None:
-            node.pump.stop_requested = True
-        else:
-            raise KeyboardInterrupt
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
     try:
+        rclpy.init(args=sys.argv if args is None else args,
+                   signal_handler_options=SignalHandlerOptions.NO)
         node = RecorderNode(name, record)
+        stop.arm()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        node.pump.spin(executor)
+        node.pump.spin(executor, until=stop)
     except KeyboardInterrupt:
         pass
     except NodeFailure as err:

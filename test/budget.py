@@ -1,0 +1,60 @@
+"""The suite's time budget, as a pytest plugin (loaded by conftest.py).
+
+A test that takes longer than :data:`SLOW_S` s (setup, call and teardown together) must say
+why: ``@pytest.mark.slow("one line: what takes the time")``. One that does not fails with
+that request, so the suite's length cannot creep up unseen; a ``slow`` marker without its
+one-line reason is a collection error. ``make test`` prints the slowest 15 tests
+(``--durations=15``); docs/testing.md has the table and how to regenerate it.
+"""
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import pytest
+
+#: s a test may take without a ``slow`` marker (setup + call + teardown)
+SLOW_S = 20.0
+
+
+def marker_problem(args: tuple, kwargs: dict) -> str | None:
+    """What is wrong with a ``slow`` marker's arguments (None: one line of reason)."""
+    reasons = list(args) + list(kwargs.values())
+    if len(reasons) != 1 or set(kwargs) - {"reason"} or not isinstance(reasons[0], str) \
+            or not reasons[0].strip() or "\n" in reasons[0]:
+        return ("a slow marker takes one argument, a one-line reason: "
+                "@pytest.mark.slow(\"a 60 s real-time session\")")
+    return None
+
+
+def over_budget(durations: Iterable[float], slow: bool, limit_s: float = SLOW_S) -> str | None:
+    """The budget's verdict on one test: its phases' durations (s) and whether it carries a
+    ``slow`` marker; a message if it broke the rule, else None."""
+    total = sum(durations)
+    if total > limit_s and not slow:
+        return (f"took {total:.1f} s, over the {limit_s:g} s budget without a slow marker: "
+                f"make it faster, or mark it @pytest.mark.slow(\"<why>\")")
+    return None
+
+
+def pytest_collection_modifyitems(items) -> None:
+    for item in items:
+        for mark in item.iter_markers("slow"):
+            problem = marker_problem(mark.args, mark.kwargs)
+            if problem:
+                raise pytest.UsageError(f"{item.nodeid}: {problem}")
+
+
+_phases: dict[str, list[float]] = {}
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    _phases.setdefault(item.nodeid, []).append(call.duration)
+    if report.when != "teardown":
+        return
+    problem = over_budget(_phases.pop(item.nodeid), item.get_closest_marker("slow") is not None)
+    if problem and report.passed:
+        report.outcome = "failed"
+        report.longrepr = f"{item.nodeid}: {problem}"
