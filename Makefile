@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: test demo bench install clean
+.PHONY: test check demo bench install clean
 
 $(STAMP): setup.py setup.cfg package.xml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -19,8 +19,16 @@ $(STAMP): setup.py setup.cfg package.xml
 
 install: $(STAMP)
 
+# The whole suite in two parts: what does not run on the wall clock on 2 workers (each its own
+# ROS domain), then the `realtime` tests one at a time, alone; each part prints its slowest 15.
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -m "not realtime" -n 2 --dist loadfile --durations=15
+	$(PY) -m pytest -m realtime --durations=15
+
+# The inner loop: every ROS-free test (layout and docs checks included) on 2 workers, with
+# ROS made unusable for every process of the run; a subset of `make test`.
+check: $(STAMP)
+	BENTO_TEST_NO_ROS=1 $(PY) -m pytest -m "not ros" -n 2 --durations=10
 
 # `bento launch` with the defaults (autonomous switching with feedback, the simulated user,
 # lockstep simulated time, 180 s, recorded to bags/), then `bento evaluate` of that bag.

@@ -47,7 +47,7 @@ setup(
         "websockets>=13",  # bento bench graph --live: a client of the live view
     ],
     extras_require={
-        "test": ["pytest>=8", "hypothesis>=6.100", "rosbags>=0.10"],
+        "test": ["pytest>=8", "pytest-xdist>=3.5", "hypothesis>=6.100", "rosbags>=0.10"],
     },
     package_data={"bento_sim": ["urdf/*.urdf"]},
     zip_safe=False,

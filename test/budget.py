@@ -36,7 +36,8 @@ def over_budget(durations: Iterable[float], slow: bool, limit_s: float = SLOW_S)
     return None
 
 
-def pytest_collection_modifyitems(items) -> None:
+def check_slow_markers(items) -> None:
+    """A collection error for a ``slow`` marker without its one-line reason."""
     for item in items:
         for mark in item.iter_markers("slow"):
             problem = marker_problem(mark.args, mark.kwargs)

@@ -10,8 +10,11 @@ import tempfile
 from bento_control.launch import domains
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-DOMAIN_CLAIM = domains.claim()  # held for the life of this process
-os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_CLAIM.domain_id)
+#: `make check` (the ROS-free tests) sets this: then no process of the run can use ROS (the
+#: domain id is one no participant accepts), so a ROS test without its `ros` mark fails there
+NO_ROS = os.environ.get("BENTO_TEST_NO_ROS") == "1"
+DOMAIN_CLAIM = None if NO_ROS else domains.claim()  # held for the life of this process
+os.environ["ROS_DOMAIN_ID"] = "233" if NO_ROS else str(DOMAIN_CLAIM.domain_id)
 os.environ["ROS_LOG_DIR"] = tempfile.mkdtemp(prefix="bento-test-roslog-")
 atexit.register(shutil.rmtree, os.environ["ROS_LOG_DIR"], True)  # no leftovers in /tmp
 
@@ -50,4 +53,18 @@ def collect(ros):
         c.close()
 
 # the time budget (test/budget.py): a test over 20 s needs a slow marker with its reason
-from .budget import pytest_collection_modifyitems, pytest_runtest_makereport  # noqa: E402,F401
+from .budget import check_slow_markers, pytest_runtest_makereport  # noqa: E402,F401
+
+#: fixtures that start rclpy in the test process: a test that takes one is a `ros` test
+ROS_FIXTURES = {"ros", "collect"}
+
+
+def pytest_collection_modifyitems(items) -> None:
+    """The derived marks (a `timing` test is `realtime`; a test on a ROS fixture is `ros`),
+    then the budget's check of every `slow` mark."""
+    for item in items:
+        if item.get_closest_marker("timing") and not item.get_closest_marker("realtime"):
+            item.add_marker(pytest.mark.realtime)
+        if ROS_FIXTURES & set(item.fixturenames) and not item.get_closest_marker("ros"):
+            item.add_marker(pytest.mark.ros)
+    check_slow_markers(items)

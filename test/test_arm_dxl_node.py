@@ -17,6 +17,8 @@ from .dxl_helpers import ARM, Bus
 from .ros_helpers import DISCOVERY_S, node_process
 from .test_arm_node import Probe
 
+pytestmark = [pytest.mark.ros, pytest.mark.realtime]
+
 NODE = "bento_control.ros.arm_dxl_node"
 
 

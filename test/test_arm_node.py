@@ -14,6 +14,8 @@ from bento_sim.arm import JOINTS
 
 from .ros_helpers import DISCOVERY_S, RosHarness, node_process
 
+pytestmark = pytest.mark.ros
+
 DT_NS = 50_000_000
 
 
@@ -135,6 +137,7 @@ def test_watchdog_stops_the_arm_within_300_ms(ros, probe, tmp_path):
                        10.0, "diagnostics counting the watchdog stop")
 
 
+@pytest.mark.realtime
 def test_malformed_commands_are_logged_once_and_ignored(ros, probe, tmp_path):
     with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm") as (proc, log):
         ros.spin_until(lambda: probe.states and probe.pub.get_subscription_count() >= 1,
@@ -215,6 +218,7 @@ WRIST = JOINTS.index("wrist_flexion")
 HOLD_STEPS = 60 * 20  # 60 s of 0.05 s steps
 
 
+@pytest.mark.slow("1200 lockstep steps of the arm node")
 def test_lockstep_zero_commands_hold_the_arm_still_for_60_s(ros, probe, tmp_path):
     """Wrist flexion raised, then 60 s of zero commands: it stays where it stopped (the
     velocity motor alone let it sag ~1.3 mrad/s under gravity, 78 mrad a minute)."""
@@ -231,6 +235,8 @@ def test_lockstep_zero_commands_hold_the_arm_still_for_60_s(ros, probe, tmp_path
     assert drift < 1e-3, f"wrist flexion drifted {drift * 1e3:.2f} mrad in 60 s"
 
 
+@pytest.mark.slow("the claim is 60 s of real time")
+@pytest.mark.realtime
 def test_real_time_without_commands_the_arm_holds_still_for_60_s(ros, probe, tmp_path):
     """Real time, no controller at all (the watchdog's zero command): 60 s, no creep."""
     with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm") as (proc, log):

@@ -157,6 +157,7 @@ def _recover(bag: Path, source: Source, intact: int) -> None:
     _evaluate(bag, source.metrics)
 
 
+@pytest.mark.slow("hypothesis examples, each reading, recovering and evaluating a damaged bag")
 @fuzz(45)
 @given(data=st.data(), compression=st.sampled_from(COMPRESSIONS), metadata=st.booleans())
 def test_a_truncated_bag_reads_recovers_and_evaluates_or_says_why(sources, data, compression,
@@ -172,6 +173,7 @@ def test_a_truncated_bag_reads_recovers_and_evaluates_or_says_why(sources, data,
         _recover(bag, source, source.intact_before(cut))
 
 
+@pytest.mark.slow("hypothesis examples, each reading, recovering and evaluating a damaged bag")
 @fuzz(60)
 @given(data=st.data(), compression=st.sampled_from(COMPRESSIONS), metadata=st.booleans())
 def test_a_bag_with_flipped_bytes_reads_recovers_and_evaluates_or_says_why(sources, data,
@@ -208,6 +210,7 @@ def test_an_empty_or_garbage_file_is_a_bag_error(sources, content, metadata):
         _recover(bag, source, 0)
 
 
+@pytest.mark.slow("hypothesis examples, each reading, recovering and evaluating a damaged bag")
 @fuzz(30)
 @given(data=st.data())
 def test_damaged_payloads_in_a_valid_bag_evaluate_or_say_which_message(sources, data):

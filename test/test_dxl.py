@@ -145,6 +145,7 @@ def ticks_until(arm: DxlArm, command, condition, timeout=10.0):
         time.sleep(0.05)
 
 
+@pytest.mark.realtime
 def test_sdk_round_trips_position_speed_and_load_in_si(bus):
     arm = DxlArm(bus.bus, ARM, H)
     arm.start()
@@ -161,6 +162,7 @@ def test_sdk_round_trips_position_speed_and_load_in_si(bus):
     assert abs(line["q"][0] - r.position[0]) < 0.1
 
 
+@pytest.mark.realtime
 def test_a_dropped_reply_or_a_corrupt_checksum_is_stale_and_hold_then_recovery(bus):
     arm = DxlArm(bus.bus, ARM, H)
     arm.start()
@@ -176,6 +178,7 @@ def test_a_dropped_reply_or_a_corrupt_checksum_is_stale_and_hold_then_recovery(b
     assert r.position == pytest.approx(r.position)  # a reading again, in SI
 
 
+@pytest.mark.realtime
 def test_a_power_cut_bus_reconnects_with_torque_back_on_where_the_joints_are(bus):
     arm = DxlArm(bus.bus, ARM, H)
     arm.start()
@@ -189,6 +192,7 @@ def test_a_power_cut_bus_reconnects_with_torque_back_on_where_the_joints_are(bus
     assert abs(goal - ARM.to_units(r.position)[1]) <= 3  # holding where it was, no jump
 
 
+@pytest.mark.realtime
 def test_overheating_stops_that_joint_and_reports_it(bus):
     arm = DxlArm(bus.bus, ARM, H)
     arm.start()
@@ -206,6 +210,7 @@ def test_overheating_stops_that_joint_and_reports_it(bus):
     assert bus.bus.read_register(4, ARM.table["torque_enable"], 1) == 1
 
 
+@pytest.mark.realtime
 def test_the_driver_refuses_wheel_mode_and_limits_outside_the_range(bus):
     b = bus.bus
     b.open()
@@ -227,6 +232,7 @@ def shared_bus(tmp_path_factory):
     b.close()
 
 
+@pytest.mark.realtime
 @settings(max_examples=30, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(v=st.lists(values, min_size=5, max_size=5))
 def test_what_reaches_the_servos_stays_inside_the_limits_whatever_the_command(shared_bus, v):
@@ -250,6 +256,7 @@ def test_what_reaches_the_servos_stays_inside_the_limits_whatever_the_command(sh
         (goal, speed)
 
 
+@pytest.mark.realtime
 def test_emergency_stop_turns_torque_off_on_every_servo(bus):
     arm = DxlArm(bus.bus, ARM, H)
     arm.start()
@@ -259,6 +266,7 @@ def test_emergency_stop_turns_torque_off_on_every_servo(bus):
     assert bus.bus.read_register(1, ARM.table["torque_enable"], 1) == 0
 
 
+@pytest.mark.realtime
 def test_the_emulator_does_not_outlive_the_process_that_pipes_its_stdin(tmp_path):
     link = tmp_path / "bus"
     proc = subprocess.Popen([sys.executable, "-m", "bento_sim.dxl_emulator", "--link", str(link),
@@ -269,6 +277,7 @@ def test_the_emulator_does_not_outlive_the_process_that_pipes_its_stdin(tmp_path
     assert proc.wait(30) == 0 and not link.is_symlink()
 
 
+@pytest.mark.realtime
 def test_the_emulator_answers_with_checksums_and_error_bits():
     from bento_sim.dxl_emulator import Emulator
     emu = Emulator(ARM)

@@ -15,6 +15,8 @@ from bento_control.bag.compare import compare
 from bento_control.bag.reader import open_bag
 from bento_control.graph import step, topics
 
+pytestmark = pytest.mark.ros
+
 BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 DOMAIN = os.environ["ROS_DOMAIN_ID"]
 #: wall-clock or per-engine keys of the summary (everything else must agree)
@@ -40,6 +42,7 @@ def both(request, tmp_path_factory):
     return method, graph, inproc
 
 
+@pytest.mark.slow("a 60 s lockstep graph session and the engine's, per case")
 def test_the_graph_and_the_engine_record_the_same_steps_bit_for_bit(both):
     method, graph, inproc = both
     step_topics = step.step_topics(step.spec(method).values())
@@ -52,6 +55,7 @@ def test_the_graph_and_the_engine_record_the_same_steps_bit_for_bit(both):
             assert bag.topics[t].count == 60 * 20 + 1, t
 
 
+@pytest.mark.slow("a 60 s lockstep graph session and the engine's, per case")
 def test_the_graph_and_the_engine_summarise_alike(both):
     _, graph, inproc = both
     assert graph["engine"] == "graph" and inproc["engine"] == "inproc"
@@ -60,6 +64,7 @@ def test_the_graph_and_the_engine_summarise_alike(both):
     assert a["manual_switches"] > 5 and a["duration_s"] == 60.0
 
 
+@pytest.mark.slow("a 60 s lockstep graph session and the engine's, per case")
 def test_the_engines_bag_is_read_by_every_tool(both):
     method, _, inproc = both
     if method != "adaptive":

@@ -57,6 +57,7 @@ def one_worker(tmp_path_factory):
     return json.loads(r.stdout), out
 
 
+@pytest.mark.slow("the same experiment on one worker, two workers and a Dask cluster")
 def test_one_and_two_workers_give_the_same_table_and_sessions(one_worker, tmp_path):
     r = bento(*COMPARE, "--workers", "2", "--out", str(tmp_path / "out"))
     assert r.returncode == 0, r.stderr
@@ -91,6 +92,7 @@ def _start_dask(tmp_path):
     return procs, json.loads(poll(lambda: info.read_text() or None, 60))["address"]
 
 
+@pytest.mark.slow("the same experiment on one worker, two workers and a Dask cluster")
 def test_a_dask_cluster_gives_the_same_json_as_local_workers(one_worker, tmp_path):
     """A scheduler and two workers on 127.0.0.1 (started here); the bags come back to the
     client (--return-bags) and are written under --out."""
@@ -119,6 +121,7 @@ def test_a_dask_cluster_gives_the_same_json_as_local_workers(one_worker, tmp_pat
                 p.wait()
 
 
+@pytest.mark.slow("an Experiment 1 sweep of two thresholds, and a session re-run")
 def test_a_two_point_sweep_end_to_end_and_a_session_rerun_from_its_manifest(tmp_path):
     out = tmp_path / "out"
     r = bento("experiment", "sweep", "--method", "autonomous", "--task", "experiment1",
@@ -176,6 +179,7 @@ def test_a_bad_set_is_a_one_line_error_before_any_session(setting, message, tmp_
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow("waits out Dask's connection timeout")
 def test_an_unreachable_scheduler_is_a_one_line_error_and_the_manifest_says_so(tmp_path):
     r = bento("experiment", "compare", "--scheduler", "tcp://127.0.0.1:9", "--out",
               str(tmp_path / "out"), timeout=120)
@@ -234,6 +238,7 @@ def _bag_of(bag_dir: Path, label: str):
     return None
 
 
+@pytest.mark.slow("sessions run again after their workers are SIGKILLed")
 def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path):
     """One worker; sessions s0, s1, s2 (5 s or so each). SIGKILL the worker during s0: s0
     runs again and finishes (attempt 2). SIGKILL it during s1 twice: s1 fails, named in the
@@ -279,6 +284,7 @@ def _sigint_default():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.slow("an experiment run until some sessions are done, then interrupted")
 def test_ctrl_c_stops_the_workers_and_leaves_the_finished_bags_and_a_partial_table(tmp_path):
     out = tmp_path / "out"
     p = subprocess.Popen(BENTO + ["experiment", "compare", "--trials", "2", "--duration", "300",

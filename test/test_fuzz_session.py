@@ -113,6 +113,8 @@ def published(log_text: str, what: str = "published at shutdown:") -> dict[str, 
     return {t: int(n) for t, n in re.findall(r"(/\S+)=(\d+)", line)}
 
 
+@pytest.mark.slow("a real-time session while ~680 fuzzed messages are sent and acknowledged")
+@pytest.mark.realtime
 def test_a_real_time_session_under_fuzzed_input(ros, tmp_path):
     start_ns = time.time_ns()  # before any node of the session is born
     node = ros.node

@@ -16,6 +16,8 @@ from bento_control.ros.common import STEP_QOS, key_values, set_stamp, stamp_ns
 
 from .ros_helpers import DISCOVERY_S, node_process
 
+pytestmark = pytest.mark.ros
+
 
 def joy(t_ns: int, axes, buttons=()) -> Joy:
     """A user command as another node (or a gamepad driver) would publish it."""
@@ -24,6 +26,7 @@ def joy(t_ns: int, axes, buttons=()) -> Joy:
     return msg
 
 
+@pytest.mark.realtime
 def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect, tmp_path):
     assert os.environ["LSLAPICFG"].endswith("lsl_api.cfg")
     cfg = open(os.environ["LSLAPICFG"]).read()
@@ -69,6 +72,7 @@ def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect
         assert proc.poll() is None
 
 
+@pytest.mark.realtime
 def test_an_lsl_stream_at_the_wrong_rate_or_too_narrow_is_refused_not_crashed():
     from bento_control.core.emg import Calibration, EmgProcessor
     from bento_control.devices.lsl import LslEmgSource, StreamLost
@@ -84,6 +88,7 @@ def test_an_lsl_stream_at_the_wrong_rate_or_too_narrow_is_refused_not_crashed():
     del outlet
 
 
+@pytest.mark.realtime
 def test_gamepad_fifo_drives_the_command_and_unplugging_gives_zero(ros, collect, tmp_path):
     fifo = tmp_path / "event-pad"
     os.mkfifo(fifo)
@@ -167,6 +172,7 @@ def test_stale_user_command_stops_the_arm_and_nan_never_moves_it(ros, collect, t
         ros.node.destroy_publisher(pub)
 
 
+@pytest.mark.slow("a lockstep session of three node processes")
 @pytest.mark.parametrize("source", ["sim_user", "emg_synthetic"])
 def test_the_simulated_user_drives_the_arm_in_lockstep(ros, collect, tmp_path, source):
     joints = collect(JointState, topics.JOINT_STATES)
@@ -214,6 +220,7 @@ def check_closed_loop(joints, states, events, commands):
     assert [stamp_ns(m.header.stamp) for _, m in commands.items[:800]] == stamps[:800]
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("phase", [0.5, 0.8])
 def test_a_real_time_simulated_user_ticks_its_phase_after_the_arm(ros, collect, tmp_path, phase):
     """Real time: the input's ticks (its commands' stamps) sit ``tick_phase`` x 50 ms after the

@@ -166,12 +166,15 @@ def ok(result: subprocess.CompletedProcess) -> str:
 
 # --- verbs against the talker ---------------------------------------------------------
 
+@pytest.mark.slow("starts the talker and runs every CLI verb once (the module's fixtures)")
+@pytest.mark.ros
 def test_topic_list(out):
     lines = ok(out["list"]).splitlines()
     assert JOINTS_TOPIC in lines and CHATTER_TOPIC in lines and COMMAND_TOPIC in lines
     assert lines == sorted(lines)
 
 
+@pytest.mark.ros
 def test_topic_list_with_types(out):
     lines = ok(out["list_types"]).splitlines()
     assert f"{JOINTS_TOPIC} [sensor_msgs/msg/JointState]" in lines
@@ -179,12 +182,14 @@ def test_topic_list_with_types(out):
     assert lines == sorted(lines)
 
 
+@pytest.mark.ros
 def test_topic_info(out):
     # other verbs of the batch may be subscribed at the time
     assert re.fullmatch(r"Type: sensor_msgs/msg/JointState\nPublisher count: 1\n"
                         r"Subscription count: \d+\n", ok(out["info"]))
 
 
+@pytest.mark.ros
 def test_topic_info_verbose_shows_the_publisher_and_its_qos(out):
     text = ok(out["info_verbose"])
     assert text.startswith("Type: sensor_msgs/msg/JointState\n\nPublisher count: 1\n\n"
@@ -195,6 +200,7 @@ def test_topic_info_verbose_shows_the_publisher_and_its_qos(out):
     assert "  Durability: TRANSIENT_LOCAL" in publisher
 
 
+@pytest.mark.ros
 def test_topic_echo_once(out):
     text = ok(out["echo"])
     assert re.fullmatch(
@@ -203,19 +209,23 @@ def test_topic_echo_once(out):
         r"effort: \[\]\n---\n", text), text
 
 
+@pytest.mark.ros
 def test_topic_echo_quotes_strings_like_yaml(out):
     assert ok(out["echo_string"]) == "data: 'hello: world'\n---\n"
 
 
+@pytest.mark.ros
 def test_topic_echo_field(out):
     assert ok(out["echo_field"]) == "- shoulder\n- elbow\n---\n"
 
 
+@pytest.mark.ros
 def test_topic_echo_best_effort(out):
     assert ok(out["echo_best_effort"]) == "'hello: world'\n---\n"
     assert ok(out["echo_best_effort_publisher"]) == "data: hello\n---\n"
 
 
+@pytest.mark.ros
 def test_node_list(out):
     lines = ok(out["node_list"]).splitlines()
     assert TALKER in lines
@@ -224,6 +234,7 @@ def test_node_list(out):
     assert not [n for n in lines if n.rsplit("/", 1)[-1].startswith("_")]
 
 
+@pytest.mark.ros
 def test_node_info(out):
     text = ok(out["node_info"])
     lines = text.splitlines()
@@ -255,6 +266,7 @@ def test_node_info(out):
     ("err_node_absent", "bento node info", r"node '/bento_test/nobody' not found .*1 s"),
     ("err_bad_node_name", "bento node info", r"invalid node name '/bento test': .*"),
 ])
+@pytest.mark.ros
 def test_errors_are_one_line(out, name, prog, pattern):
     result = out[name]
     assert result.returncode == 1, result
@@ -263,6 +275,7 @@ def test_errors_are_one_line(out, name, prog, pattern):
     assert re.fullmatch(f"{re.escape(prog)}: {pattern}\n", result.stderr), result.stderr
 
 
+@pytest.mark.ros
 @pytest.mark.timing
 def test_topic_hz(talker):
     """The report's shape and its numbers' consistency; the rate itself is the talker's timer
@@ -279,6 +292,7 @@ def test_topic_hz(talker):
     assert int(m[4]) >= 15
 
 
+@pytest.mark.ros
 def test_echo_ends_quietly_on_ctrl_c(talker):
     proc = subprocess.Popen(cli_command("topic", "echo", CHATTER_TOPIC, "--timeout",
                                         FOUND_TIMEOUT), env=_env(), stdout=subprocess.PIPE,
@@ -358,6 +372,8 @@ def _lists(env: dict[str, str], *args: str) -> tuple[subprocess.CompletedProcess
         return nodes.result(), topic_list.result()
 
 
+@pytest.mark.slow("a fake launch graph of node processes and two CLI processes")
+@pytest.mark.ros
 def test_lists_wait_for_a_launch_plan_and_end_once_it_is_complete(tmp_path):
     from bento_control.graph.topics import LAUNCH_PLAN
     with launch_graph(tmp_path, ["/bento_launch", "/recorder"], [LAUNCH_PLAN]) as env:
@@ -368,6 +384,8 @@ def test_lists_wait_for_a_launch_plan_and_end_once_it_is_complete(tmp_path):
     assert LAUNCH_PLAN in ok(topic_list).splitlines()
 
 
+@pytest.mark.slow("a fake launch graph of node processes and two CLI processes")
+@pytest.mark.ros
 def test_what_the_launch_plan_has_and_the_graph_not_is_one_warning_line(tmp_path):
     from bento_control.graph.topics import LAUNCH_PLAN
     with launch_graph(tmp_path, ["/bento_launch", "/recorder", "/bento_test/absent"],
@@ -384,6 +402,7 @@ def test_what_the_launch_plan_has_and_the_graph_not_is_one_warning_line(tmp_path
                                  f"/bento/test/never\n")
 
 
+@pytest.mark.ros
 def test_usage_errors_exit_2():
     result = run_cli("topic", "echo")
     assert result.returncode == 2

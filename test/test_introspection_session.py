@@ -24,6 +24,8 @@ from bento_control.launch.procs import ros_env
 
 from .ros_helpers import alive, children
 
+pytestmark = [pytest.mark.ros, pytest.mark.realtime]
+
 BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 METHOD = "autonomous-feedback"
 #: longer than the module takes; the session is ended with SIGTERM
@@ -112,6 +114,7 @@ def test_the_plan_names_every_node_and_topic_of_the_session():
             topics.LAUNCH_EVENT, topics.LAUNCH_PLAN} <= set(names["topics"])
 
 
+@pytest.mark.slow("a real-time session and twenty CLI processes that each discover it")
 def test_ten_node_lists_in_a_row_each_list_all_8_nodes(lists):
     want = expected()["nodes"]
     for i, result in enumerate(lists["node"]):
@@ -119,6 +122,7 @@ def test_ten_node_lists_in_a_row_each_list_all_8_nodes(lists):
         assert result.stdout.splitlines() == want, (i, result.stdout)
 
 
+@pytest.mark.slow("a real-time session and twenty CLI processes that each discover it")
 def test_ten_topic_lists_in_a_row_each_list_every_topic(lists):
     want = set(expected()["topics"])
     seen = []

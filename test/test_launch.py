@@ -32,6 +32,8 @@ from bento_sim.arm import LATCH_SPEED
 from .ros_helpers import alive, child, end, launched, learner_checkpoint_t_ns
 from .test_plan import fifo_permitted
 
+pytestmark = pytest.mark.ros
+
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 DOMAIN = os.environ["ROS_DOMAIN_ID"]
@@ -61,6 +63,7 @@ def two_sessions(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow("two launched 30 s sessions, shared by these tests")
 def test_a_launched_session_is_recorded_and_evaluates_as_it_summarised(two_sessions):
     summary = two_sessions[0]
     bag = open_bag(summary["bag"])
@@ -89,6 +92,7 @@ def test_a_launched_session_is_recorded_and_evaluates_as_it_summarised(two_sessi
         assert counted[key] == pytest.approx(metrics[key], abs=2e-3), key
 
 
+@pytest.mark.slow("two launched 30 s sessions, shared by these tests")
 def test_every_recorded_message_decodes_in_rosbags_and_mcap_ros2(two_sessions):
     path = Path(two_sessions[0]["bag"])
     bag = open_bag(path)
@@ -98,6 +102,7 @@ def test_every_recorded_message_decodes_in_rosbags_and_mcap_ros2(two_sessions):
     assert sum(1 for _ in read_ros2_messages(str(next(path.glob("*.mcap"))))) == bag.message_count
 
 
+@pytest.mark.slow("two launched 30 s sessions, shared by these tests")
 def test_the_same_seed_gives_the_same_session(two_sessions):
     a, b = ({k: v for k, v in s.items() if k not in MACHINE} for s in two_sessions)
     assert a == b
@@ -106,6 +111,8 @@ def test_the_same_seed_gives_the_same_session(two_sessions):
     assert (sa.position == sb.position).all()
 
 
+@pytest.mark.slow("a launched session with a node killed and restarted")
+@pytest.mark.realtime
 def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_path):
     """Real time: kill -9 the controller while the arm moves (the arm stops within the
     watchdog's 250 ms, the controller comes back), then the learner (it resumes from its
@@ -189,6 +196,8 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     # recorder may not have matched a node restarted just before the end: not asserted)
 
 
+@pytest.mark.slow("a launched session with a node killed and restarted")
+@pytest.mark.realtime
 def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
     """Real time: kill -9 the controller in the middle of a switching sequence, its
     presentation frozen. The launcher holds the snapshot of the last state it published;
@@ -249,7 +258,8 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         assert metrics[key] == summary[key], key
 
 
-@pytest.mark.parametrize("clock", ["lockstep", "real-time"])
+@pytest.mark.slow("a launched session with a node killed and restarted")
+@pytest.mark.parametrize("clock", ["lockstep", pytest.param("real-time", marks=pytest.mark.realtime)])
 def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros, tmp_path, clock):
     """kill -9 the recorder mid-session: the restarted one adds the next file to the same
     bag; every message of every step topic that this test received is in it exactly once
@@ -306,6 +316,7 @@ def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros,
         assert metrics[key] == summary[key], key
 
 
+@pytest.mark.realtime
 def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, tmp_path):
     states = []
     sub = ros.node.create_subscription(JointState, topics.JOINT_STATES,
@@ -331,6 +342,8 @@ def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, t
                Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z" for pid in children)
 
 
+@pytest.mark.slow("a 30 s real-time session")
+@pytest.mark.realtime
 def test_relearn_on_a_real_time_bag_matches_each_sequence_to_the_state_before_it(tmp_path):
     """Real time: switch events are stamped by the user's command, between joint states."""
     r = bento("launch", "--real-time", "--method", "adaptive", "--duration", "30", "--bag-dir",
@@ -351,6 +364,7 @@ def test_relearn_on_a_real_time_bag_matches_each_sequence_to_the_state_before_it
     assert any(row["ranking"] != list(STATIC_ORDER) for row in rows)
 
 
+@pytest.mark.slow("eight 30 s sessions on launched graphs and on the engine")
 def test_experiment_compare_on_parallel_graphs_matches_the_in_process_engine(tmp_path):
     """Two launched graphs at a time (each in a ROS domain of its own) give the table and
     sessions the in-process engine gives."""
@@ -376,6 +390,7 @@ def test_experiment_compare_on_parallel_graphs_matches_the_in_process_engine(tmp
     assert "compare: 100%" in r.stderr  # the progress bar
 
 
+@pytest.mark.slow("Experiment 1 on a launched graph")
 def test_experiment_unlearning_reports_the_papers_numbers(tmp_path):
     r = bento("experiment", "unlearning", "--seed", "0", "--json", "--out", str(tmp_path / "out"),
               "--engine", "graph", timeout=600)
@@ -419,6 +434,7 @@ def test_bad_arguments_are_one_line_errors(args, message):
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
+@pytest.mark.slow("three short graphs of the floor bench")
 def test_the_messaging_floor_bench_runs_the_design_graph_and_the_recorded_one():
     """``bento bench floor``: every role a process, the arm steps the given number of times
     (a step needs every role's outputs), with and without the recorder, and in one process."""
@@ -433,6 +449,8 @@ def test_the_messaging_floor_bench_runs_the_design_graph_and_the_recorded_one():
     assert bad.returncode == 2 and "--steps must be >= 1" in bad.stderr
 
 
+@pytest.mark.slow("the soak bench on a real-time session")
+@pytest.mark.realtime
 def test_the_soak_bench_watches_a_real_time_session_and_reports_per_window():
     """``bento bench soak`` on a short session: every node's memory sampled, every command's
     latency in windows (from the bag), nothing lost, the targets judged."""

@@ -42,6 +42,7 @@ def test_serial_protocol_lines():
             parse_line(bad)
 
 
+@pytest.mark.realtime
 def test_haptic_node_over_a_pseudo_terminal(ros, collect, tmp_path):
     master, slave = os.openpty()
     os.set_blocking(master, False)
@@ -188,6 +189,7 @@ def test_learner_resumes_after_sigkill_from_its_last_checkpoint(ros, collect, tm
         ros.node.destroy_publisher(pub)
 
 
+@pytest.mark.realtime
 def test_predictor_without_input_is_stale_and_requests_nothing(ros, collect, tmp_path):
     requests = collect(Joy, topics.AUTONOMOUS_SWITCH)
     with node_process("bento_control.ros.predictor_node", {"lockstep": False}, tmp_path, "predictor",
@@ -196,6 +198,7 @@ def test_predictor_without_input_is_stale_and_requests_nothing(ros, collect, tmp
     assert all(m.buttons[0] == 0 and m.buttons[1] == 1 for _, m in requests.items)
 
 
+@pytest.mark.slow("Experiment 1 on five node processes until automatic switches come")
 def test_the_whole_loop_learns_to_switch_and_the_vibration_comes_first(ros, collect, tmp_path):
     """Experiment 1 with autonomous switching and feedback, every node its own process."""
     joints = collect(JointState, topics.JOINT_STATES)

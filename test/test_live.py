@@ -218,6 +218,8 @@ def watched(tmp_path_factory):
     return json.loads(out), reader, frames
 
 
+@pytest.mark.slow("a 60 s lockstep session with the live view, shared by these tests")
+@pytest.mark.ros
 def test_the_live_view_advertises_the_graphs_topics_with_the_bags_ros2msg_schemas(watched):
     _, reader, _ = watched
     assert reader.subprotocol == SUBPROTOCOL
@@ -230,6 +232,8 @@ def test_the_live_view_advertises_the_graphs_topics_with_the_bags_ros2msg_schema
     assert reader.server_info["capabilities"] == []  # read-only: no client publish
 
 
+@pytest.mark.slow("a 60 s lockstep session with the live view, shared by these tests")
+@pytest.mark.ros
 def test_what_the_live_view_sent_decodes_to_what_the_recorder_wrote(watched):
     summary, reader, frames = watched
     bag = Path(summary["bag"])
@@ -252,6 +256,8 @@ def test_what_the_live_view_sent_decodes_to_what_the_recorder_wrote(watched):
     assert texts and all(t.startswith("t ") and "selected" in t for t in texts)
 
 
+@pytest.mark.slow("a 60 s lockstep session with the live view, shared by these tests")
+@pytest.mark.ros
 def test_a_client_that_stops_reading_does_not_stall_the_session(watched):
     summary, _, _ = watched
     assert summary["duration_s"] == 60.0 and not summary["interrupted"]

@@ -16,6 +16,8 @@ from bento_control.launch import domains, transport
 
 from .netns import Hosts, cannot_make_namespaces
 
+pytestmark = [pytest.mark.ros, pytest.mark.realtime]
+
 BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 PROBE = [sys.executable, str(Path(__file__).with_name("netns_probe.py"))]
 CLEAN = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS", "ROS_DOMAIN_ID",
@@ -135,6 +137,7 @@ def two_hosts(hosts, domain, tmp_path_factory):
     return out, errs, tmp
 
 
+@pytest.mark.slow("the two hosts' real-time sessions (90 s on a, 110 s on b), shared by the module")
 def test_two_host_session_completes_with_every_topic_of_both_in_one_bag(two_hosts):
     out, errs, tmp = two_hosts
     assert out["a"][0] == 0, errs["a"]
@@ -146,6 +149,7 @@ def test_two_host_session_completes_with_every_topic_of_both_in_one_bag(two_host
     assert len(recorded[topics.JOINT_STATES]) > 80 * 20  # a's arm at 20 Hz, across the link
 
 
+@pytest.mark.slow("the two hosts' real-time sessions (90 s on a, 110 s on b), shared by the module")
 def test_two_host_automatic_switches_happen_across_the_link(two_hosts):
     out, errs, _ = two_hosts
     a, b = json.loads(out["a"][1]), json.loads(out["b"][1])
@@ -164,6 +168,7 @@ def test_two_host_automatic_switches_happen_across_the_link(two_hosts):
           f"{a['autonomous_switches']}, manual {a['manual_switches']}")
 
 
+@pytest.mark.slow("the two hosts' real-time sessions (90 s on a, 110 s on b), shared by the module")
 def test_two_host_graph_is_not_discovered_by_an_uninvited_host(two_hosts):
     out, errs, tmp = two_hosts
     code, text = out["c"]
@@ -174,6 +179,7 @@ def test_two_host_graph_is_not_discovered_by_an_uninvited_host(two_hosts):
     assert "foreign publisher" not in arm_log  # a never saw c
 
 
+@pytest.mark.slow("two real-time sessions on hosts that must not connect")
 def test_netns_default_split_does_not_connect_and_a_third_host_discovers_nothing(
         hosts, domain, tmp_path):
     """Without --network the same split stays two graphs: b records nothing of a's, and c,
@@ -198,6 +204,7 @@ def test_netns_default_split_does_not_connect_and_a_third_host_discovers_nothing
     assert c["nodes_seen"] == [] and c["most_subscribers"] == 0, c
 
 
+@pytest.mark.slow("a real-time session while a third host comes, publishes and goes")
 def test_netns_a_host_let_in_that_publishes_commands_stops_the_arm(hosts, domain, tmp_path):
     """--network on a (multicast on eth0, no --peers): c, configured like our graph (its
     Fast DDS profile), joins; its velocity command publisher is not one the plan names, so

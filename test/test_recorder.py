@@ -153,6 +153,7 @@ def wait_recorded(ros, pubs, n=1):
                    "the recorder's subscriptions")
 
 
+@pytest.mark.realtime
 def test_records_live_publishers_byte_equal_decodable_everywhere(ros, tmp_path):
     node = ros.node
     js_pub = node.create_publisher(JointState, topics.JOINT_STATES, STEP_QOS)
@@ -235,6 +236,7 @@ def on_disk(bag_dir, tmp) -> int:
         shutil.rmtree(copy, ignore_errors=True)
 
 
+@pytest.mark.realtime
 def test_a_killed_recorder_keeps_every_message_it_had_flushed(ros, tmp_path):
     """kill -9 while a 20 Hz publisher goes on: the recovered bag is the sent stream's first
     messages, in order and without a gap, and holds at least what was on disk before the
@@ -272,6 +274,7 @@ def test_a_killed_recorder_keeps_every_message_it_had_flushed(ros, tmp_path):
     assert got == [k * 50_000_000 for k in range(saved)] and bag.custom_data["clock"] == "system_time"
 
 
+@pytest.mark.slow("a lockstep session with its recorder stopped and let go")
 def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, tmp_path):
     """The arm holds a step while the recorder is > recorder_lag_steps behind, so stopping the
     recorder (SIGSTOP) stalls the session instead of losing messages."""
@@ -329,6 +332,7 @@ def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, 
     assert logs == sorted(logs) and all(abs(s - t) <= 1_000_000_000 for s, t in js)
 
 
+@pytest.mark.ros
 def test_recorder_refuses_an_existing_bag(tmp_path):
     (tmp_path / "exists").mkdir()
     with recorder(tmp_path, "exists") as (proc, log):
@@ -378,6 +382,7 @@ def play_and_collect(ros, bag, *args, topic=topics.JOINT_STATES, count=40):
     return got, clocks, out
 
 
+@pytest.mark.slow("records, then plays back in real time")
 @pytest.mark.timing
 def test_play_delivers_the_same_messages_in_order_with_the_recorded_timing(ros, tmp_path):
     datas = sim_bag(tmp_path / "p")
@@ -413,6 +418,7 @@ def test_play_of_a_missing_bag_is_a_one_line_error(tmp_path):
     assert r.returncode == 1 and len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.realtime
 def test_bag_bench_reports_its_keys():
     with domains.claim() as second_domain:  # its own publishers, in a domain nobody else uses
         r = subprocess.run([sys.executable, "-m", "bento_control.bench.bag", "--json", "--rates",

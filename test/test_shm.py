@@ -233,6 +233,7 @@ def held_by(pid: int) -> set[str]:
     return {name for name, pids in (shm.lock_holders() or {}).items() if pid in pids}
 
 
+@pytest.mark.ros
 def test_a_killed_nodes_segments_are_removed_and_a_live_participants_stay(tmp_path):
     """The arm node as a process, and a participant of this process in another domain (a
     program beside the session that never talks to it: a peer of the node would map its

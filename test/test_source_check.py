@@ -103,6 +103,7 @@ def _drive(ros, tmp_path, allowed: str, name: str):
         node.destroy_publisher(pub)
 
 
+@pytest.mark.realtime
 def test_an_arm_stops_for_a_publisher_the_plan_does_not_name(ros, tmp_path):
     travel, diag, log = _drive(ros, tmp_path, "/switching_controller", "arm_guarded")
     assert abs(travel) < 1e-3, travel
@@ -111,6 +112,7 @@ def test_an_arm_stops_for_a_publisher_the_plan_does_not_name(ros, tmp_path):
     assert f"foreign publisher on {topics.VELOCITY_COMMAND}: {ME}: stopping the arm" in log
 
 
+@pytest.mark.realtime
 def test_an_arm_follows_the_publisher_the_plan_names(ros, tmp_path):
     travel, diag, log = _drive(ros, tmp_path, ME, "arm_allowed")
     assert travel > 0.5, travel  # 1 rad/s for 1.5 s, less the start and the watchdog's margin
@@ -152,9 +154,11 @@ def _controller(ros, tmp_path, allowed: str, name: str) -> list[float]:
         node.destroy_publisher(pub)
 
 
+@pytest.mark.realtime
 def test_the_controller_stops_the_arm_for_a_user_command_the_plan_does_not_name(ros, tmp_path):
     assert max(_controller(ros, tmp_path, "/input", "controller_guarded")) == 0.0
 
 
+@pytest.mark.realtime
 def test_the_controller_follows_the_user_command_the_plan_names(ros, tmp_path):
     assert max(_controller(ros, tmp_path, ME, "controller_allowed")) > 1.0  # 4.7 rad/s at full stick

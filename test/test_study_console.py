@@ -19,6 +19,8 @@ import pytest
 from bento_control.bag.reader import open_bag
 from bento_control.evaluation.marks import outcome_of
 
+pytestmark = [pytest.mark.ros, pytest.mark.realtime]
+
 DT_NS = 50_000_000
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -75,6 +77,7 @@ def trial_time(screen: str) -> float:
     return float(re.search(r"time\s+([\d.]+) s of", screen).group(1))
 
 
+@pytest.mark.slow("two 20 s study trials in a terminal, driven by keys")
 @pytest.mark.skipif(shutil.which("tmux") is None, reason="needs tmux")
 def test_console_keys_start_pause_resume_and_emergency_stop_in_a_real_terminal(tmp_path):
     (tmp_path / "tiny.yaml").write_text(TINY)
@@ -127,6 +130,7 @@ def probe(scenario: str, out: Path) -> dict:
     return json.loads(run.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow("a study trial on a launched graph")
 def test_estop_on_the_launched_graph_zeroes_the_commands_within_a_step(tmp_path):
     r = probe("estop", tmp_path)
     assert r["moving_at"] is not None, "the simulated user never moved the arm in 30 s"
@@ -143,6 +147,7 @@ def test_estop_on_the_launched_graph_zeroes_the_commands_within_a_step(tmp_path)
     assert any(np.all(v == 0.0) for s, v in commands if s >= estop_ns - DT_NS)
 
 
+@pytest.mark.slow("a study trial on a launched graph")
 def test_estop_on_the_emulated_dynamixel_arm_also_turns_torque_off(tmp_path):
     r = probe("dxl", tmp_path)
     assert r["outcome"] == "estopped"
@@ -170,6 +175,7 @@ instructions:
 """
 
 
+@pytest.mark.slow("a whole EMG study in a terminal: calibration, trials, rests")
 @pytest.mark.skipif(shutil.which("tmux") is None, reason="needs tmux")
 def test_an_emg_study_from_one_command_calibration_prompts_pause_estop_table(tmp_path):
     """The issue's "done when", on a small EMG protocol: one command calibrates the subject

@@ -251,6 +251,7 @@ def player_factory():
         p.close()
 
 
+@pytest.mark.realtime
 def test_capture_returns_contiguous_samples_of_the_mapped_channels(player_factory):
     player = player_factory(channel_map=(2, 0, 3))
     with LslCapture(player.name, channel_map=[2, 0, 3], rate=S.rate) as capture:
@@ -261,6 +262,7 @@ def test_capture_returns_contiguous_samples_of_the_mapped_channels(player_factor
     np.testing.assert_array_equal(x, rec[start:start + 500, [2, 0, 3]])
 
 
+@pytest.mark.realtime
 def test_capture_of_a_missing_or_silent_stream_is_stream_lost():
     with pytest.raises(StreamLost, match="^no LSL stream with name='nobody-streams-this'$"):
         LslCapture("nobody-streams-this", resolve_timeout=0.2).open()
@@ -277,6 +279,7 @@ def test_capture_of_a_missing_or_silent_stream_is_stream_lost():
         del outlet
 
 
+@pytest.mark.realtime
 def test_calibration_against_a_real_outlet_playing_rest_and_contractions(player_factory, tmp_path):
     player = player_factory(channel_map=(2, 0, 3))
     capture = LslCapture(player.name, channel_map=[2, 0, 3], rate=S.rate)
@@ -296,6 +299,7 @@ def test_calibration_against_a_real_outlet_playing_rest_and_contractions(player_
     assert load(path) == cal and load(path).channel_map == (2, 0, 3)
 
 
+@pytest.mark.realtime
 def test_check_before_trial_names_a_flat_channel_on_a_real_outlet(cal, player_factory, tmp_path):
     good = player_factory()
     path = save(tmp_path / "good.yaml", replace(cal, stream=f"name={good.name}"))
@@ -309,6 +313,7 @@ def test_check_before_trial_names_a_flat_channel_on_a_real_outlet(cal, player_fa
         study_calibrate.check_before_trial(path, name="gone", resolve_timeout=0.2)
 
 
+@pytest.mark.realtime
 def test_the_cli_calibrates_a_subject_end_to_end(player_factory, tmp_path, monkeypatch, capsys):
     player = player_factory()
     shown = []
@@ -328,6 +333,7 @@ def test_the_cli_calibrates_a_subject_end_to_end(player_factory, tmp_path, monke
     assert f"saved: {tmp_path / 'S07' / 'emg.yaml'}" in out and "switch_threshold: 0.5" in out
 
 
+@pytest.mark.realtime
 def test_the_cli_refuses_a_name_and_reports_a_missing_stream(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
         study_calibrate.main(["--subject", "Jane Doe"])

@@ -218,6 +218,7 @@ def commands(method: str, seed: int, seconds: float, haptic: dict | None = None)
     return out, vibration, r.roles["input"].user.trust.vibration_weight
 
 
+@pytest.mark.slow("four simulated-user sessions step by step")
 def test_a_worn_silent_device_changes_nothing_a_vibrating_one_does():
     prior = UserParams().vibration_prior
     plain, none, w_plain = commands("autonomous", 4, 120.0)

@@ -28,15 +28,13 @@ from bento_control.graph.step import NODE_OF
 from bento_control.launch import cpu_latency, shm, transport
 from bento_control.launch.monitor import Monitor
 from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
-                                        start_node)
+                                        start_node, stop)
 from bento_control.ros.common import NS_PER_S
 
 MAX_RESTARTS = 5
-#: s a node has between SIGINT and SIGKILL (its hand-off, at most
-#: :data:`~bento_control.ros.common.HANDOFF_S`, and its final writes, e.g. a learner's
-#: checkpoint); the recorder's, which drains and closes the bag
-STOP_GRACE_S = 5.0
-RECORDER_GRACE_S = 10.0
+#: s from SIGINT to SIGKILL: a node's (its hand-off, ``ros.common.HANDOFF_S``, and final
+#: writes, e.g. a learner's checkpoint), the recorder's (it drains and closes the bag)
+STOP_GRACE_S, RECORDER_GRACE_S = 5.0, 10.0
 #: lockstep nodes whose state cannot be rebuilt mid-session (the clock, the switching list,
 #: the simulated user): their death ends a simulated session
 LOCKSTEP_FATAL = ("arm", "controller", "input")
@@ -195,15 +193,9 @@ class LaunchedSession:
     def _stop_in_order(self) -> None:
         for spec in self.plan.stop_order():
             r = self.running.get(spec.name)
-            if r is None or r.proc.poll() is not None:
-                continue
-            r.proc.send_signal(signal.SIGINT)
-            try:
-                r.proc.wait(RECORDER_GRACE_S if spec.name == "recorder" else STOP_GRACE_S)
-            except subprocess.TimeoutExpired:
-                status(f"{spec.name} did not stop on SIGINT; killing it")
-                r.proc.kill()
-                r.proc.wait()
+            grace = RECORDER_GRACE_S if spec.name == "recorder" else STOP_GRACE_S
+            if r is not None and r.proc.poll() is None and stop(r.proc, grace) == -signal.SIGKILL:
+                status(f"{spec.name} did not stop on SIGINT within {grace:g} s; killed it")
 
     def _spin_until(self, condition, timeout_s: float, what) -> None:
         """Supervise and take messages until ``condition()``; ``what`` (text or a callable
@@ -374,21 +366,17 @@ class LaunchedSession:
         self.cpu_s["launcher"] = round(cpu_s(os.getpid()) - self._cpu0[os.getpid()], 2)
 
     def switching_summary(self, t: float) -> dict:
-        """The summary's switching keys at session time ``t`` (s). From the bag when the
-        session recorded one, read once the recorder has closed it: what ``bento evaluate``
-        gives for that bag, so the two agree by construction (one stream, read once). Without
-        a bag (or with one that has no switching session in it), from the launcher's last
-        switching state, which can miss the last states a stalled graph sent before it
-        stopped."""
+        """The summary's switching keys at session time ``t`` (s): with a bag, what ``bento
+        evaluate`` gives for it, read once the recorder closed it (the two agree by
+        construction); else the launcher's last switching state (which can miss the last
+        states a stalled graph sent before it stopped)."""
         out = summary(self.monitor.counters(), self.monitor.task, t)
-        if self.bag is None or not self.bag.exists():
-            return out
         try:
-            from_bag = metrics.metrics(recording.load(self.bag))
+            bag = metrics.metrics(recording.load(self.bag)) if self.bag else None
         except BagError as err:
             status(f"note: the summary is the launcher's last state, not the bag's: {err}")
-            return out
-        return out | {k: from_bag[k] for k in out if k != "duration_s"}
+            bag = None
+        return out if bag is None else out | {k: bag[k] for k in out if k != "duration_s"}
 
     def result(self) -> dict:
         t = self.end_t if self.end_t is not None else self._t()
