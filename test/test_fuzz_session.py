@@ -27,10 +27,13 @@ from bento_control.ros.common import STEP_QOS
 from bento_sim.joints import POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT
 
 from .fuzz_inputs import GOOD, INPUT_TOPICS, NS, encodable, examples, raw, value_kind
+from .ros_helpers import end
 
 BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 DOMAIN = os.environ["ROS_DOMAIN_ID"]
-DURATION_S = 60  # the fuzz takes a few s of it; the margin is for discovery on a busy machine
+#: at most (s): the test ends the session with SIGTERM as soon as every reader has the fuzz
+#: (a few s after discovery); the margin is for discovery on a busy machine
+DURATION_S = 120
 SPEC = step.spec("autonomous-feedback", "sim_user", False)
 #: input topic -> the nodes (their log names) that read it
 READERS = {t: [r for r, s in SPEC.items() if t in s.inputs] for t in INPUT_TOPICS}
@@ -149,7 +152,7 @@ def test_a_real_time_session_under_fuzzed_input(ros, tmp_path):
             assert pub.wait_for_all_acked(Duration(seconds=30.0)), t
         assert launcher.poll() is None, "the session ended before every node had the fuzz"
         print(f"\nfuzz sent and acknowledged in {time.monotonic() - began:.1f} s")
-        out, err = launcher.communicate(timeout=240)
+        out, err = end(launcher)  # the fuzz is in: the session ends as a terminal ends it
     finally:
         for sub in subs:
             node.destroy_subscription(sub)
@@ -157,7 +160,7 @@ def test_a_real_time_session_under_fuzzed_input(ros, tmp_path):
             node.destroy_publisher(pub)
         if launcher.poll() is None:
             launcher.kill()
-    assert launcher.returncode == 0, err
+    assert launcher.returncode == 130, err  # SIGTERM: the nodes stopped in order
     summary = json.loads(out)
     assert summary["restarts"] == 0 and not summary["events"], summary["events"]  # no node died
     logs = next(tmp_path.glob("*.logs"))
@@ -204,7 +207,8 @@ def test_a_real_time_session_under_fuzzed_input(ros, tmp_path):
                 mine = own.get(topic, recorded[topic])
                 assert sum(mine.values()) == n, (role, topic, sum(mine.values()), n)
                 # its very last publication too: the node handed it off before it left
-                assert max(map(codec.cdr_stamp_ns, mine)) == last[topic], (role, topic)
+                if topic not in codec.UNSTAMPED:
+                    assert max(map(codec.cdr_stamp_ns, mine)) == last[topic], (role, topic)
         assert "hand-off:" in text and "not within" not in text, role
     for a, b in ((topics.JOINT_PREDICTIONS, topics.RANKING), (topics.USER_COMMAND, topics.EMG_ENVELOPE),
                  (topics.AUTONOMOUS_SWITCH, topics.SWITCH_PREDICTION),
