@@ -19,11 +19,17 @@ $(STAMP): setup.py setup.cfg package.xml
 
 install: $(STAMP)
 
-# The whole suite in two parts: what does not run on the wall clock on 2 workers (each its own
-# ROS domain), then the `realtime` tests one at a time, alone; each part prints its slowest 15.
+# The whole suite: the tests that do not run on the wall clock on 2 xdist workers (each its own
+# ROS domain) while, beside them, the `realtime` ones run one at a time in a pytest process of
+# their own (its output is shown when both are done); then the `timing` tests, alone. Each
+# part prints its slowest 15 tests; any part's failure fails the target.
 test: $(STAMP)
-	$(PY) -m pytest -m "not realtime" -n 2 --dist loadfile --durations=15
-	$(PY) -m pytest -m realtime --durations=15
+	@status=0; log=$$(mktemp); \
+	$(PY) -m pytest -m "realtime and not timing" --durations=15 > $$log 2>&1 & rt=$$!; \
+	$(PY) -m pytest -m "not realtime" -n 2 --dist loadfile --durations=15 || status=1; \
+	wait $$rt || status=1; echo; echo "== the realtime tests (beside the above)"; \
+	cat $$log; rm -f $$log; echo; echo "== the timing tests, alone"; \
+	$(PY) -m pytest -m timing --durations=15 || status=1; exit $$status
 
 # The inner loop: every ROS-free test (layout and docs checks included) on 2 workers, with
 # ROS made unusable for every process of the run; a subset of `make test`.
