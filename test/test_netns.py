@@ -5,6 +5,7 @@ Hosts a, b, c on one bridge (10.231.0.1-3). ``pytest -k "two_host or netns"`` se
 they are skipped (one line) only where namespaces cannot be made (not root)."""
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -130,26 +131,30 @@ def two_hosts(hosts, domain, tmp_path_factory):
         run.start("link", "a", BENTO + ["bench", "link", "--network", "--interface", "eth0",
                                         "--peers", hosts.address["b"], "--duration", "80",
                                         "--domain-id", str(domain), "--json"])
-        out = {name: run.wait(name) for name in ("a", "b", "c", "link")}
+        out = {name: run.wait(name) for name in ("a", "c", "link")}
+        # a's session is over: b (started first, --duration 110 at most) has recorded all of
+        # it and ends now, as a terminal ends it
+        run.procs["b"].send_signal(signal.SIGTERM)
+        out["b"] = run.wait("b")
         errs = {name: run.err(name) for name in out}
     finally:
         run.close()
     return out, errs, tmp
 
 
-@pytest.mark.slow("the two hosts' real-time sessions (90 s on a, 110 s on b), shared by the module")
+@pytest.mark.slow("the two hosts' real-time sessions (90 s on a; b until a has ended), shared by the module")
 def test_two_host_session_completes_with_every_topic_of_both_in_one_bag(two_hosts):
     out, errs, tmp = two_hosts
     assert out["a"][0] == 0, errs["a"]
-    assert out["b"][0] == 0, errs["b"]
+    assert out["b"][0] == 130, errs["b"]  # ended by SIGTERM once a had ended
     a, b = json.loads(out["a"][1]), json.loads(out["b"][1])
-    assert a["duration_s"] >= 89.9 and not a["interrupted"]
+    assert a["duration_s"] >= 89.9 and not a["interrupted"] and b["interrupted"]
     recorded = _bag_topics(Path(b["bag"]))
     assert BOTH <= set(recorded), BOTH - set(recorded)
     assert len(recorded[topics.JOINT_STATES]) > 80 * 20  # a's arm at 20 Hz, across the link
 
 
-@pytest.mark.slow("the two hosts' real-time sessions (90 s on a, 110 s on b), shared by the module")
+@pytest.mark.slow("the two hosts' real-time sessions (90 s on a; b until a has ended), shared by the module")
 def test_two_host_automatic_switches_happen_across_the_link(two_hosts):
     out, errs, _ = two_hosts
     a, b = json.loads(out["a"][1]), json.loads(out["b"][1])
@@ -168,7 +173,7 @@ def test_two_host_automatic_switches_happen_across_the_link(two_hosts):
           f"{a['autonomous_switches']}, manual {a['manual_switches']}")
 
 
-@pytest.mark.slow("the two hosts' real-time sessions (90 s on a, 110 s on b), shared by the module")
+@pytest.mark.slow("the two hosts' real-time sessions (90 s on a; b until a has ended), shared by the module")
 def test_two_host_graph_is_not_discovered_by_an_uninvited_host(two_hosts):
     out, errs, tmp = two_hosts
     code, text = out["c"]

@@ -1,5 +1,6 @@
 """The session plan's scheduling choices and how node processes get them (ROS-free)."""
 import os
+import signal
 import subprocess
 import sys
 
@@ -47,3 +48,22 @@ def test_a_started_process_gets_its_niceness_and_realtime_priority_where_permitt
             p.kill()
             p.wait()
     assert not procs.realtime_scheduled(low.pid)  # gone
+
+
+def test_nodes_stop_in_waves_sources_first_the_recorder_last(tmp_path):
+    waves = [[n.name for n in w] for w in graph.plan(bag_path=tmp_path / "b").stop_order()]
+    assert waves == [["arm"], ["input"], ["controller", "haptic", "predictor", "learner"],
+                     ["recorder"]]
+    unrecorded = graph.plan(record=False, method="static").stop_order()
+    assert [[n.name for n in w] for w in unrecorded] == [["arm"], ["input"], ["controller"]]
+
+
+def test_stop_together_signals_every_process_and_kills_only_the_one_past_its_grace():
+    quits = [sys.executable, "-c", "import sys, time\nprint(flush=True)\ntime.sleep(60)"]
+    stays = [sys.executable, "-c", "import signal, sys, time\nsignal.signal(signal.SIGINT, "
+             "signal.SIG_IGN)\nprint(flush=True)\ntime.sleep(60)"]
+    ps = [subprocess.Popen(argv, stdout=subprocess.PIPE) for argv in (quits, stays, quits)]
+    for p in ps:
+        p.stdout.readline()  # each is up (and, for the second, ignoring SIGINT)
+    assert procs.stop_together(ps, [5.0, 0.5, 5.0]) == [1]
+    assert [p.returncode for p in ps] == [-signal.SIGINT, -signal.SIGKILL, -signal.SIGINT]

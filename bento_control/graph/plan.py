@@ -30,6 +30,8 @@ ARMS = ("sim", "dxl", "dxl-emulated")
 SIMULATED_INPUTS = step.SIMULATED_INPUTS
 #: start order; stop order is the reverse but with the recorder last
 ORDER = ("recorder", "live", "learner", "predictor", "haptic", "controller", "input", "arm")
+#: the nodes whose outputs start a step (the clock, the user's command): stopped first
+SOURCES = ("arm", "input")
 #: nodes off the control path (input -> controller -> arm), started with this niceness
 OFF_CONTROL_PATH, OFF_PATH_NICE = ("recorder", "live", "learner", "predictor", "haptic"), 10
 #: in real time the control path runs under SCHED_FIFO at this priority where permitted
@@ -79,10 +81,14 @@ class Plan:
     duration_s: float
     nodes: list[NodeSpec] = field(default_factory=list)
 
-    def stop_order(self) -> list[NodeSpec]:
-        """Sources first (arm, input), then the rest; the recorder last, to keep everything."""
-        rest = [n for n in reversed(self.nodes) if n.name != "recorder"]
-        return rest + [n for n in self.nodes if n.name == "recorder"]
+    def stop_order(self) -> list[list[NodeSpec]]:
+        """Waves of nodes to stop, each wave together: the sources one by one (the arm, then
+        the input), then every other node at once (nothing after the sources feeds them a
+        step), the recorder last, to keep everything."""
+        first = [n for n in reversed(self.nodes) if n.name in SOURCES]
+        rest = [n for n in reversed(self.nodes) if n.name not in SOURCES and n.name != "recorder"]
+        return [[n] for n in first] + [w for w in (rest, [n for n in self.nodes
+                                                             if n.name == "recorder"]) if w]
 
 
 def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time: bool | None = None,

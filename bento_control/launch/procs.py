@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -133,6 +134,24 @@ def stop(proc: subprocess.Popen, timeout: float = 5.0) -> int:
             proc.kill()
             proc.wait()
     return proc.returncode
+
+
+def stop_together(procs: list[subprocess.Popen], graces_s: list[float]) -> list[int]:
+    """SIGINT to every process of ``procs`` still running, then SIGKILL to each one still
+    running its grace (s) after; returns the indices of those killed."""
+    started = time.monotonic()
+    running = [i for i, p in enumerate(procs) if p.poll() is None]
+    for i in running:
+        procs[i].send_signal(subprocess.signal.SIGINT)
+    killed = []
+    for i in running:
+        try:
+            procs[i].wait(max(0.0, started + graces_s[i] - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            procs[i].kill()
+            procs[i].wait()
+            killed.append(i)
+    return killed
 
 
 def cpu_s(pid: int) -> float:

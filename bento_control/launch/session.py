@@ -28,7 +28,7 @@ from bento_control.graph.step import NODE_OF
 from bento_control.launch import cpu_latency, shm, transport
 from bento_control.launch.monitor import Monitor
 from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
-                                        start_node, stop)
+                                        start_node, stop_together)
 from bento_control.ros.common import NS_PER_S
 
 MAX_RESTARTS = 5
@@ -191,11 +191,11 @@ class LaunchedSession:
             signal.signal(signal.SIGINT, previous)
 
     def _stop_in_order(self) -> None:
-        for spec in self.plan.stop_order():
-            r = self.running.get(spec.name)
-            grace = RECORDER_GRACE_S if spec.name == "recorder" else STOP_GRACE_S
-            if r is not None and r.proc.poll() is None and stop(r.proc, grace) == -signal.SIGKILL:
-                status(f"{spec.name} did not stop on SIGINT within {grace:g} s; killed it")
+        for wave in self.plan.stop_order():
+            runs = [self.running[s.name] for s in wave if s.name in self.running]
+            graces = [RECORDER_GRACE_S if r.spec.name == "recorder" else STOP_GRACE_S for r in runs]
+            for i in stop_together([r.proc for r in runs], graces):
+                status(f"{runs[i].spec.name} did not stop on SIGINT within {graces[i]:g} s; killed it")
 
     def _spin_until(self, condition, timeout_s: float, what) -> None:
         """Supervise and take messages until ``condition()``; ``what`` (text or a callable
