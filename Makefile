@@ -34,7 +34,7 @@ test: $(STAMP)
 # The inner loop: every ROS-free test (layout and docs checks included) on 2 workers, with
 # ROS made unusable for every process of the run; a subset of `make test`.
 check: $(STAMP)
-	BENTO_TEST_NO_ROS=1 $(PY) -m pytest -m "not ros" -n 2 --durations=10
+	BENTO_TEST_NO_ROS=1 $(PY) -m pytest -m "not ros" -n 2 --dist worksteal --durations=10
 
 # `bento launch` with the defaults (autonomous switching with feedback, the simulated user,
 # lockstep simulated time, 180 s, recorded to bags/), then `bento evaluate` of that bag.
