@@ -245,7 +245,7 @@ def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path)
     table and the output; s2 still runs. Exit status 1."""
     out, bags = tmp_path / "out", tmp_path / "out" / "bags"
     p = subprocess.Popen(BENTO + ["experiment", "sweep", "--method", "static", "--set",
-                                  "arm.position_noise=0.0", "--seeds", "3", "--duration", "240",
+                                  "arm.position_noise=0.0", "--seeds", "3", "--duration", "600",
                                   "--workers", "1", "--json", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
