@@ -125,14 +125,9 @@ def start_node(module: str, params: Mapping[str, object] | None = None, *,
 
 
 def stop(proc: subprocess.Popen, timeout: float = 5.0) -> int:
-    """SIGINT, then SIGKILL after ``timeout`` s; returns the exit code."""
-    if proc.poll() is None:
-        proc.send_signal(subprocess.signal.SIGINT)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    """SIGINT, then SIGKILL after ``timeout`` s (:func:`stop_together` of one); returns the
+    exit code."""
+    stop_together([proc], [timeout])
     return proc.returncode
 
 
