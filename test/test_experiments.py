@@ -242,12 +242,17 @@ def _bag_of(bag_dir: Path, label: str):
 def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path):
     """One worker; sessions s0, s1, s2 (5 s or so each). SIGKILL the worker during s0: s0
     runs again and finishes (attempt 2). SIGKILL it during s1 twice: s1 fails, named in the
-    table and the output; s2 still runs. Exit status 1."""
+    table and the output; s2 still runs. Exit status 1. The second death comes after s0 has
+    finished (its result must not be lost and s0 run again, removing its bag) and often
+    near 15 s after the first (where Dask's lost-worker timeout once closed the nanny and
+    the experiment waited forever with no worker)."""
     out, bags = tmp_path / "out", tmp_path / "out" / "bags"
-    p = subprocess.Popen(BENTO + ["experiment", "sweep", "--method", "static", "--set",
-                                  "arm.position_noise=0.0", "--seeds", "3", "--duration", "600",
-                                  "--workers", "1", "--json", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    err = tmp_path / "stderr"
+    with open(err, "w") as stderr_file:
+        p = subprocess.Popen(BENTO + ["experiment", "sweep", "--method", "static", "--set",
+                                      "arm.position_noise=0.0", "--seeds", "3", "--duration",
+                                      "240", "--workers", "1", "--json", "--out", str(out)],
+                             stdout=subprocess.PIPE, stderr=stderr_file, text=True)
     try:
         seen = set()
         for label in ("p0-s0-t0", "p0-s1-t0", "p0-s1-t0"):
@@ -257,11 +262,16 @@ def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path)
             worker = poll(lambda: _workers_of(p.pid), 30, "the worker process")
             assert len(worker) == 1
             os.kill(worker[0], signal.SIGKILL)
-        stdout, stderr = p.communicate(timeout=300)
+        stdout, _ = p.communicate(timeout=300)
+    except (AssertionError, subprocess.TimeoutExpired) as e:
+        p.kill()
+        p.wait()
+        raise AssertionError(f"{e}; bento experiment's stderr:\n{err.read_text()[-3000:]}") from None
     finally:
         if p.poll() is None:
             p.kill()
             p.wait()
+    stderr = err.read_text()
     assert p.returncode == 1, stderr
     result = json.loads(stdout)
     rows = {s["label"]: s for s in result["sessions"]}
@@ -274,8 +284,9 @@ def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "failed"
     assert [s["status"] for s in manifest["sessions"]] == ["done", "failed", "done"]
-    assert [b.name.endswith(("-p0-s0-t0", "-p0-s2-t0")) for b in bags.iterdir() if b.is_dir()] \
-        .count(True) == 2  # s0's killed attempt was removed; s1's last one is left as it died
+    assert sorted(b.name for b in bags.iterdir() if b.is_dir() and not b.name.endswith(
+        "-p0-s1-t0")) == sorted(Path(rows[k]["bag"]).name for k in ("p0-s0-t0", "p0-s2-t0"))
+    # s0's killed attempt was removed, its finished one kept; s1's last one is left as it died
 
 
 def _sigint_default():
@@ -343,3 +354,16 @@ def test_a_worker_with_other_code_is_refused_before_any_session():
     other = dict(here, git_commit="0" * 40, version="9.9")
     with pytest.raises(pool.PoolError, match="worker tcp://127.0.0.1:1 of tcp://x:1 runs"):
         pool._same_code(Workers(other), "tcp://x:1")
+
+
+def test_a_local_cluster_never_gives_up_a_restarting_worker_and_restores_dask_settings():
+    """Dask's lost-worker timeout (15 s) is read at each worker's death: while a local
+    cluster runs it is ours (a nanny is never closed for good), and Dask's again after."""
+    import dask
+    from bento_control.experiments import pool
+    key = "distributed.deploy.lost-worker-timeout"
+    before = dask.config.get(key)
+    with pool.client(1) as c:
+        assert dask.config.get(key) == pool.LOST_WORKER_TIMEOUT
+        assert c.submit(sum, [1, 2], pure=False).result() == 3
+    assert dask.config.get(key) == before == "15s"

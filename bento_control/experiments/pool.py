@@ -18,7 +18,7 @@ import logging
 import signal
 import threading
 from collections.abc import Callable, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
@@ -29,6 +29,11 @@ ALLOWED_FAILURES = 1
 #: one session per worker thread at a time (with Dask's default, 1.1, a worker may hold a
 #: queued session too, and its death would count an attempt against that one)
 WORKER_SATURATION = 1.0
+#: how long a local cluster waits for a dead worker to come back before it closes its nanny
+#: for good: Dask's default (15 s) is for cluster managers' lost jobs; here the nanny
+#: restarts its worker, and a second death that happened to span the 15-s mark after the
+#: first left no worker at all and the experiment waiting forever
+LOST_WORKER_TIMEOUT = "3650 days"
 Done = Callable[[int, dict], None]
 #: what a worker imports before its first session (the engine, its roles, the evaluation)
 WARM_MODULES = ("bento_control.engine.engine", "bento_control.roles.arm",
@@ -92,45 +97,49 @@ def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 10
     """A ``distributed.Client``: of a new local cluster (``workers`` processes, 127.0.0.1,
     no dashboard), or connected to ``scheduler`` (``tcp://HOST:PORT``) with at least one
     worker; closed (a local cluster stopped) on exit."""
+    with ExitStack() as stack:
+        c = _local(stack, workers) if scheduler is None else _remote(stack, scheduler, timeout_s)
+        c.register_plugin(SessionWorker(local=scheduler is None))
+        yield c
+
+
+def _local(stack: ExitStack, workers: int):
+    """A client of a new local cluster, both closed when ``stack`` unwinds; Dask's settings
+    for it (:data:`ALLOWED_FAILURES`, :data:`WORKER_SATURATION`, :data:`LOST_WORKER_TIMEOUT`)
+    set until then: the cluster reads the last one at each worker's death."""
     import dask
     from distributed import Client, LocalCluster
-    if scheduler is None:
-        with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-                              "distributed.scheduler.worker-saturation": WORKER_SATURATION}):
-            with _sigint_ignored():
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       host="127.0.0.1", dashboard_address=None,
-                                       silence_logs=logging.ERROR)
-        try:
-            c = Client(cluster)
-        except BaseException:
-            cluster.close()
-            raise
-    else:
-        cluster = None
-        try:
-            c = Client(scheduler, timeout=f"{timeout_s}s")
-        except (OSError, TimeoutError) as err:
-            raise PoolError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from err
-        try:
-            c.wait_for_workers(1, timeout=timeout_s)
-        except TimeoutError:
-            c.close()
-            raise PoolError(f"the Dask scheduler at {scheduler} has no workers after "
-                            f"{timeout_s:g} s (start some: dask worker {scheduler})") from None
-        try:
-            c.run_on_scheduler(_configure, ALLOWED_FAILURES, WORKER_SATURATION)
-            _same_code(c, scheduler)
-        except BaseException:
-            c.close()
-            raise
+    stack.enter_context(dask.config.set({
+        "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+        "distributed.scheduler.worker-saturation": WORKER_SATURATION,
+        "distributed.deploy.lost-worker-timeout": LOST_WORKER_TIMEOUT}))
+    with _sigint_ignored():
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None,
+                               silence_logs=logging.ERROR)
+    stack.callback(cluster.close)
+    c = Client(cluster)
+    stack.callback(c.close)
+    return c
+
+
+def _remote(stack: ExitStack, scheduler: str, timeout_s: float):
+    """A client of ``scheduler`` (closed when ``stack`` unwinds) with at least one worker,
+    the retry rule set on the scheduler and every worker running this code."""
+    from distributed import Client
     try:
-        c.register_plugin(SessionWorker(local=cluster is not None))
-        yield c
-    finally:
-        c.close()
-        if cluster is not None:
-            cluster.close()
+        c = Client(scheduler, timeout=f"{timeout_s}s")
+    except (OSError, TimeoutError) as err:
+        raise PoolError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from err
+    stack.callback(c.close)
+    try:
+        c.wait_for_workers(1, timeout=timeout_s)
+    except TimeoutError:
+        raise PoolError(f"the Dask scheduler at {scheduler} has no workers after "
+                        f"{timeout_s:g} s (start some: dask worker {scheduler})") from None
+    c.run_on_scheduler(_configure, ALLOWED_FAILURES, WORKER_SATURATION)
+    _same_code(c, scheduler)
+    return c
 
 
 def _same_code(c, scheduler: str) -> None:
@@ -179,6 +188,8 @@ def run_all(sessions: Sequence[Session], engine: str, bag_dir: str, c, done: Don
         for future in running:
             i = futures.pop(future)
             rows[i] = _row(future, sessions[i])
+            future.release()  # its result off the worker: a later death there must not
+            # make the scheduler run a finished session again (and remove its bag)
             if done is not None:
                 done(i, rows[i])
             submit()
