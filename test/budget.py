@@ -1,13 +1,16 @@
 """The suite's time budget, as a pytest plugin (loaded by conftest.py).
 
-A test that takes longer than :data:`SLOW_S` s (setup, call and teardown together) must say
-why: ``@pytest.mark.slow("one line: what takes the time")``. One that does not fails with
-that request, so the suite's length cannot creep up unseen; a ``slow`` marker without its
-one-line reason is a collection error. ``make test`` prints the slowest 15 tests
+A test that takes longer than :data:`SLOW_S` s (setup, call and teardown together) at the
+machine's own pace must say why: ``@pytest.mark.slow("one line: what takes the time")``.
+One that does not fails with that request, so the suite's length cannot creep up unseen; a
+``slow`` marker without its one-line reason is a collection error. The pace is the
+machine's load per CPU (:func:`pace`): beside other work a test's wall time grows by it,
+and a verdict that depended on what else the machine ran would be a flake. ``make test`` prints the slowest 15 tests
 (``--durations=15``); docs/testing.md has the table and how to regenerate it.
 """
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 
 import pytest
@@ -26,12 +29,21 @@ def marker_problem(args: tuple, kwargs: dict) -> str | None:
     return None
 
 
-def over_budget(durations: Iterable[float], slow: bool, limit_s: float = SLOW_S) -> str | None:
-    """The budget's verdict on one test: its phases' durations (s) and whether it carries a
-    ``slow`` marker; a message if it broke the rule, else None."""
+def pace() -> float:
+    """How many times slower than alone a test runs now: the 1-min load average per CPU
+    this process may use, at least 1 (a CPU-bound test gets CPUs/load of one)."""
+    return max(1.0, os.getloadavg()[0] / len(os.sched_getaffinity(0)))
+
+
+def over_budget(durations: Iterable[float], slow: bool, limit_s: float = SLOW_S,
+                slowdown: float = 1.0) -> str | None:
+    """The budget's verdict on one test: its phases' durations (s), whether it carries a
+    ``slow`` marker, and the machine's :func:`pace` while it ran; a message if it broke the
+    rule, else None."""
     total = sum(durations)
-    if total > limit_s and not slow:
-        return (f"took {total:.1f} s, over the {limit_s:g} s budget without a slow marker: "
+    if total / slowdown > limit_s and not slow:
+        at = f" ({total / slowdown:.1f} s at a load of {slowdown:.2g} per CPU)" if slowdown > 1 else ""
+        return (f"took {total:.1f} s{at}, over the {limit_s:g} s budget without a slow marker: "
                 f"make it faster, or mark it @pytest.mark.slow(\"<why>\")")
     return None
 
@@ -46,6 +58,7 @@ def check_slow_markers(items) -> None:
 
 
 _phases: dict[str, list[float]] = {}
+_paces: dict[str, list[float]] = {}
 
 
 @pytest.hookimpl(hookwrapper=True)
@@ -53,9 +66,11 @@ def pytest_runtest_makereport(item, call):
     outcome = yield
     report = outcome.get_result()
     _phases.setdefault(item.nodeid, []).append(call.duration)
+    _paces.setdefault(item.nodeid, []).append(pace())  # after each phase; the most counts
     if report.when != "teardown":
         return
-    problem = over_budget(_phases.pop(item.nodeid), item.get_closest_marker("slow") is not None)
+    problem = over_budget(_phases.pop(item.nodeid), item.get_closest_marker("slow") is not None,
+                          slowdown=max(_paces.pop(item.nodeid)))
     if problem and report.passed:
         report.outcome = "failed"
         report.longrepr = f"{item.nodeid}: {problem}"

@@ -50,10 +50,13 @@ def emulator_log(bus: Bus) -> list[dict]:
     return [json.loads(x) for x in lines[:-1]]  # the last line may be half written
 
 
-def first_states(ros, probe, log) -> None:
-    """Wait for the node's first joint states; a failure shows the node's log."""
+def first_states(ros, probe, proc, log) -> None:
+    """Wait for the node's first joint states; a failure (or the node's exit: at once)
+    shows the node's log."""
     try:
-        ros.spin_until(lambda: len(probe.states) >= 3, DISCOVERY_S, "first joint_states")
+        ros.spin_until(lambda: len(probe.states) >= 3 or proc.poll() is not None, DISCOVERY_S,
+                       "first joint_states")
+        assert proc.poll() is None, f"arm_dxl exited ({proc.returncode}) before joint states"
     except AssertionError as err:
         raise AssertionError(f"{err}; arm_dxl log:\n{log.read_text()[-3000:]}") from None
 
@@ -69,7 +72,7 @@ def drive(ros, probe, command: dict, until, what: str, timeout: float = 30.0) ->
 
 def test_the_node_drives_the_emulated_arm_in_si_and_reports_stale_then_recovers(ros, probe, emulator, tmp_path):
     with node_process(NODE, {"port": emulator.path}, tmp_path, "arm_dxl") as (proc, log):
-        first_states(ros, probe, log)
+        first_states(ros, probe, proc, log)
         msg = probe.states[-1][1]
         assert list(msg.name) == list(JOINTS) and len(msg.effort) == 5
         drive(ros, probe, {"shoulder": 0.5},
@@ -93,7 +96,7 @@ def test_the_node_drives_the_emulated_arm_in_si_and_reports_stale_then_recovers(
 def test_kill_9_while_moving_every_joint_stops_within_the_horizon(ros, probe, emulator, tmp_path):
     h, v = ARM.horizon_s, 1.0
     with node_process(NODE, {"port": emulator.path}, tmp_path, "arm_dxl") as (proc, log):
-        first_states(ros, probe, log)
+        first_states(ros, probe, proc, log)
         drive(ros, probe, {"shoulder": -v},
               lambda: probe.states[-1][1].velocity[0] < -0.9 * v, "the shoulder at speed")
         killed = time.time()
@@ -115,7 +118,7 @@ def test_kill_9_while_moving_every_joint_stops_within_the_horizon(ros, probe, em
 
 def test_bento_arm_estop_turns_torque_off_at_once(ros, probe, emulator, tmp_path):
     with node_process(NODE, {"port": emulator.path}, tmp_path, "arm_dxl") as (proc, log):
-        first_states(ros, probe, log)
+        first_states(ros, probe, proc, log)
         env = os.environ | {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
         out = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "arm", "estop",
                               "--timeout", str(DISCOVERY_S)], env=env, capture_output=True,
@@ -139,7 +142,7 @@ def test_on_shutdown_the_arm_holds_or_goes_limp_as_configured(ros, probe, emulat
                                                               on_shutdown, torque):
     with node_process(NODE, {"port": emulator.path, "on_shutdown": on_shutdown}, tmp_path,
                       "arm_dxl") as (proc, log):
-        first_states(ros, probe, log)
+        first_states(ros, probe, proc, log)
     assert proc.returncode == 0 and f"shutdown ({on_shutdown})" in log.read_text()
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and emulator_log(emulator)[-1]["torque"] != torque:
@@ -187,7 +190,7 @@ def test_the_real_arms_driver_stops_for_a_publisher_the_plan_does_not_name(ros, 
     params = {"port": emulator.path, "diagnostics_period": 0.2,
               "source_check": ["/bento/arm/velocity_command=/switching_controller"]}
     with node_process(NODE, params, tmp_path, "arm_dxl") as (proc, log):
-        first_states(ros, probe, log)
+        first_states(ros, probe, proc, log)
         ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1].get(
             "foreign_publishers", "").endswith(me), DISCOVERY_S, "the foreign publisher reported")
         start = probe.states[-1][1].position[0]

@@ -10,6 +10,19 @@ def test_a_test_over_the_budget_needs_a_slow_marker():
     assert "took 20.1 s" in over_budget([0.1, SLOW_S - 0.1, 0.1], slow=False)
     assert over_budget([0.1, SLOW_S, 0.1], slow=True) is None
     assert over_budget([3.0], slow=False, limit_s=2.0).startswith("took 3.0 s, over the 2 s")
+    # beside other work: 30 s at a load of 2 per CPU is 15 s alone; 45 s is 22.5 s
+    assert over_budget([30.0], slow=False, slowdown=2.0) is None
+    assert over_budget([45.0], slow=False, slowdown=2.0).startswith(
+        "took 45.0 s (22.5 s at a load of 2 per CPU), over the 20 s budget")
+
+
+def test_the_pace_is_the_load_per_cpu_and_never_below_one(monkeypatch):
+    from . import budget
+    monkeypatch.setattr(budget.os, "getloadavg", lambda: (5.0, 1.0, 1.0))
+    monkeypatch.setattr(budget.os, "sched_getaffinity", lambda pid: {0, 1})
+    assert budget.pace() == 2.5
+    monkeypatch.setattr(budget.os, "getloadavg", lambda: (0.3, 1.0, 1.0))
+    assert budget.pace() == 1.0
 
 
 def test_a_slow_marker_carries_one_line_of_reason():

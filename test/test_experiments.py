@@ -18,6 +18,8 @@ from bento_control.experiments import tables
 from bento_control.experiments.sessions import Session
 from bento_control.graph.config import node_params
 
+from .proc_helpers import sigint_default
+
 BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 DASK = str(Path(sys.executable).with_name("dask"))
 #: what differs between two runs of the same experiment: where things are, how long they took
@@ -135,7 +137,7 @@ def test_a_two_point_sweep_end_to_end_and_a_session_rerun_from_its_manifest(tmp_
     for p in result["points"]:
         assert p["sessions"] == 2 and p["failed"] == 0
         assert set(tables.COMPARE_KEYS + tables.UNLEARNING_KEYS) <= set(p["intervals"])
-        assert p["visits_to_learn"] is not None
+        assert p["visits_to_learn"] is not None and p["intervals"]["corrections_to_unlearn"]
     assert (out / "sweep.md").read_text().count("\n") == 4  # header, rule, two points
     assert (out / "sweep-predictor.threshold.png").stat().st_size > 10000
     manifest = json.loads((out / "manifest.json").read_text())
@@ -289,12 +291,6 @@ def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path)
     # s0's killed attempt was removed, its finished one kept; s1's last one is left as it died
 
 
-def _sigint_default():
-    """SIGINT as a terminal's foreground job has it (a test run in the background, e.g.
-    under nohup or `&`, inherits it ignored, and Python then never raises Ctrl-C)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 @pytest.mark.slow("an experiment run until some sessions are done, then interrupted")
 def test_ctrl_c_stops_the_workers_and_leaves_the_finished_bags_and_a_partial_table(tmp_path):
     out = tmp_path / "out"
@@ -302,7 +298,7 @@ def test_ctrl_c_stops_the_workers_and_leaves_the_finished_bags_and_a_partial_tab
                                   "--workers", "2", "--json", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True,  # its own process group, as a terminal's
-                         preexec_fn=_sigint_default)
+                         preexec_fn=sigint_default)
 
     def finished():
         try:

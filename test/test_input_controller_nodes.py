@@ -220,7 +220,7 @@ def check_closed_loop(joints, states, events, commands):
     assert [stamp_ns(m.header.stamp) for _, m in commands.items[:800]] == stamps[:800]
 
 
-@pytest.mark.realtime
+@pytest.mark.timing  # a stated tolerance (+-5 ms): run alone (docs/testing.md)
 @pytest.mark.parametrize("phase", [0.5, 0.8])
 def test_a_real_time_simulated_user_ticks_its_phase_after_the_arm(ros, collect, tmp_path, phase):
     """Real time: the input's ticks (its commands' stamps) sit ``tick_phase`` x 50 ms after the

@@ -9,6 +9,8 @@ import pytest
 from bento_control.graph import plan as graph
 from bento_control.launch import procs
 
+from .proc_helpers import sigint_default
+
 
 def fifo_permitted() -> bool:
     """Whether this machine lets a process take SCHED_FIFO (root, or an rtprio limit)."""
@@ -62,7 +64,8 @@ def test_stop_together_signals_every_process_and_kills_only_the_one_past_its_gra
     quits = [sys.executable, "-c", "import sys, time\nprint(flush=True)\ntime.sleep(60)"]
     stays = [sys.executable, "-c", "import signal, sys, time\nsignal.signal(signal.SIGINT, "
              "signal.SIG_IGN)\nprint(flush=True)\ntime.sleep(60)"]
-    ps = [subprocess.Popen(argv, stdout=subprocess.PIPE) for argv in (quits, stays, quits)]
+    ps = [subprocess.Popen(argv, stdout=subprocess.PIPE, preexec_fn=sigint_default)
+          for argv in (quits, stays, quits)]
     for p in ps:
         p.stdout.readline()  # each is up (and, for the second, ignoring SIGINT)
     assert procs.stop_together(ps, [5.0, 0.5, 5.0]) == [1]
