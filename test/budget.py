@@ -5,8 +5,9 @@ machine's own pace must say why: ``@pytest.mark.slow("one line: what takes the t
 One that does not fails with that request, so the suite's length cannot creep up unseen; a
 ``slow`` marker without its one-line reason is a collection error. The pace is the
 machine's load per CPU (:func:`pace`): beside other work a test's wall time grows by it,
-and a verdict that depended on what else the machine ran would be a flake. ``make test`` prints the slowest 15 tests
-(``--durations=15``); docs/testing.md has the table and how to regenerate it.
+and a verdict that depended on what else the machine ran would be a flake. ``make test``
+prints the slowest 15 tests (``--durations=15``); docs/testing.md has the table and how to
+regenerate it.
 """
 from __future__ import annotations
 
@@ -42,7 +43,8 @@ def over_budget(durations: Iterable[float], slow: bool, limit_s: float = SLOW_S,
     rule, else None."""
     total = sum(durations)
     if total / slowdown > limit_s and not slow:
-        at = f" ({total / slowdown:.1f} s at a load of {slowdown:.2g} per CPU)" if slowdown > 1 else ""
+        at = f" ({total / slowdown:.1f} s at a load of {slowdown:.2g} per CPU)" \
+            if slowdown > 1 else ""
         return (f"took {total:.1f} s{at}, over the {limit_s:g} s budget without a slow marker: "
                 f"make it faster, or mark it @pytest.mark.slow(\"<why>\")")
     return None
@@ -57,20 +59,20 @@ def check_slow_markers(items) -> None:
                 raise pytest.UsageError(f"{item.nodeid}: {problem}")
 
 
-_phases: dict[str, list[float]] = {}
-_paces: dict[str, list[float]] = {}
+#: per running test, after each phase: (its duration in s, the machine's pace then)
+_phases: dict[str, list[tuple[float, float]]] = {}
 
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
     outcome = yield
     report = outcome.get_result()
-    _phases.setdefault(item.nodeid, []).append(call.duration)
-    _paces.setdefault(item.nodeid, []).append(pace())  # after each phase; the most counts
+    _phases.setdefault(item.nodeid, []).append((call.duration, pace()))
     if report.when != "teardown":
         return
-    problem = over_budget(_phases.pop(item.nodeid), item.get_closest_marker("slow") is not None,
-                          slowdown=max(_paces.pop(item.nodeid)))
+    durations, paces = zip(*_phases.pop(item.nodeid))
+    problem = over_budget(durations, item.get_closest_marker("slow") is not None,
+                          slowdown=max(paces))  # the most of the phases' paces
     if problem and report.passed:
         report.outcome = "failed"
         report.longrepr = f"{item.nodeid}: {problem}"

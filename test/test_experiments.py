@@ -265,10 +265,9 @@ def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path)
             assert len(worker) == 1
             os.kill(worker[0], signal.SIGKILL)
         stdout, _ = p.communicate(timeout=300)
-    except (AssertionError, subprocess.TimeoutExpired) as e:
-        p.kill()
-        p.wait()
-        raise AssertionError(f"{e}; bento experiment's stderr:\n{err.read_text()[-3000:]}") from None
+    except (AssertionError, subprocess.TimeoutExpired) as e:  # killed below, in finally
+        raise AssertionError(f"{e}; bento experiment's stderr:\n"
+                             f"{err.read_text()[-3000:]}") from None
     finally:
         if p.poll() is None:
             p.kill()
