@@ -7,6 +7,11 @@ STAMP  := $(VENV)/.installed
 
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
+# The three packages' byte code, brought up to date before each suite: under
+# PYTHONDONTWRITEBYTECODE=1 (set on these machines) an editable install's modules were
+# compiled again in every process the suite starts (0.25 s of each `bento` command here).
+BYTECODE := $(PY) -m compileall -q -j 0 bento_control bento_sim bento_learning > /dev/null
+
 .PHONY: test check demo bench install clean
 
 $(STAMP): setup.py setup.cfg package.xml
@@ -24,6 +29,7 @@ install: $(STAMP)
 # their own (its output is shown when both are done); then the `timing` tests, alone. Each
 # part prints its slowest 15 tests; any part's failure fails the target.
 test: $(STAMP)
+	@$(BYTECODE)
 	@status=0; log=$$(mktemp); \
 	$(PY) -m pytest -m "realtime and not timing" --durations=15 > $$log 2>&1 & rt=$$!; \
 	$(PY) -m pytest -m "not realtime" -n 2 --dist loadfile --durations=15 || status=1; \
@@ -34,6 +40,7 @@ test: $(STAMP)
 # The inner loop: every ROS-free test (layout and docs checks included) on 2 workers, with
 # ROS made unusable for every process of the run; a subset of `make test`.
 check: $(STAMP)
+	@$(BYTECODE)
 	BENTO_TEST_NO_ROS=1 $(PY) -m pytest -m "not ros" -n 2 --dist worksteal --durations=10
 
 # `bento launch` with the defaults (autonomous switching with feedback, the simulated user,

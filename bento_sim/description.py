@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from bento_sim import yamlio
+
 FILE = "bento_arm_dxl.yaml"
 JOINT_ORDER = ("shoulder", "elbow", "wrist_rotation", "wrist_flexion", "gripper")
 
@@ -213,7 +215,7 @@ def load(path: str | Path | None = None) -> ArmDescription:
     """Read and check a description; :class:`DescriptionError` names the file and field."""
     path = Path(path) if path is not None else default_path()
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yamlio.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as err:
         raise DescriptionError(f"{path}: cannot read the arm description: {err}") from err
     if not isinstance(doc, dict):

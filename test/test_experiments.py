@@ -181,13 +181,13 @@ def test_a_bad_set_is_a_one_line_error_before_any_session(setting, message, tmp_
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.slow("waits out Dask's connection timeout")
 def test_an_unreachable_scheduler_is_a_one_line_error_and_the_manifest_says_so(tmp_path):
-    r = bento("experiment", "compare", "--scheduler", "tcp://127.0.0.1:9", "--out",
-              str(tmp_path / "out"), timeout=120)
+    r = bento("experiment", "compare", "--scheduler", "tcp://127.0.0.1:9", "--connect-timeout",
+              "1", "--out", str(tmp_path / "out"), timeout=120)
     assert r.returncode == 1, r.stderr
     assert r.stderr.strip().splitlines() == [r.stderr.strip()]
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in r.stderr
+    assert "after 1 s" in r.stderr  # --connect-timeout, not Dask's 10 s
     manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
     assert manifest["status"] == "no workers"
     assert {s["status"] for s in manifest["sessions"]} == {"not finished"}
@@ -358,7 +358,7 @@ def test_a_local_cluster_never_gives_up_a_restarting_worker_and_restores_dask_se
     from bento_control.experiments import pool
     key = "distributed.deploy.lost-worker-timeout"
     before = dask.config.get(key)
-    with pool.client(1) as c:
+    with pool.client(1, None, 10.0) as c:
         assert dask.config.get(key) == pool.LOST_WORKER_TIMEOUT
         assert c.submit(sum, [1, 2], pure=False).result() == 3
     assert dask.config.get(key) == before == "15s"

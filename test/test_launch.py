@@ -427,6 +427,8 @@ def test_experiment_unlearning_reports_the_papers_numbers(tmp_path):
       "--duration", "0"], "--duration must be a finite number of s > 0"),
     (["experiment", "compare", "--workers", "0"], "--workers must be >= 1"),
     (["experiment", "compare", "--scheduler", "127.0.0.1:8786"], "expected tcp://HOST:PORT"),
+    (["experiment", "compare", "--connect-timeout", "0"],
+     "--connect-timeout must be a finite number of s > 0"),
 ])
 def test_bad_arguments_are_one_line_errors(args, message):
     r = bento(*args, timeout=60)

@@ -6,6 +6,8 @@ from typing import Any
 
 import yaml
 
+from bento_sim import yamlio
+
 INFINITE = {"sec": 2147483647, "nsec": 4294967295}  # rmw's "infinite" duration
 
 
@@ -46,7 +48,7 @@ def dump(profiles: Iterable[Mapping[str, Any]]) -> str:
 def load(text: str | list) -> list[dict[str, Any]]:
     """Parse ``offered_qos_profiles`` (a YAML string, or already a list); ValueError (or a
     yaml.YAMLError) unless it is a list of mappings."""
-    data = (yaml.safe_load(text) if isinstance(text, str) else text) or []
+    data = (yamlio.safe_load(text) if isinstance(text, str) else text) or []
     if not isinstance(data, list) or not all(isinstance(p, dict) for p in data):
         raise ValueError(f"offered_qos_profiles is not a list of QoS profiles: {str(text)[:80]!r}")
     return list(data)

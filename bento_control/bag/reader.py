@@ -19,6 +19,7 @@ from typing import Any
 import yaml
 from mcap.reader import make_reader
 
+from bento_sim import yamlio
 from bento_control.bag import qos
 from bento_control.bag.errors import DAMAGED, BagError, damage
 from bento_control.bag.files import RECOVER_HINT, check_summary, split_files
@@ -147,7 +148,7 @@ def _mcap_files(path: Path) -> list[Path]:
 def _load_yaml(path: Path) -> dict[str, Any]:
     """metadata.yaml, its ``rosbag2_bagfile_information`` checked by :func:`_checked_info`."""
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = yamlio.safe_load(path.read_text()) or {}
         if not isinstance(data, dict):
             raise ValueError(f"a {type(data).__name__}, not a mapping")
         key = "rosbag2_bagfile_information"
@@ -202,7 +203,7 @@ def open_bag(path: str | os.PathLike) -> Bag:
                     count += stats.message_count
                 for record in reader.iter_metadata():
                     if record.name == "rosbag2":
-                        meta = _checked_info(yaml.safe_load(
+                        meta = _checked_info(yamlio.safe_load(
                             record.metadata.get("serialized_metadata", "")) or {})
                         custom.update(meta.get("custom_data") or {})
                         distro = meta.get("ros_distro", distro) or distro

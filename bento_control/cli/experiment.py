@@ -10,8 +10,8 @@ sweeps, many sessions on worker processes, each evaluated from its bag.
                                 [--robust-seeds K] [--ablations A,B] [--no-robustness] [OPTIONS]
     bento experiment calibrate [--budget N] [--seeds K] [--duration S] [--check]
                                [--write-config] [OPTIONS]
-    OPTIONS: [--input sim_user|emg_synthetic] [--engine inproc|graph] [--workers N]
-             [--scheduler tcp://HOST:PORT] [--return-bags] [--out DIR] [--bag-dir DIR] [--json]
+    OPTIONS: [--input I] [--engine inproc|graph] [--workers N] [--json] [--out DIR] [--bag-dir DIR]
+             [--scheduler tcp://HOST:PORT] [--connect-timeout S] [--return-bags]
 
 Experiment 2 runs with the synthetic EMG path (``--input emg_synthetic``, as the paper's
 subject used EMG), Experiment 1 with the gamepad-like simulated input (``sim_user``).
@@ -232,7 +232,7 @@ def run(args, argv: list[str]) -> tuple[dict, int]:
             written = time.monotonic()
     status, started, first = "done", time.monotonic(), None
     try:
-        with pool.client(args.workers, args.scheduler) as client:
+        with pool.client(args.workers, args.scheduler, args.connect_timeout) as client:
             first = time.monotonic()
             bar = tqdm(total=len(sessions), desc=which, unit="session", file=sys.stderr,
                        mininterval=0.5 if sys.stderr.isatty() else 15.0, dynamic_ncols=True)
@@ -326,8 +326,9 @@ def parser() -> OneLineParser:
                        help="inproc: the in-process engine (default); graph: a launched graph")
         p.add_argument("--workers", type=int, default=len(os.sched_getaffinity(0)), metavar="N",
                        help="local worker processes (default: the CPU cores, here %(default)s)")
-        p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
-                       help="run on this Dask cluster's workers instead")
+        p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="this Dask cluster's workers")
+        p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S", help="s to "
+                       "wait for --scheduler and its first worker (default %(default)g)")
         p.add_argument("--return-bags", action="store_true",
                        help="workers send the bags back (when --out is not shared with them)")
         p.add_argument("--json", action="store_true", help="one JSON line")
@@ -346,7 +347,7 @@ def check(args) -> str | None:
         return "--seeds must be >= 1"
     if args.workers < 1:
         return "--workers must be >= 1"
-    for flag in ("duration", "max_duration"):
+    for flag in ("duration", "max_duration", "connect_timeout"):
         value = getattr(args, flag, None)
         if value is not None and not 0 < value < float("inf"):
             return f"--{flag.replace('_', '-')} must be a finite number of s > 0, got {value:g}"

@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from bento_sim import yamlio
+
 from bento_control.bag.errors import BagError
 from bento_control.bag.reader import Bag, open_bag
 from bento_control.core.switching import STATIC_ORDER
@@ -213,7 +215,7 @@ def load(path: str | Path) -> Recording:
 
 def move_threshold() -> np.ndarray:
     """The controller's ``move_threshold`` from config/controller.yaml (rad/s, gripper m/s)."""
-    data = yaml.safe_load(config_file("controller").read_text())
+    data = yamlio.safe_load(config_file("controller").read_text())
     return np.asarray(data["switching_controller"]["ros__parameters"]["move_threshold"], float)
 
 

@@ -30,6 +30,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from bento_sim import yamlio
+
 from bento_control.experiments.sessions import Session
 
 METHODS = ("static", "adaptive")
@@ -174,7 +176,7 @@ def _fmt(v) -> str:
 
 def committed(path: Path) -> dict[str, float]:
     """The timing values a calibration file holds."""
-    data = yaml.safe_load(Path(path).read_text()) or {}
+    data = yamlio.safe_load(Path(path).read_text()) or {}
     return dict(data["input"]["ros__parameters"]["user"])
 
 

@@ -93,10 +93,10 @@ def _sigint_ignored():
 
 
 @contextmanager
-def client(workers: int = 1, scheduler: str | None = None, timeout_s: float = 10.0):
+def client(workers: int, scheduler: str | None, timeout_s: float):
     """A ``distributed.Client``: of a new local cluster (``workers`` processes, 127.0.0.1,
     no dashboard), or connected to ``scheduler`` (``tcp://HOST:PORT``) with at least one
-    worker; closed (a local cluster stopped) on exit."""
+    worker within ``timeout_s`` (s); closed (a local cluster stopped) on exit."""
     with ExitStack() as stack:
         c = _local(stack, workers) if scheduler is None else _remote(stack, scheduler, timeout_s)
         c.register_plugin(SessionWorker(local=scheduler is None))

@@ -20,6 +20,8 @@ from typing import Any
 
 import yaml
 
+from bento_sim import yamlio
+
 from bento_control.graph.step import NODE_OF
 
 ROLE_OF = {node: role for role, node in NODE_OF.items()}
@@ -89,7 +91,7 @@ def parse(text: str, method: str) -> Setting:
 def typed(name: str, text: str, default: Any) -> Any:
     """``text`` as YAML, of ``default``'s type (int taken for float, as a float)."""
     try:
-        value = yaml.safe_load(text) if text else None
+        value = yamlio.safe_load(text) if text else None
     except yaml.YAMLError:
         value = None
     ok = _of_type(value, default)

@@ -15,6 +15,8 @@ from typing import Any
 
 import yaml
 
+from bento_sim import yamlio
+
 
 class ConfigError(ValueError):
     """A parameter file that cannot be read (one line, naming the file)."""
@@ -35,7 +37,7 @@ def flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 def read(path: str | Path) -> Mapping[str, Any]:
     """A YAML file's top-level mapping; ConfigError (naming the file) if it is not one."""
     try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
+        data = yamlio.safe_load(Path(path).read_text()) or {}
     except (OSError, yaml.YAMLError) as err:
         raise ConfigError(f"{path}: cannot read the parameter file: {err}") from err
     if not isinstance(data, Mapping):

@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from bento_sim import yamlio
+
 from bento_control.graph.plan import INPUTS, METHODS  # the launcher's choices
 
 TASKS = ("experiment1", "experiment2")
@@ -109,7 +111,7 @@ def load(path: str | Path) -> Protocol:
     path = Path(path)
     try:
         raw = path.read_bytes()
-        data = yaml.safe_load(raw)
+        data = yamlio.safe_load(raw)
     except OSError as err:
         raise ProtocolError(f"{path}: cannot read the protocol: {err.strerror or err}") from err
     except yaml.YAMLError as err:
