@@ -52,13 +52,16 @@ def emulator_log(bus: Bus) -> list[dict]:
 
 def first_states(ros, probe, proc, log) -> None:
     """Wait for the node's first joint states; a failure (or the node's exit: at once)
-    shows the node's log."""
+    shows the node's log and which side was missing: the probe's matched publishers of joint
+    states (0: discovery) and how many states it got (a node that did not publish)."""
     try:
         ros.spin_until(lambda: len(probe.states) >= 3 or proc.poll() is not None, DISCOVERY_S,
                        "first joint_states")
         assert proc.poll() is None, f"arm_dxl exited ({proc.returncode}) before joint states"
     except AssertionError as err:
-        raise AssertionError(f"{err}; arm_dxl log:\n{log.read_text()[-3000:]}") from None
+        raise AssertionError(f"{err}; the probe matched {probe.subs[0].get_publisher_count()} "
+                             f"joint_states publishers and got {len(probe.states)} states; "
+                             f"arm_dxl log:\n{log.read_text()[-3000:]}") from None
 
 
 def drive(ros, probe, command: dict, until, what: str, timeout: float = 30.0) -> None:
