@@ -353,7 +353,10 @@ def test_a_worker_with_other_code_is_refused_before_any_session():
 
 def test_a_local_cluster_never_gives_up_a_restarting_worker_and_restores_dask_settings():
     """Dask's lost-worker timeout (15 s) is read at each worker's death: while a local
-    cluster runs it is ours (a nanny is never closed for good), and Dask's again after."""
+    cluster runs it is ours (a nanny is never closed for good), and Dask's again after. Its
+    workers drop the shutdown race's heartbeat error, and only that."""
+    import logging
+
     import dask
     from bento_control.experiments import pool
     key = "distributed.deploy.lost-worker-timeout"
@@ -361,4 +364,12 @@ def test_a_local_cluster_never_gives_up_a_restarting_worker_and_restores_dask_se
     with pool.client(1, None, 10.0) as c:
         assert dask.config.get(key) == pool.LOST_WORKER_TIMEOUT
         assert c.submit(sum, [1, 2], pure=False).result() == 3
+        filters = c.run(lambda: logging.getLogger("distributed.worker").filters)
+        assert [f.__name__ for f in next(iter(filters.values()))] == ["not_heartbeat_lost"]
     assert dask.config.get(key) == before == "15s"
+    record = logging.LogRecord("distributed.worker", logging.ERROR, "", 0,
+                               "Failed to communicate with scheduler during heartbeat.", (), None)
+    assert pool.not_heartbeat_lost(record) is False
+    for message in ("Failed to communicate with scheduler", "Compute Failed"):
+        record.msg = message
+        assert pool.not_heartbeat_lost(record) is True

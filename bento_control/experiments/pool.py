@@ -60,6 +60,19 @@ def _ignore(signum, frame) -> None:
     inherited across exec, so a graph session's ``bento launch`` still gets Ctrl-C)."""
 
 
+#: what a worker logs (ERROR, with a traceback) when its heartbeat finds the scheduler's end of
+#: the connection closed: Dask's race when a cluster shuts down while the worker is still up
+#: (dask/distributed#7105, open). A local cluster's scheduler is this process's own, so for
+#: its workers it only ever means that we are closing it (seen once beside a loaded
+#: ``make test``: the Ctrl-C test's stderr had the traceback); not filtered on remote workers
+HEARTBEAT_LOST = "Failed to communicate with scheduler during heartbeat."
+
+
+def not_heartbeat_lost(record: logging.LogRecord) -> bool:
+    """A logging filter: False (drop) for :data:`HEARTBEAT_LOST`, True for anything else."""
+    return record.getMessage() != HEARTBEAT_LOST
+
+
 class SessionWorker(WorkerPlugin):
     """A worker plugin: once per worker process, before its first session."""
 
@@ -69,6 +82,8 @@ class SessionWorker(WorkerPlugin):
         self.local = local  #: a local cluster's worker: Ctrl-C is the client's
 
     def setup(self, worker) -> None:
+        if self.local:
+            logging.getLogger("distributed.worker").addFilter(not_heartbeat_lost)
         if self.local and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, _ignore)
         import importlib
