@@ -201,6 +201,7 @@ def test_the_real_arms_driver_stops_for_a_publisher_the_plan_does_not_name(ros, 
             probe.send({"shoulder": 0.5})
             ros.spin_for(0.05)
         assert abs(probe.states[-1][1].position[0] - start) < 0.01
-        assert probe.diagnostics[-1]["level"] == 2
+        # (3 once beside a loaded make test: stale; the report says its problem and counts)
+        assert probe.diagnostics[-1]["level"] == 2, (probe.diagnostics[-1], log.read_text())
         assert f"foreign publisher on /bento/arm/velocity_command: {me}" in log.read_text()
         assert proc.poll() is None
