@@ -15,8 +15,11 @@ for f in "$@"; do
     [ -e "$dir/STOP" ] && exit 0
     log="$dir/$(basename "$f" .py)-$i.log"
     start=$(date +%s)
-    .venv/bin/python -m pytest -q -p no:cacheprovider -m "not timing" "$f" > "$log" 2>&1
+    tmp="$dir/tmp-$(basename "$f" .py)-$i"  # kept when the run fails (the nodes' logs)
+    .venv/bin/python -m pytest -q -p no:cacheprovider -m "not timing" --basetemp="$tmp" "$f" \
+      > "$log" 2>&1
     rc=$?
+    [ "$rc" = 0 ] && rm -rf "$tmp"
     printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$commit" "$f" "$i" "$rc" "$(( $(date +%s) - start ))" \
       "$(cut -d' ' -f1 /proc/loadavg)" "$(tail -1 "$log")" >> "$dir/results.tsv"
   done
