@@ -19,10 +19,10 @@ from typing import Any
 import yaml
 from mcap.reader import make_reader
 
-from bento_sim import yamlio
 from bento_control.bag import qos
 from bento_control.bag.errors import DAMAGED, BagError, damage
 from bento_control.bag.files import RECOVER_HINT, check_summary, split_files
+from bento_sim import yamlio
 
 
 @dataclass

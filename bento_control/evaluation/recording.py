@@ -14,9 +14,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
-
-from bento_sim import yamlio
 
 from bento_control.bag.errors import BagError
 from bento_control.bag.reader import Bag, open_bag
@@ -24,6 +21,7 @@ from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import codec, topics, validate
 from bento_control.graph.codec import InputError
 from bento_control.paths import config_file
+from bento_sim import yamlio
 
 NS = 1e9
 #: the autonomous-switch threshold of the paper (a bag's own is in its metadata)

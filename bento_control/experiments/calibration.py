@@ -30,9 +30,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from bento_sim import yamlio
-
 from bento_control.experiments.sessions import Session
+from bento_sim import yamlio
 
 METHODS = ("static", "adaptive")
 INPUT = "emg_synthetic"

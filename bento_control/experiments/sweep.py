@@ -20,9 +20,8 @@ from typing import Any
 
 import yaml
 
-from bento_sim import yamlio
-
 from bento_control.graph.step import NODE_OF
+from bento_sim import yamlio
 
 ROLE_OF = {node: role for role, node in NODE_OF.items()}
 Point = tuple[tuple[str, str, Any], ...]  #: (node, parameter, value) per swept parameter
