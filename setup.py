@@ -18,7 +18,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml")) + ["config/lsl_api.cfg", "config/fastdds.xml"]),
+        (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml")) + ["config/lsl_api.cfg"] + sorted(glob("config/*.xml"))),
         (f"share/{PACKAGE}/config/foxglove", ["config/foxglove/bento_layout.json"]),
         (f"share/{PACKAGE}/config/studies", sorted(glob("config/studies/*.yaml"))),
         (f"share/{PACKAGE}/urdf", sorted(glob("bento_sim/urdf/*.urdf"))),

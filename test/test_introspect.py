@@ -293,22 +293,51 @@ def test_topic_hz(talker):
 
 
 @pytest.mark.ros
-def test_echo_ends_quietly_on_ctrl_c(talker):
-    proc = subprocess.Popen(cli_command("topic", "echo", CHATTER_TOPIC, "--timeout",
+def _echo_chatter() -> subprocess.Popen:
+    """``bento topic echo`` of the talker's chatter, its output piped."""
+    return subprocess.Popen(cli_command("topic", "echo", CHATTER_TOPIC, "--timeout",
                                         FOUND_TIMEOUT), env=_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+
+
+def _read_echoes(proc: subprocess.Popen, count: int, timeout_s: float = 20) -> bytes:
+    """Read ``proc``'s stdout until ``count`` messages were echoed."""
+    seen, deadline = b"", time.monotonic() + timeout_s
+    while seen.count(b"---\n") < count:
+        assert time.monotonic() < deadline, f"no messages echoed: {seen!r}"
+        if select.select([proc.stdout], [], [], 0.1)[0]:
+            chunk = os.read(proc.stdout.fileno(), 4096)
+            assert chunk, f"echo exited: {proc.wait()} {proc.stderr.read()!r}"
+            seen += chunk
+    return seen
+
+
+def test_echo_ends_quietly_on_ctrl_c(talker):
+    proc = _echo_chatter()
     try:
-        seen, deadline = b"", time.monotonic() + 20
-        while seen.count(b"---\n") < 2:
-            assert time.monotonic() < deadline, f"no messages echoed: {seen!r}"
-            if select.select([proc.stdout], [], [], 0.1)[0]:
-                chunk = os.read(proc.stdout.fileno(), 4096)
-                assert chunk, f"echo exited: {proc.wait()} {proc.stderr.read()!r}"
-                seen += chunk
-        assert seen.startswith(b"data: 'hello: world'\n---\n")
+        assert _read_echoes(proc, 2).startswith(b"data: 'hello: world'\n---\n")
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=60) == 0  # generous: a loaded machine tears DDS down slowly
         assert proc.stderr.read() == b""
+    finally:
+        stop(proc)
+        proc.stdout.close()
+        proc.stderr.close()
+
+
+def test_a_verb_receives_from_the_graph_without_shared_memory(talker):
+    """Given our graph's environment (the local profile, LOCALHOST), a verb still maps no
+    Fast DDS shared memory: its participant was created and is receiving (messages echoed),
+    so every transport it has is open. With the local profile it mapped four
+    /dev/shm/fastrtps_* files (rmw_fastrtps adds shared memory under LOCALHOST), the
+    ports whose contention printed "Failed init_port" (docs/testing.md, the flakes)."""
+    assert _env()["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    proc = _echo_chatter()
+    try:
+        _read_echoes(proc, 1)
+        maps = Path(f"/proc/{proc.pid}/maps").read_text()
+        assert "libfastrtps" in maps and "/dev/shm/fastrtps_" not in maps, \
+            [line for line in maps.splitlines() if "/dev/shm/" in line]
     finally:
         stop(proc)
         proc.stdout.close()

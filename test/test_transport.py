@@ -45,3 +45,27 @@ def test_the_labs_own_profile_is_kept_and_bad_choices_are_one_line(tmp_path):
     with pytest.raises(transport.TransportError, match="at most 191"):
         transport.environment({}, transport.Network(), tmp_path, 192)
     assert transport.NETWORK_PORT_BASE + 250 * transport.NETWORK_MAX_DOMAIN + 250 <= 65535
+
+
+def test_an_observer_gets_loopback_udp_without_shared_memory_unless_the_lab_names_its_own():
+    local = transport.environment({"ROS_DOMAIN_ID": "5"}, None, None)
+    for env in (local, {"ROS_STATIC_PEERS": "10.0.0.9"}):  # our graph's environment, or none
+        transport.observer_environment(env)
+        assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"  # rmw adds no transport
+        assert "ROS_STATIC_PEERS" not in env
+        root = _profile(env)
+        participant = root.find(".//{*}participant[@is_default_profile='true']/{*}rtps")
+        assert participant.find("{*}useBuiltinTransports").text == "false"
+        used = [t.text for t in participant.findall("{*}userTransports/{*}transport_id")]
+        kinds = {d.findtext("{*}transport_id"): d.findtext("{*}type")
+                 for d in root.findall(".//{*}transport_descriptor")}
+        assert [kinds[t] for t in used] == ["UDPv4"] and "SHM" not in kinds.values()
+        assert [a.text for a in root.findall(".//{*}interfaceWhiteList/{*}address")] == ["127.0.0.1"]
+        # what LOCALHOST would do: unicast discovery to this host, no multicast locator
+        builtin = participant.find("{*}builtin")
+        assert [a.text for a in builtin.findall(".//{*}address")] == ["127.0.0.1", "127.0.0.1"]
+        assert builtin.find("{*}metatrafficMulticastLocatorList") is None
+    lab = {transport.PROFILE_VARS[0]: "/lab/profiles.xml", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    transport.observer_environment(lab)
+    assert lab == {transport.PROFILE_VARS[0]: "/lab/profiles.xml",
+                   "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}

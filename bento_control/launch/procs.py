@@ -13,11 +13,7 @@ import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from bento_control.paths import share_dir
-
-#: the variables naming a Fast DDS XML profiles file: 2.x (Jazzy's 2.14), 3.x
-FASTDDS_PROFILES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
-
+from bento_control.launch import transport
 
 def ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | None = None,
             base: Mapping[str, str] | None = None) -> dict[str, str]:
@@ -26,9 +22,9 @@ def ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | None = No
     100 ms) unless the environment names a profiles file of its own."""
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    if not env.get(FASTDDS_PROFILES[0]) and not env.get(FASTDDS_PROFILES[1]):
-        for name in FASTDDS_PROFILES:
-            env[name] = str(share_dir() / "config" / "fastdds.xml")
+    if not any(env.get(name) for name in transport.PROFILE_VARS):
+        for name in transport.PROFILE_VARS:
+            env[name] = str(transport.local_profile())
     if domain_id is not None:
         if not 0 <= int(domain_id) <= 232:
             raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, got {domain_id}")

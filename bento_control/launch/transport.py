@@ -24,7 +24,7 @@ import fcntl
 import ipaddress
 import socket
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping, MutableMapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +34,7 @@ from bento_control.paths import share_dir
 NETWORK_PORT_BASE = 17400
 #: the highest domain id whose ports fit below 65536 at that base
 NETWORK_MAX_DOMAIN = (65535 - 250 - NETWORK_PORT_BASE) // 250
+#: the variables naming a Fast DDS XML profiles file: 2.x (Jazzy's 2.14), 3.x
 PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 _SIOCGIFADDR = 0x8915
 
@@ -53,6 +54,29 @@ class Network:
 def local_profile() -> Path:
     """The Fast DDS profile of a local graph: UDP on 127.0.0.1 and shared memory."""
     return share_dir() / "config" / "fastdds.xml"
+
+
+def observer_profile() -> Path:
+    """The Fast DDS profile of a short-lived observer (a ``bento topic``/``bento node`` verb):
+    UDP on 127.0.0.1 only, discovery unicast to this host, no shared memory (why:
+    ``config/fastdds-observer.xml``)."""
+    return share_dir() / "config" / "fastdds-observer.xml"
+
+
+def observer_environment(env: MutableMapping[str, str]) -> None:
+    """Point ``env`` (the observer's own, before ``rclpy.init``) at :func:`observer_profile`
+    unless it names a profiles file other than our local graph's (a lab's own file, or a
+    ``--network`` graph's, is kept with the discovery range it comes with).
+
+    The range becomes ``SYSTEM_DEFAULT``: with ``LOCALHOST``, rmw_fastrtps (Jazzy) appends
+    its own shared-memory and unrestricted UDP transports to the profile's, and the profile
+    does what ``LOCALHOST`` does (unicast discovery to 127.0.0.1, no multicast) by itself."""
+    named = {env.get(v) for v in PROFILE_VARS} - {None, ""}
+    if named <= {str(local_profile())}:
+        for v in PROFILE_VARS:
+            env[v] = str(observer_profile())
+        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
+        env.pop("ROS_STATIC_PEERS", None)
 
 
 def interface_address(name: str) -> str:
