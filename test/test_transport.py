@@ -69,3 +69,22 @@ def test_an_observer_gets_loopback_udp_without_shared_memory_unless_the_lab_name
     transport.observer_environment(lab)
     assert lab == {transport.PROFILE_VARS[0]: "/lab/profiles.xml",
                    "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+
+
+def test_our_local_profile_is_not_a_labs_own(tmp_path):
+    ours = str(transport.local_profile())
+    assert not transport.own_profile({}) and not transport.own_profile({"X": "1"})
+    assert not transport.own_profile({v: ours for v in transport.PROFILE_VARS})
+    assert transport.own_profile({transport.PROFILE_VARS[1]: "/lab/profiles.xml"})
+    env = {}
+    transport.local_environment(env)
+    assert env == {v: ours for v in transport.PROFILE_VARS}
+    lab = {transport.PROFILE_VARS[0]: "/lab/profiles.xml"}
+    transport.local_environment(lab)
+    assert lab == {transport.PROFILE_VARS[0]: "/lab/profiles.xml"}
+    # a network graph launched after a local one in the same process (the launcher sets
+    # its own environment to the session's) still gets its network profile
+    after_local = {v: ours for v in transport.PROFILE_VARS}
+    env = transport.environment(after_local, transport.Network(), tmp_path, 7,
+                                own_profile=transport.own_profile(after_local))
+    assert env[transport.PROFILE_VARS[0]] == str(tmp_path / "fastdds.xml")

@@ -22,9 +22,7 @@ def ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | None = No
     100 ms) unless the environment names a profiles file of its own."""
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    if not any(env.get(name) for name in transport.PROFILE_VARS):
-        for name in transport.PROFILE_VARS:
-            env[name] = str(transport.local_profile())
+    transport.local_environment(env)
     if domain_id is not None:
         if not 0 <= int(domain_id) <= 232:
             raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, got {domain_id}")

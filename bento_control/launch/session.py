@@ -71,7 +71,7 @@ class LaunchedSession:
         self.hold_cpu_latency = hold_cpu_latency
         self.logs = session_dir.with_name(session_dir.name + ".logs")
         self.logs.mkdir(parents=True, exist_ok=True)
-        own = any(os.environ.get(v) for v in transport.PROFILE_VARS)
+        own = transport.own_profile(os.environ)
         try:
             self.env = transport.environment(ros_env(domain_id, self.logs / "ros"), network,
                                              self.logs, domain_id, own_profile=own)

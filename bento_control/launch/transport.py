@@ -63,16 +63,28 @@ def observer_profile() -> Path:
     return share_dir() / "config" / "fastdds-observer.xml"
 
 
+def own_profile(env: Mapping[str, str]) -> bool:
+    """Whether ``env`` names a Fast DDS profiles file other than our local graph's (a lab's
+    own file, or a ``--network`` graph's)."""
+    return bool({env.get(v) for v in PROFILE_VARS} - {None, "", str(local_profile())})
+
+
+def local_environment(env: MutableMapping[str, str]) -> None:
+    """Name our local graph's profile in ``env`` unless it names one of its own."""
+    if not own_profile(env):
+        for v in PROFILE_VARS:
+            env[v] = str(local_profile())
+
+
 def observer_environment(env: MutableMapping[str, str]) -> None:
     """Point ``env`` (the observer's own, before ``rclpy.init``) at :func:`observer_profile`
-    unless it names a profiles file other than our local graph's (a lab's own file, or a
-    ``--network`` graph's, is kept with the discovery range it comes with).
+    unless it names a profiles file of its own (:func:`own_profile`; kept with the
+    discovery range it comes with).
 
     The range becomes ``SYSTEM_DEFAULT``: with ``LOCALHOST``, rmw_fastrtps (Jazzy) appends
     its own shared-memory and unrestricted UDP transports to the profile's, and the profile
     does what ``LOCALHOST`` does (unicast discovery to 127.0.0.1, no multicast) by itself."""
-    named = {env.get(v) for v in PROFILE_VARS} - {None, ""}
-    if named <= {str(local_profile())}:
+    if not own_profile(env):
         for v in PROFILE_VARS:
             env[v] = str(observer_profile())
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
