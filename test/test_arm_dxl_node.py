@@ -196,12 +196,23 @@ def test_the_real_arms_driver_stops_for_a_publisher_the_plan_does_not_name(ros, 
         first_states(ros, probe, proc, log)
         ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1].get(
             "foreign_publishers", "").endswith(me), DISCOVERY_S, "the foreign publisher reported")
+        reported = len(probe.diagnostics) - 1
         start = probe.states[-1][1].position[0]
         for _ in range(30):  # 1.5 s of 0.5 rad/s: 0.75 rad if it moved
             probe.send({"shoulder": 0.5})
             ros.spin_for(0.05)
         assert abs(probe.states[-1][1].position[0] - start) < 0.01
-        # (3 once beside a loaded make test: stale; the report says its problem and counts)
-        assert probe.diagnostics[-1]["level"] == 2, (probe.diagnostics[-1], log.read_text())
+        sent = len(probe.diagnostics)
+        ros.spin_until(lambda: any(d["state"] != "stale" for d in probe.diagnostics[sent:]),
+                       DISCOVERY_S, "a report after the commands with the bus answering")
+        # Every report since: stopped (2) for the foreign publisher, named; or stale (3),
+        # the worse level kept (source_check.report), while a bulk read had just failed: a
+        # reply later than the 3 ms margin, which this machine's scheduling gives a pty
+        # round trip between two SCHED_FIFO processes in ~0.5 % of trips at load 11-14
+        # (docs/testing.md, the flakes), so the last report was stale once under load.
+        since = probe.diagnostics[reported:]
+        assert all(d["foreign_publishers"].endswith(me) and
+                   d["level"] == (3 if d["state"] == "stale" else 2) for d in since), \
+            (since, log.read_text())
         assert f"foreign publisher on /bento/arm/velocity_command: {me}" in log.read_text()
         assert proc.poll() is None
