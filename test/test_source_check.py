@@ -122,8 +122,11 @@ def test_an_arm_follows_the_publisher_the_plan_names(ros, tmp_path):
 
 def _controller(ros, tmp_path, allowed: str, name: str) -> list[float]:
     """A real-time static controller whose source check allows ``allowed`` on the user
-    command; this test's node pushes the stick fully (axes[0] = 1) for 1.5 s. Returns the
-    selected joint's velocity commands after the check had a chance to see the publisher."""
+    command; this test's node pushes the stick fully (axes[0] = 1) for 1.5 s from the moment
+    the controller's subscription has matched it (its check may not have looked yet: a
+    message of a publisher it has not looked at has it look at once, and is stopped while
+    discovery has not brought the publisher). Returns the selected joint's velocity commands
+    from then on."""
     from sensor_msgs.msg import Joy
 
     from .ros_helpers import node_process
@@ -140,7 +143,6 @@ def _controller(ros, tmp_path, allowed: str, name: str) -> list[float]:
                           params_file=str(config_file("controller"))) as (_, log):
             ros.spin_until(lambda: pub.get_subscription_count() >= 1 and
                            "source check on" in log.read_text(), DISCOVERY_S, "the controller")
-            ros.spin_for(0.6)  # three of the check's looks at the publishers (every 0.2 s)
             seen = len(commands)
             for _ in range(30):
                 msg = Joy(axes=[1.0], buttons=[0])

@@ -105,8 +105,9 @@ class ArmDxlNode(Node):
                                           "more are only counted)")
             return
         self.newest = stamp
-        if self.guard is not None and topics.VELOCITY_COMMAND in self.guard.blocked:
-            command = parse_command(self.guard.filter(topics.VELOCITY_COMMAND, value))
+        if self.guard is not None:
+            guarded = self.guard.filter(topics.VELOCITY_COMMAND, value, self.sub.get_publisher_count())
+            command = command if guarded is value else parse_command(guarded)
         self.command, self.command_stamp, self.command_used = command, stamp, False
         self.last_command = time.monotonic()
 

@@ -108,6 +108,7 @@ class RoleNode(Node):
                                               functools.partial(self._on_bytes, t), STEP_QOS,
                                               raw=True)
                      for t in self.spec.inputs]
+        self.sub_of = dict(zip(self.spec.inputs, self.subs))
         self.born_ns = time.time_ns()
         self.guard = source_guard(self, self.p["source_check"], self.on_sources_changed)
         self.inputs = StepInputs.of(self.spec, self.dt_ns) if self.spec.inputs else None
@@ -180,7 +181,9 @@ class RoleNode(Node):
             return
         if tolerated:
             self.count_bad(topic, tolerated, "used", "passed on: the role answers it itself")
-        self.on_input(topic, stamp, value if self.guard is None else self.guard.filter(topic, value))
+        if self.guard is not None:
+            value = self.guard.filter(topic, value, self.sub_of[topic].get_publisher_count())
+        self.on_input(topic, stamp, value)
 
     def on_sources_changed(self) -> None:
         """The source check's blocked topics changed (a foreign or a still nameless publisher

@@ -31,7 +31,10 @@ class SourceGuard:
     messages get their stop value now — those with a foreign publisher (:attr:`foreign`,
     reported) and those with a publisher whose node's name discovery has not brought yet
     (stopped, not reported: after :data:`~bento_control.graph.sources.UNKNOWN_GRACE_S` it is
-    foreign). ``on_change()`` is called when the blocked set changes."""
+    foreign). ``on_change()`` is called when the blocked set changes. A message that comes
+    while its subscription has matched more publishers than the last look saw (one matched
+    since) has the guard look again at once, and gets its stop value while discovery has
+    not brought that publisher's endpoint: no message of an unchecked publisher is passed."""
 
     REPORT_EVERY_S = 5.0
 
@@ -44,6 +47,7 @@ class SourceGuard:
         self.replaced = 0  #: messages replaced by their stop value
         self._reported = 0.0
         self._nameless: dict[bytes, float] = {}  #: endpoint gid -> when first seen nameless
+        self.looked: dict[str, int] = {}  #: topic -> publishers (named or not) at the last look
         self.timer = steady_timer(node, period_s, self.check)
         node.get_logger().info("source check on " + "; ".join(
             f"{t} (allowed: {', '.join(sorted(n)) or 'none'})" for t, n in rule.items()))
@@ -54,6 +58,7 @@ class SourceGuard:
             endpoints = [(bytes(e.endpoint_gid), qualified(e.node_namespace, e.node_name))
                          for e in self.node.get_publishers_info_by_topic(topic)]
             seen[topic], still = sources.named(endpoints, t, self._nameless)
+            self.looked[topic] = len(endpoints)
             if any(t - since < sources.UNKNOWN_GRACE_S for since in still.values()):
                 pending.add(topic)
             nameless |= still
@@ -97,8 +102,15 @@ class SourceGuard:
             return 2, "stopped: a foreign publisher on the command topic"
         return level, message
 
-    def filter(self, topic: str, value):
-        """``value`` of ``topic``, or its stop value while the topic is blocked."""
+    def filter(self, topic: str, value, matched: int | None = None):
+        """``value`` of ``topic``, or its stop value while the topic is blocked or while
+        ``matched`` (the receiving subscription's matched publishers) is more than the last
+        look saw and a look now does not see them all."""
+        if matched is not None and matched > self.looked.get(topic, 0):
+            self.check()  # a publisher matched since the last look
+            if matched > self.looked.get(topic, 0):  # its endpoint is not discovered yet
+                self.replaced += 1
+                return sources.neutral(topic, value)
         if topic in self.blocked:
             self.replaced += 1
             return sources.neutral(topic, value)
