@@ -208,7 +208,7 @@ def test_the_real_arms_driver_stops_for_a_publisher_the_plan_does_not_name(ros, 
         # Every report since: stopped (2) for the foreign publisher, named; or stale (3),
         # the worse level kept (source_check.report), while a bulk read had just failed: a
         # reply later than the 3 ms margin, which this machine's scheduling gives a pty
-        # round trip between two SCHED_FIFO processes in ~0.5 % of trips at load 11-14
+        # round trip between two SCHED_FIFO processes in 0.4-0.8 % of trips at load 11-17
         # (docs/testing.md, the flakes), so the last report was stale once under load.
         since = probe.diagnostics[reported:]
         assert all(d["foreign_publishers"].endswith(me) and

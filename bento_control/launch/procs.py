@@ -15,6 +15,7 @@ from pathlib import Path
 
 from bento_control.launch import transport
 
+
 def ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | None = None,
             base: Mapping[str, str] | None = None) -> dict[str, str]:
     """Environment for a node process: localhost discovery, optional domain and log dir,
