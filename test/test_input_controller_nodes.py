@@ -57,7 +57,12 @@ def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect
                       params_file=config_file("input")) as (proc, log):
         ros.spin_until(lambda: commands.items, DISCOVERY_S, "user commands")
         push(0.6, 0.02, 0.02, 1.5, lambda: commands.last().axes[0] > 0.5, "flexion > 0.5")
-        assert envelopes.last().axes[0] > envelopes.last().axes[1]
+        # the envelope of that command's own step (another topic: under load it can come
+        # after the command; the last one received was once still all zeros)
+        step = stamp_ns(commands.last().header.stamp)
+        of_step = lambda: [m for _, m in envelopes.items if stamp_ns(m.header.stamp) == step]  # noqa: E731
+        ros.spin_until(of_step, DISCOVERY_S, "the envelope of the flexion's step")
+        assert of_step()[0].axes[0] > of_step()[0].axes[1], of_step()[0]
         push(0.02, 0.02, 0.02, 0.5, at_rest, "rest")
         n = len(commands.items)
         push(0.02, 0.02, 1.2, 0.3)  # one switch contraction
