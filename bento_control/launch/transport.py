@@ -69,11 +69,16 @@ def own_profile(env: Mapping[str, str]) -> bool:
     return bool({env.get(v) for v in PROFILE_VARS} - {None, "", str(local_profile())})
 
 
+def _name_profile(env: MutableMapping[str, str], profile: Path) -> None:
+    """Name ``profile`` in every one of ``env``'s :data:`PROFILE_VARS`."""
+    for v in PROFILE_VARS:
+        env[v] = str(profile)
+
+
 def local_environment(env: MutableMapping[str, str]) -> None:
     """Name our local graph's profile in ``env`` unless it names one of its own."""
     if not own_profile(env):
-        for v in PROFILE_VARS:
-            env[v] = str(local_profile())
+        _name_profile(env, local_profile())
 
 
 def observer_environment(env: MutableMapping[str, str]) -> None:
@@ -85,8 +90,7 @@ def observer_environment(env: MutableMapping[str, str]) -> None:
     its own shared-memory and unrestricted UDP transports to the profile's, and the profile
     does what ``LOCALHOST`` does (unicast discovery to 127.0.0.1, no multicast) by itself."""
     if not own_profile(env):
-        for v in PROFILE_VARS:
-            env[v] = str(observer_profile())
+        _name_profile(env, observer_profile())
         env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
         env.pop("ROS_STATIC_PEERS", None)
 
@@ -165,6 +169,5 @@ def environment(env: Mapping[str, str], network: Network | None, folder: Path,
         profile = folder / "fastdds.xml"
         profile.write_text(network_profile(addresses))
     if not own_profile:
-        for v in PROFILE_VARS:
-            out[v] = str(profile)
+        _name_profile(out, profile)
     return out
