@@ -4,7 +4,10 @@ test module's probe) and publishers started one after another (as the node proce
 killed while publishing in a tight loop; a later publisher must still reach the subscriber.
 One line per round; stops at the first round whose publisher got nothing through in 30 s.
 
-    sudo ROUNDS=80 .venv/bin/python test/shm_kill.py [SEED]
+    sudo ROUNDS=80 .venv/bin/python test/shm_kill.py [SEED] [--readers]
+
+``--readers``: the killed processes are subscribers fed by the long-lived publisher (as a
+test feeds a learner and kills it), and each round says how long the new one took to start.
 
 Runs in its own /dev/shm and network namespace (our local profile, range LOCALHOST), so
 nothing else on the host is touched.
@@ -33,6 +36,61 @@ def publish(tag: str) -> None:
         k += 1
         if k % 50 == 0:
             rclpy.spin_once(n, timeout_sec=0)
+
+
+def subscribe() -> None:
+    """A subscriber process: prints its start-up time (s) once its node exists, then a line
+    per 20 messages."""
+    t0 = time.monotonic()
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    rclpy.init()
+    n = rclpy.create_node("shm_kill_sub")
+    got = [0]
+
+    def count(m) -> None:
+        got[0] += 1
+        if got[0] % 20 == 0:
+            print(f"got {got[0]}", flush=True)
+    n.create_subscription(String, "shm_kill", count, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    print(f"ready {time.monotonic() - t0:.2f}", flush=True)
+    while True:
+        rclpy.spin_once(n, timeout_sec=0.05)
+
+
+def main_reader(seed: int) -> None:
+    """As :func:`main` with the roles swapped: the killed processes are subscribers that the
+    long-lived publisher feeds (as a test feeds a learner it then kills)."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import String
+    rclpy.init()
+    n = rclpy.create_node("shm_kill_pub")
+    p = n.create_publisher(String, "shm_kill", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    rng = random.Random(seed)
+    for r in range(int(os.environ.get("ROUNDS", "60"))):
+        sub = subprocess.Popen([sys.executable, __file__, "--subscribe"], stdout=subprocess.PIPE)
+        os.set_blocking(sub.stdout.fileno(), False)
+        t0, lines, k = time.monotonic(), "", 0
+        while "got" not in lines and time.monotonic() - t0 < 30:
+            p.publish(String(data=f"{k}" + "x" * 200))
+            k += 1
+            rclpy.spin_once(n, timeout_sec=0.002)
+            lines += (sub.stdout.read() or b"").decode()
+        first, ok = time.monotonic() - t0, "got" in lines
+        end = time.monotonic() + (rng.uniform(0.05, 0.5) if ok else 0)
+        while time.monotonic() < end:  # fed, then killed mid-stream
+            p.publish(String(data=f"{k}" + "x" * 200))
+            k += 1
+            rclpy.spin_once(n, timeout_sec=0.002)
+        sub.send_signal(signal.SIGKILL)
+        sub.wait()
+        ready = next((x.split()[1] for x in lines.splitlines() if x.startswith("ready")), "never")
+        print(f"round {r}: {'ok' if ok else 'NOTHING'} node ready after {ready} s, first 20 in "
+              f"{first:.1f} s, load={os.getloadavg()[0]:.1f}", flush=True)
+        if not ok:
+            break
 
 
 def main(seed: int) -> None:
@@ -69,6 +127,8 @@ def main(seed: int) -> None:
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--publish"]:
         publish(sys.argv[2])
+    elif sys.argv[1:2] == ["--subscribe"]:
+        subscribe()
     elif not os.environ.get("IN_NS"):
         inner = f"mount -t tmpfs tmpfs /dev/shm && ip link set lo up && exec {sys.executable} {__file__} " \
                 + " ".join(sys.argv[1:])
@@ -77,4 +137,5 @@ if __name__ == "__main__":
                             "FASTRTPS_DEFAULT_PROFILES_FILE": os.path.join(ROOT, "config", "fastdds.xml")}
         os.execvpe("unshare", ["unshare", "-m", "-n", "--propagation", "private", "sh", "-c", inner], env)
     else:
-        main(int(sys.argv[1]) if sys.argv[1:] else 0)
+        seed = int(next((a for a in sys.argv[1:] if a.isdigit()), "0"))
+        (main_reader if "--readers" in sys.argv else main)(seed)
