@@ -292,7 +292,6 @@ def test_topic_hz(talker):
     assert int(m[4]) >= 15
 
 
-@pytest.mark.ros
 def _echo_chatter() -> subprocess.Popen:
     """``bento topic echo`` of the talker's chatter, its output piped."""
     return subprocess.Popen(cli_command("topic", "echo", CHATTER_TOPIC, "--timeout",
@@ -312,6 +311,7 @@ def _read_echoes(proc: subprocess.Popen, count: int, timeout_s: float = 20) -> b
     return seen
 
 
+@pytest.mark.ros
 def test_echo_ends_quietly_on_ctrl_c(talker):
     proc = _echo_chatter()
     try:
@@ -325,6 +325,7 @@ def test_echo_ends_quietly_on_ctrl_c(talker):
         proc.stderr.close()
 
 
+@pytest.mark.ros
 def test_a_verb_receives_from_the_graph_without_shared_memory(talker):
     """Given our graph's environment (the local profile, LOCALHOST), a verb still maps no
     Fast DDS shared memory: its participant was created and is receiving (messages echoed),
