@@ -23,13 +23,20 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def publish(tag: str) -> None:
+def _ros():
+    """rclpy initialised, the message type, and the one QoS of every endpoint here (imported
+    late: the re-exec into the namespace needs none of it)."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
     rclpy.init()
+    return rclpy, String, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def publish(tag: str) -> None:
+    rclpy, String, qos = _ros()
     n = rclpy.create_node("shm_kill_pub")
-    p = n.create_publisher(String, "shm_kill", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    p = n.create_publisher(String, "shm_kill", qos)
     k = 0
     while True:
         p.publish(String(data=f"{tag} {k}" + "x" * 200))
@@ -42,10 +49,7 @@ def subscribe() -> None:
     """A subscriber process: prints its start-up time (s) once its node exists, then a line
     per 20 messages."""
     t0 = time.monotonic()
-    import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import String
-    rclpy.init()
+    rclpy, String, qos = _ros()
     n = rclpy.create_node("shm_kill_sub")
     got = [0]
 
@@ -53,7 +57,7 @@ def subscribe() -> None:
         got[0] += 1
         if got[0] % 20 == 0:
             print(f"got {got[0]}", flush=True)
-    n.create_subscription(String, "shm_kill", count, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    n.create_subscription(String, "shm_kill", count, qos)
     print(f"ready {time.monotonic() - t0:.2f}", flush=True)
     while True:
         rclpy.spin_once(n, timeout_sec=0.05)
@@ -62,12 +66,9 @@ def subscribe() -> None:
 def main_reader(seed: int) -> None:
     """As :func:`main` with the roles swapped: the killed processes are subscribers that the
     long-lived publisher feeds (as a test feeds a learner it then kills)."""
-    import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import String
-    rclpy.init()
+    rclpy, String, qos = _ros()
     n = rclpy.create_node("shm_kill_pub")
-    p = n.create_publisher(String, "shm_kill", QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    p = n.create_publisher(String, "shm_kill", qos)
     rng = random.Random(seed)
     for r in range(int(os.environ.get("ROUNDS", "60"))):
         sub = subprocess.Popen([sys.executable, __file__, "--subscribe"], stdout=subprocess.PIPE)
@@ -94,17 +95,14 @@ def main_reader(seed: int) -> None:
 
 
 def main(seed: int) -> None:
-    import rclpy
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from std_msgs.msg import String
-    rclpy.init()
+    rclpy, String, qos = _ros()
     n = rclpy.create_node("shm_kill_sub")
     got: dict[str, int] = {}
 
     def count(m) -> None:
         tag = m.data.split()[0]
         got[tag] = got.get(tag, 0) + 1
-    s = n.create_subscription(String, "shm_kill", count, QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+    s = n.create_subscription(String, "shm_kill", count, qos)
     rng = random.Random(seed)
     for r in range(int(os.environ.get("ROUNDS", "60"))):
         tag = f"r{r}"
