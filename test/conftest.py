@@ -9,10 +9,10 @@ import tempfile
 
 from bento_control.launch import domains, transport
 
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 # this process's own participants (probes, collectors) are configured like the graph's
-# nodes: without our profile their reliable writers heartbeat every 3 s (Fast DDS's
-# default), so a command sample lost under load waited up to 3 s to be repaired
+# nodes (config/fastdds.xml): loopback UDP, no shared memory, and reliable writers'
+# heartbeat every 100 ms (with Fast DDS's default 3 s, a command sample lost under load
+# waited up to 3 s to be repaired)
 transport.local_environment(os.environ)
 #: `make check` (the ROS-free tests) sets this: then no process of the run can use ROS (the
 #: domain id is one no participant accepts), so a ROS test without its `ros` mark fails there

@@ -18,6 +18,7 @@ from types import SimpleNamespace
 import pytest
 
 from bento_control.introspect import cli, graph_state, live_graph, names, rates, render, verbs
+from bento_control.launch import transport
 from bento_control.launch.procs import ros_env, stop
 
 #: The introspection modules' public names as one namespace (they were one module).
@@ -292,11 +293,20 @@ def test_topic_hz(talker):
     assert int(m[4]) >= 15
 
 
-def _echo_chatter() -> subprocess.Popen:
-    """``bento topic echo`` of the talker's chatter, its output piped."""
+def _echo_chatter(env: dict[str, str] | None = None) -> subprocess.Popen:
+    """``bento topic echo`` of the talker's chatter (in ``env``, the nodes' by default), its
+    output piped."""
     return subprocess.Popen(cli_command("topic", "echo", CHATTER_TOPIC, "--timeout",
-                                        FOUND_TIMEOUT), env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, stdin=subprocess.DEVNULL)
+                                        FOUND_TIMEOUT), env=env or _env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            stdin=subprocess.DEVNULL)
+
+
+def _shm_maps(pid: int) -> list[str]:
+    """The Fast DDS shared-memory files process ``pid`` maps (asserting it runs Fast DDS)."""
+    maps = Path(f"/proc/{pid}/maps").read_text()
+    assert "libfastrtps" in maps
+    return [line for line in maps.splitlines() if "/dev/shm/fastrtps_" in line]
 
 
 def _read_echoes(proc: subprocess.Popen, count: int, timeout_s: float = 20) -> bytes:
@@ -326,19 +336,18 @@ def test_echo_ends_quietly_on_ctrl_c(talker):
 
 
 @pytest.mark.ros
-def test_a_verb_receives_from_the_graph_without_shared_memory(talker):
-    """Given our graph's environment (the local profile, LOCALHOST), a verb still maps no
-    Fast DDS shared memory: its participant was created and is receiving (messages echoed),
-    so every transport it has is open. With the local profile it mapped four
-    /dev/shm/fastrtps_* files (rmw_fastrtps adds shared memory under LOCALHOST), the
-    ports whose contention printed "Failed init_port" (docs/testing.md, the flakes)."""
-    assert _env()["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    proc = _echo_chatter()
+def test_the_graph_and_a_verb_talk_without_shared_memory(talker):
+    """Neither a node (the talker, in our nodes' environment) nor a verb maps Fast DDS
+    shared memory while one receives from the other, so every transport either has is
+    open. The verb is given the environment a user's shell might have (``LOCALHOST``, no
+    profile: rmw_fastrtps adds shared memory then) and configures itself. Before, the
+    graph's nodes mapped four /dev/shm/fastrtps_* files each, the ports whose contention
+    printed "Failed init_port" and once hung a participant (docs/testing.md, the flakes)."""
+    raw = {k: v for k, v in _env().items() if k not in transport.PROFILE_VARS}
+    proc = _echo_chatter(raw | {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
     try:
         _read_echoes(proc, 1)
-        maps = Path(f"/proc/{proc.pid}/maps").read_text()
-        assert "libfastrtps" in maps and "/dev/shm/fastrtps_" not in maps, \
-            [line for line in maps.splitlines() if "/dev/shm/" in line]
+        assert _shm_maps(talker.pid) == [] and _shm_maps(proc.pid) == []
     finally:
         stop(proc)
         proc.stdout.close()

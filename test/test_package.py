@@ -109,7 +109,8 @@ def test_arm_bench_json(tmp_path):
 def test_node_processes_get_a_host_local_environment():
     from bento_control.launch.procs import node_command, ros_env
     env = ros_env(7, "/tmp/x", base={"PATH": "/bin", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"})
-    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    # the range under which rmw adds no transport to our profile's (test_transport.py)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"
     assert env["ROS_DOMAIN_ID"] == "7" and env["ROS_LOG_DIR"] == "/tmp/x"
     with pytest.raises(ValueError, match="0..232"):
         ros_env(233)
@@ -119,12 +120,10 @@ def test_node_processes_get_a_host_local_environment():
     period = ET.parse(xml).getroot().find(".//{*}data_writer[@is_default_profile='true']"
                                           "/{*}times/{*}heartbeatPeriod")
     assert (period.findtext("{*}sec"), period.findtext("{*}nanosec")) == ("0", "100000000")
-    # ... and UDP on loopback only, beside shared memory (who may join: docs/network.md)
-    root = ET.parse(xml).getroot()
-    assert [a.text for a in root.findall(".//{*}address")] == ["127.0.0.1"]
-    assert root.find(".//{*}participant/{*}rtps/{*}useBuiltinTransports").text == "false"
+    # (its transports: test_transport.py); a lab's own file is kept, discovery on this host
     own = ros_env(base={"FASTRTPS_DEFAULT_PROFILES_FILE": "/lab/profiles.xml"})
     assert own["FASTRTPS_DEFAULT_PROFILES_FILE"] == "/lab/profiles.xml"
+    assert own["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert "FASTDDS_DEFAULT_PROFILES_FILE" not in own
     argv = node_command("bento_control.ros.arm_node", {"lockstep": True, "dt": 0.05}, "p.yaml")
     assert argv[0] == sys.executable and "-S" not in argv

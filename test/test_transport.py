@@ -12,10 +12,27 @@ def _profile(env) -> ET.Element:
     return ET.parse(path).getroot()
 
 
-def test_a_local_graph_listens_on_loopback_only(tmp_path):
-    env = transport.environment({"ROS_STATIC_PEERS": "10.0.0.9"}, None, tmp_path)
-    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_STATIC_PEERS" not in env
-    assert [a.text for a in _profile(env).findall(".//{*}address")] == ["127.0.0.1"]
+def _assert_local(env) -> None:
+    """``env`` is our local graph's: UDP on 127.0.0.1 only, discovery unicast to this host,
+    no shared memory, and the range under which rmw_fastrtps adds no transport of its own."""
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT" and "ROS_STATIC_PEERS" not in env
+    root = _profile(env)
+    participant = root.find(".//{*}participant[@is_default_profile='true']/{*}rtps")
+    assert participant.find("{*}useBuiltinTransports").text == "false"
+    used = [t.text for t in participant.findall("{*}userTransports/{*}transport_id")]
+    kinds = {d.findtext("{*}transport_id"): d.findtext("{*}type")
+             for d in root.findall(".//{*}transport_descriptor")}
+    assert [kinds[t] for t in used] == ["UDPv4"] and "SHM" not in kinds.values()
+    assert [a.text for a in root.findall(".//{*}interfaceWhiteList/{*}address")] == ["127.0.0.1"]
+    # what LOCALHOST would do: unicast discovery to this host, no multicast locator
+    builtin = participant.find("{*}builtin")
+    assert [a.text for a in builtin.findall(".//{*}address")] == ["127.0.0.1", "127.0.0.1"]
+    assert builtin.find("{*}metatrafficMulticastLocatorList") is None
+    assert root.find(".//{*}heartbeatPeriod/{*}nanosec").text == "100000000"
+
+
+def test_a_local_graph_listens_on_loopback_only_without_shared_memory(tmp_path):
+    _assert_local(transport.environment({"ROS_STATIC_PEERS": "10.0.0.9"}, None, tmp_path))
 
 
 def test_a_networked_graph_uses_its_interface_its_peers_and_its_port_base(tmp_path):
@@ -47,26 +64,15 @@ def test_the_labs_own_profile_is_kept_and_bad_choices_are_one_line(tmp_path):
     assert transport.NETWORK_PORT_BASE + 250 * transport.NETWORK_MAX_DOMAIN + 250 <= 65535
 
 
-def test_an_observer_gets_loopback_udp_without_shared_memory_unless_the_lab_names_its_own():
-    local = transport.environment({"ROS_DOMAIN_ID": "5"}, None, None)
-    for env in (local, {"ROS_STATIC_PEERS": "10.0.0.9"}):  # our graph's environment, or none
-        transport.observer_environment(env)
-        assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SYSTEM_DEFAULT"  # rmw adds no transport
-        assert "ROS_STATIC_PEERS" not in env
-        root = _profile(env)
-        participant = root.find(".//{*}participant[@is_default_profile='true']/{*}rtps")
-        assert participant.find("{*}useBuiltinTransports").text == "false"
-        used = [t.text for t in participant.findall("{*}userTransports/{*}transport_id")]
-        kinds = {d.findtext("{*}transport_id"): d.findtext("{*}type")
-                 for d in root.findall(".//{*}transport_descriptor")}
-        assert [kinds[t] for t in used] == ["UDPv4"] and "SHM" not in kinds.values()
-        assert [a.text for a in root.findall(".//{*}interfaceWhiteList/{*}address")] == ["127.0.0.1"]
-        # what LOCALHOST would do: unicast discovery to this host, no multicast locator
-        builtin = participant.find("{*}builtin")
-        assert [a.text for a in builtin.findall(".//{*}address")] == ["127.0.0.1", "127.0.0.1"]
-        assert builtin.find("{*}metatrafficMulticastLocatorList") is None
+def test_a_process_of_ours_is_configured_like_the_graph_unless_the_lab_names_its_own():
+    """``local_environment``: a ``bento`` command's own participants (the verbs, the
+    launcher), the test process's."""
+    for env in ({"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_STATIC_PEERS": "10.0.0.9"},
+                transport.environment({"ROS_DOMAIN_ID": "5"}, None, None), {}):
+        transport.local_environment(env)
+        _assert_local(env)
     lab = {transport.PROFILE_VARS[0]: "/lab/profiles.xml", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
-    transport.observer_environment(lab)
+    transport.local_environment(lab)
     assert lab == {transport.PROFILE_VARS[0]: "/lab/profiles.xml",
                    "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
 
@@ -76,12 +82,6 @@ def test_our_local_profile_is_not_a_labs_own(tmp_path):
     assert not transport.own_profile({}) and not transport.own_profile({"X": "1"})
     assert not transport.own_profile({v: ours for v in transport.PROFILE_VARS})
     assert transport.own_profile({transport.PROFILE_VARS[1]: "/lab/profiles.xml"})
-    env = {}
-    transport.local_environment(env)
-    assert env == {v: ours for v in transport.PROFILE_VARS}
-    lab = {transport.PROFILE_VARS[0]: "/lab/profiles.xml"}
-    transport.local_environment(lab)
-    assert lab == {transport.PROFILE_VARS[0]: "/lab/profiles.xml"}
     # a network graph launched after a local one in the same process (the launcher sets
     # its own environment to the session's) still gets its network profile
     after_local = {v: ours for v in transport.PROFILE_VARS}

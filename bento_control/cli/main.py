@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 
 from bento_control.cli.args import keep_stdout_for_results
+from bento_control.launch import transport
 
 #: verb -> (module with ``main(argv) -> int``, one-line help)
 VERBS = {
@@ -51,6 +53,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # `bento ... | head` ends quietly
     keep_stdout_for_results()
+    # every participant of this process is configured like the graph's (config/fastdds.xml)
+    transport.local_environment(os.environ)
     parser = argparse.ArgumentParser(
         prog="bento", description="bento_switching: adaptive and autonomous switching.",
         epilog="Run 'bento VERB --help' for a verb's options.")

@@ -29,8 +29,9 @@ topic's endpoints, ``node info`` for the node's endpoints. ``echo --once`` and
 run, like ros2, until Ctrl-C. Errors are one line on stderr (``bento topic echo: ...``) with
 exit code 1, 2 for usage errors; Ctrl-C ends a verb quietly with exit code 0.
 
-Each verb's participant talks to the graph over loopback UDP only, without shared memory
-(``config/fastdds-observer.xml``: many verbs started at once made Fast DDS 2.14 contend for
+Each verb's participant talks to the graph over loopback UDP only, without shared memory,
+as the graph's own participants do (``bento`` configures its process so:
+``config/fastdds.xml``; many verbs started at once made Fast DDS 2.14 contend for
 shared-memory ports), unless the environment names a profiles file of its own.
 
 The CLI's own node is hidden (``_bento_cli_<pid>``), creates no rosout publisher and no
@@ -53,7 +54,6 @@ from bento_control.introspect.rates import DEFAULT_WINDOW
 from bento_control.introspect.render import DEFAULT_TRUNCATE_LENGTH
 from bento_control.introspect.verbs import (node_info, node_list, topic_echo, topic_hz, topic_info,
                                             topic_list)
-from bento_control.launch import transport
 
 #: How long a verb waits for what it was asked about (s), unless --timeout says otherwise:
 #: discovering all 8 participants of a real-time session took 2-3.5 s on a quiet 2-core
@@ -165,7 +165,6 @@ def _run(parser: argparse.ArgumentParser, argv: Sequence[str]) -> int:
     try:
         if hasattr(args, "topic"):
             args.topic = expand_topic(args.topic, cli_node_name())
-        transport.observer_environment(os.environ)  # no shared memory: see its profile
         graph = LiveGraph(ros_args)
         return args.run(graph, args)
     except GraphCliError as err:
@@ -211,5 +210,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    from bento_control.launch import transport
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+    transport.local_environment(os.environ)  # as `bento` does (bento_control.cli.main)
     sys.exit(main(sys.argv[1:]))

@@ -1,7 +1,8 @@
 """Starting node processes: the same venv's python, a host-local ROS environment (ROS-free).
 
-Every process we start keeps DDS discovery on this host (``ROS_AUTOMATIC_DISCOVERY_RANGE=
-LOCALHOST``) and inherits the ROS-wheels bootstrap of this interpreter (so it is started
+Every process we start keeps DDS on this host (our local Fast DDS profile,
+``config/fastdds.xml``; ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` with a lab's own profile)
+and inherits the ROS-wheels bootstrap of this interpreter (so it is started
 with ``sys.executable``, never ``python -S``).
 """
 from __future__ import annotations
@@ -18,9 +19,10 @@ from bento_control.launch import transport
 
 def ros_env(domain_id: int | None = None, log_dir: str | os.PathLike | None = None,
             base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment for a node process: localhost discovery, optional domain and log dir,
-    and our Fast DDS defaults (``config/fastdds.xml``: reliable writers' heartbeat every
-    100 ms) unless the environment names a profiles file of its own."""
+    """Environment for a node process: optional domain and log dir, and our local Fast DDS
+    profile (:func:`transport.local_environment`: loopback UDP, no shared memory, reliable
+    writers' heartbeat every 100 ms), or the discovery range ``LOCALHOST`` beside a
+    profiles file the environment names of its own."""
     env = dict(os.environ if base is None else base)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     transport.local_environment(env)

@@ -5,10 +5,12 @@ namespaces (test/test_netns.py):
 
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` only turns multicast off: the participant's
   sockets still listen on every address, so a host that names this one in its
-  ``ROS_STATIC_PEERS`` joins the graph. **Local** (the default): every participant's UDP
-  transport is restricted to 127.0.0.1 (a whitelist, with shared memory beside it;
-  ``config/fastdds.xml``): nothing listens on another address, and the graph is unreachable
-  from outside this host.
+  ``ROS_STATIC_PEERS`` joins the graph; and rmw_fastrtps appends its own shared-memory and
+  unrestricted UDP transports to a profile's. **Local** (the default): every participant we
+  start (nodes, launcher, verbs, the test process) has UDP on 127.0.0.1 only, discovery
+  unicast to this host and no shared memory (``config/fastdds.xml``, why there), with the
+  range ``SYSTEM_DEFAULT`` so that rmw adds nothing: nothing listens on another address,
+  and the graph is unreachable from outside this host.
 * **Network** (``--network``): the whitelist is the interface's address (``--interface``;
   every interface without it) and 127.0.0.1, and the participants use the port base
   :data:`NETWORK_PORT_BASE` instead of ROS 2's 7400. Fast DDS accepts any participant whose
@@ -52,15 +54,9 @@ class Network:
 
 
 def local_profile() -> Path:
-    """The Fast DDS profile of a local graph: UDP on 127.0.0.1 and shared memory."""
+    """The Fast DDS profile of every participant we start on this host: UDP on 127.0.0.1
+    only, discovery unicast to this host, no shared memory (why: ``config/fastdds.xml``)."""
     return share_dir() / "config" / "fastdds.xml"
-
-
-def observer_profile() -> Path:
-    """The Fast DDS profile of a short-lived observer (a ``bento topic``/``bento node`` verb):
-    UDP on 127.0.0.1 only, discovery unicast to this host, no shared memory (why:
-    ``config/fastdds-observer.xml``)."""
-    return share_dir() / "config" / "fastdds-observer.xml"
 
 
 def own_profile(env: Mapping[str, str]) -> bool:
@@ -75,24 +71,21 @@ def _name_profile(env: MutableMapping[str, str], profile: Path) -> None:
         env[v] = str(profile)
 
 
+def _use_local_profile(env: MutableMapping[str, str]) -> None:
+    """:func:`local_profile` in ``env``, with the range ``SYSTEM_DEFAULT`` (under
+    ``LOCALHOST`` rmw_fastrtps would add shared memory and unrestricted UDP to it) and no
+    static peers (the profile's discovery is unicast to this host only)."""
+    _name_profile(env, local_profile())
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
+    env.pop("ROS_STATIC_PEERS", None)
+
+
 def local_environment(env: MutableMapping[str, str]) -> None:
-    """Name our local graph's profile in ``env`` unless it names one of its own."""
+    """Configure ``env`` (a process's own, before ``rclpy.init``, or a child's) like our
+    local graph's participants (:func:`local_profile`), unless it names a profiles file of
+    its own (:func:`own_profile`; kept with the discovery range it comes with)."""
     if not own_profile(env):
-        _name_profile(env, local_profile())
-
-
-def observer_environment(env: MutableMapping[str, str]) -> None:
-    """Point ``env`` (the observer's own, before ``rclpy.init``) at :func:`observer_profile`
-    unless it names a profiles file of its own (:func:`own_profile`; kept with the
-    discovery range it comes with).
-
-    The range becomes ``SYSTEM_DEFAULT``: with ``LOCALHOST``, rmw_fastrtps (Jazzy) appends
-    its own shared-memory and unrestricted UDP transports to the profile's, and the profile
-    does what ``LOCALHOST`` does (unicast discovery to 127.0.0.1, no multicast) by itself."""
-    if not own_profile(env):
-        _name_profile(env, observer_profile())
-        env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SYSTEM_DEFAULT"
-        env.pop("ROS_STATIC_PEERS", None)
+        _use_local_profile(env)
 
 
 def interface_address(name: str) -> str:
@@ -152,22 +145,23 @@ def environment(env: Mapping[str, str], network: Network | None, folder: Path,
     out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     out.pop("ROS_STATIC_PEERS", None)
     if network is None:
-        profile = local_profile()
+        if not own_profile:
+            _use_local_profile(out)
+        return out
+    domain = int(out.get("ROS_DOMAIN_ID", 0) if domain_id is None else domain_id)
+    if domain > NETWORK_MAX_DOMAIN:
+        raise TransportError(f"--network: domain id {domain} is too high for its port "
+                             f"base {NETWORK_PORT_BASE} (at most {NETWORK_MAX_DOMAIN})")
+    addresses = list(dict.fromkeys([interface_address(network.interface), "127.0.0.1"])) \
+        if network.interface else []
+    peers = [peer_address(p) for p in network.peers]
+    if peers:
+        out["ROS_STATIC_PEERS"] = ";".join(peers)
     else:
-        domain = int(out.get("ROS_DOMAIN_ID", 0) if domain_id is None else domain_id)
-        if domain > NETWORK_MAX_DOMAIN:
-            raise TransportError(f"--network: domain id {domain} is too high for its port "
-                                 f"base {NETWORK_PORT_BASE} (at most {NETWORK_MAX_DOMAIN})")
-        addresses = list(dict.fromkeys([interface_address(network.interface), "127.0.0.1"])) \
-            if network.interface else []
-        peers = [peer_address(p) for p in network.peers]
-        if peers:
-            out["ROS_STATIC_PEERS"] = ";".join(peers)
-        else:
-            out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
-        folder.mkdir(parents=True, exist_ok=True)
-        profile = folder / "fastdds.xml"
-        profile.write_text(network_profile(addresses))
+        out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    folder.mkdir(parents=True, exist_ok=True)
+    profile = folder / "fastdds.xml"
+    profile.write_text(network_profile(addresses))
     if not own_profile:
         _name_profile(out, profile)
     return out
