@@ -51,10 +51,12 @@ class RosHarness:
 
 
 @contextlib.contextmanager
-def node_process(module: str, params: dict, log_dir: Path, name: str, params_file=None):
-    """Run ``module`` as a node process in this test's ROS domain; yields (proc, log path)."""
+def node_process(module: str, params: dict, log_dir: Path, name: str, params_file=None,
+                 base_env: dict[str, str] | None = None):
+    """Run ``module`` as a node process in this test's ROS domain (in the node environment
+    made from ``base_env``, ours by default); yields (proc, log path)."""
     log = log_dir / f"{name}.log"
-    env = ros_env(int(os.environ["ROS_DOMAIN_ID"]), os.environ["ROS_LOG_DIR"])
+    env = ros_env(int(os.environ["ROS_DOMAIN_ID"]), os.environ["ROS_LOG_DIR"], base_env)
     proc = start_node(module, params, env=env, log_path=log, params_file=params_file)
     try:
         yield proc, log

@@ -1,8 +1,8 @@
 #!/bin/bash
 # Fast DDS shared-memory contention, as the introspection verbs made it before d782612 (a
 # measurement for docs/testing.md's flakes table, not a test). Each round starts 22 `bento
-# topic list` at once with the old environment (our local profile, shared memory and all,
-# range LOCALHOST), counts the verbs that printed a shared-memory error, hung (killed after
+# topic list` at once with the old environment (a copy of our local profile, range LOCALHOST,
+# under which rmw_fastrtps adds shared memory), counts the verbs that printed a shared-memory error, hung (killed after
 # 90 s) or failed, then checks that a fresh publisher and subscriber still talk (20 Hz, 10 s).
 # With STALE=1 each round first kills six starting participants with SIGKILL (stale files).
 # Runs in its own /dev/shm and network namespace, so nothing else on the host is touched.

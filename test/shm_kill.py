@@ -9,7 +9,8 @@ One line per round; stops at the first round whose publisher got nothing through
 ``--readers``: the killed processes are subscribers fed by the long-lived publisher (as a
 test feeds a learner and kills it), and each round says how long the new one took to start.
 
-Runs in its own /dev/shm and network namespace (our local profile, range LOCALHOST), so
+Runs in its own /dev/shm and network namespace (our local profile with the range
+LOCALHOST, under which rmw_fastrtps adds shared memory: the graph's setup before f4f342a), so
 nothing else on the host is touched.
 """
 import os

@@ -238,7 +238,10 @@ def test_a_killed_nodes_segments_are_removed_and_a_live_participants_stay(tmp_pa
     """The arm node as a process, and a participant of this process in another domain (a
     program beside the session that never talks to it: a peer of the node would map its
     segments, and Fast DDS in the peer removes or regenerates a dead node's files itself),
-    both started after the snapshot. The node is killed with SIGKILL: clean removes what it
+    both started after the snapshot, both with shared memory: our own profile has none, so
+    both are configured as a lab's own setup may be: the node with a profiles file of its
+    own (Fast DDS's builtin transports), and both with the range ``LOCALHOST``, under which
+    rmw_fastrtps adds shared memory to any profile's. The node is killed with SIGKILL: clean removes what it
     held; what this process holds stays. The node's files checked are its data segments
     (random names) and its ports in this test's own domain: ports outside the domain's range
     (Fast DDS's 7000s) are shared by every participant on the host, and one starting meanwhile
@@ -246,7 +249,7 @@ def test_a_killed_nodes_segments_are_removed_and_a_live_participants_stay(tmp_pa
     import rclpy
     from std_msgs.msg import Empty
 
-    from bento_control.launch import domains
+    from bento_control.launch import domains, transport
 
     from .ros_helpers import DISCOVERY_S, node_process
 
@@ -260,15 +263,25 @@ def test_a_killed_nodes_segments_are_removed_and_a_live_participants_stay(tmp_pa
         return (any("_port" not in k for k in keys)
                 and any("_port" in k and own(k, domain) for k in keys))
 
+    (tmp_path / "lab.xml").write_text(
+        '<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>'
+        '<participant profile_name="lab" is_default_profile="true"><rtps/></participant>'
+        '</profiles></dds>')
+    lab = os.environ | {v: str(tmp_path / "lab.xml") for v in transport.PROFILE_VARS}
     before = shm.snapshot()
     with domains.claim() as other:
         context = rclpy.Context()
-        rclpy.init(context=context, domain_id=other.domain_id)
+        ours = os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # read by rclpy.init
+        try:
+            rclpy.init(context=context, domain_id=other.domain_id)
+        finally:
+            os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = ours
         try:
             node = rclpy.create_node("test_shm", context=context)
             node.create_publisher(Empty, "/test_shm", 10)
             with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path,
-                              "arm") as (proc, log):
+                              "arm", base_env=lab) as (proc, log):
                 poll(lambda: up(proc.pid, int(os.environ["ROS_DOMAIN_ID"]))
                      and up(os.getpid(), other.domain_id), DISCOVERY_S,
                      f"the arm's and our participant's locks (arm log: {log})")
