@@ -1,6 +1,8 @@
 """Learner, predictor and haptic nodes on real rclpy: flow, resume after SIGKILL, serial."""
 import os
 import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ from sensor_msgs.msg import JointState, Joy, JoyFeedback, JoyFeedbackArray
 from bento_control.core.haptic import HapticMapper, HapticSettings, parse_line, serial_line
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import topics
+from bento_control.launch.procs import ros_env
 from bento_control.launch.session import STOP_GRACE_S
 from bento_control.paths import config_file
 from bento_control.ros.common import STEP_QOS, diagnostic_array, joint_array, key_values, stamp_ns
@@ -40,6 +43,40 @@ def test_serial_protocol_lines():
     for bad in (b"hello\n", b"V300 L0\n", b"V10 L2\n"):
         with pytest.raises(ValueError):
             parse_line(bad)
+
+
+#: builds a role node in real time with every subscription's creation timed, prints
+#: "<born_ns> <first subscription's creation ns>" (a process of its own: rclpy's default context)
+BIRTH_SCRIPT = """
+import time, rclpy
+from rclpy.node import Node
+from bento_control.ros.haptic_node import HapticNode
+created = []
+make = Node.create_subscription
+def timed(self, *args, **kwargs):
+    created.append(time.time_ns())
+    return make(self, *args, **kwargs)
+Node.create_subscription = timed
+rclpy.init(args=["--ros-args", "-p", "lockstep:=false"])
+node = HapticNode()
+print(node.born_ns, min(created))
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+@pytest.mark.ros
+def test_a_role_node_is_born_before_its_first_subscription(tmp_path):
+    """A role node's inputs stamped before it was born are history (old stamp), so its
+    birth must come before any subscription a peer can match: a message published the moment
+    the peer sees the match is then never old. With the birth after the subscriptions, the
+    haptic test's first prediction was dropped (stamped 0.011 s before this node started)."""
+    env = ros_env(int(os.environ["ROS_DOMAIN_ID"]), os.environ["ROS_LOG_DIR"])
+    out = subprocess.run([sys.executable, "-c", BIRTH_SCRIPT], env=env, capture_output=True,
+                         text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert out.returncode == 0, out.stderr
+    born_ns, first_subscription_ns = map(int, out.stdout.split()[-2:])
+    assert born_ns <= first_subscription_ns
 
 
 @pytest.mark.realtime

@@ -104,12 +104,16 @@ class RoleNode(Node):
         self.pubs = {t: self.create_publisher(codec.message_class(codec.TYPES[t]), t,
                                               self.qos_of(t))
                      for t in self.spec.every_output()}
+        # wall ns before any subscription exists: a message stamped earlier is history (old
+        # stamp), one stamped later may be live. Taken after them, a peer that saw the first
+        # subscription match and published at once was dropped as "stamped before this node
+        # started" (the haptic test's flake: 0.011 s, on a loaded machine)
+        self.born_ns = time.time_ns()
         self.subs = [self.create_subscription(codec.message_class(codec.TYPES[t]), t,
                                               functools.partial(self._on_bytes, t), STEP_QOS,
                                               raw=True)
                      for t in self.spec.inputs]
         self.sub_of = dict(zip(self.spec.inputs, self.subs))
-        self.born_ns = time.time_ns()
         self.guard = source_guard(self, self.p["source_check"], self.on_sources_changed)
         self.inputs = StepInputs.of(self.spec, self.dt_ns) if self.spec.inputs else None
         self.latest: dict[str, Any] = {}
