@@ -1,4 +1,5 @@
 """The recorder node and `bento bag play` against live rclpy publishers and subscribers."""
+import os
 import shutil
 import signal
 import subprocess
@@ -26,7 +27,9 @@ from bento_control.bag.recover import recover
 from bento_control.bag.writer import BagWriter
 from bento_control.bench.arm import StepController
 from bento_control.graph import topics
+from bento_control.graph.plan import plan
 from bento_control.launch import domains
+from bento_control.launch.monitor import Monitor
 from bento_control.ros.common import STEP_QOS, diagnostic_array, joint_array, stamp_ns
 
 from .ros_helpers import DISCOVERY_S, node_process
@@ -333,6 +336,32 @@ def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, 
 
 
 @pytest.mark.ros
+@pytest.mark.ros
+def test_the_launchers_wait_for_the_recorder_names_what_it_sees_on_each_topic(ros):
+    """A launch that times out waiting for the recorder's subscriptions says, per topic,
+    whose subscriptions the launcher sees (node name and endpoint id), so a recurrence tells
+    missing endpoints from a node name not yet known. Here: the test's own node on one of
+    the controller's recorded topics, nobody on the others."""
+    controller = next(n for n in plan(record=False, method="static").nodes
+                      if n.name == "controller")
+    sub = ros.node.create_subscription(DiagnosticArray, topics.SWITCHING_STATE,
+                                       lambda m: None, STEP_QOS)
+    monitor = Monitor(plan(record=False, method="static"),
+                      {"ROS_DOMAIN_ID": os.environ["ROS_DOMAIN_ID"]})
+    try:
+        ros.spin_until(lambda: f"{topics.SWITCHING_STATE} (its subscriptions: "
+                       f"{ros.node.get_name()} " in monitor.unrecorded_text([controller]),
+                       DISCOVERY_S, "the launcher to see our subscription")
+        text = monitor.unrecorded_text([controller])
+        assert text.startswith(f"{topics.VELOCITY_COMMAND} (its subscriptions: none), "
+                               f"{topics.SWITCHING_STATE} (its subscriptions: "
+                               f"{ros.node.get_name()} "), text
+        assert text.endswith(f"), {topics.SWITCHING_EVENT} (its subscriptions: none)"), text
+    finally:
+        monitor.close()
+        ros.node.destroy_subscription(sub)
+
+
 def test_recorder_refuses_an_existing_bag(tmp_path):
     (tmp_path / "exists").mkdir()
     with recorder(tmp_path, "exists") as (proc, log):

@@ -173,6 +173,16 @@ class Monitor:
                 and not any(i.node_name == "recorder" and bytes(i.endpoint_gid) not in ignore
                             for i in self.node.get_subscriptions_info_by_topic(t))]
 
+    def unrecorded_text(self, specs: Iterable[NodeSpec], ignore: set[bytes] = frozenset()) -> str:
+        """:meth:`unrecorded`, each topic with the subscriptions this node sees on it (node
+        name and endpoint id): whether the recorder's endpoints are missing, or only the node
+        name rmw learns from the recorder's participant (``ros_discovery_info``)."""
+        return ", ".join(
+            f"{t} (its subscriptions: " + (", ".join(
+                f"{i.node_name or '?'} {bytes(i.endpoint_gid)[:16].hex()}"
+                for i in self.node.get_subscriptions_info_by_topic(t)) or "none") + ")"
+            for t in self.unrecorded(specs, ignore))
+
     def recorder_subscriptions(self, specs: Iterable[NodeSpec]) -> set[bytes]:
         """The endpoint ids of the recorder's subscriptions to what ``specs`` publish."""
         return {bytes(i.endpoint_gid) for s in specs for t in s.publishes

@@ -230,7 +230,7 @@ class LaunchedSession:
             if "recorder" in specs:
                 self._spin_until(lambda: not self.monitor.unrecorded(others),
                                  self.discovery_timeout_s, lambda: "the recorder to subscribe "
-                                 + ", ".join(self.monitor.unrecorded(others)))
+                                 + self.monitor.unrecorded_text(others))
             if "arm" in specs:
                 if self.monitor.node.count_publishers(topics.JOINT_STATES):
                     raise LaunchError("an arm already publishes /bento/arm/joint_states in this "
@@ -345,7 +345,7 @@ class LaunchedSession:
         self._spin_until(lambda: r.restart_at is None and not self.monitor.unrecorded(
             others, self._dead_recorder_subs), self.discovery_timeout_s,
             lambda: "the restarted recorder to subscribe "
-            + ", ".join(self.monitor.unrecorded(others, self._dead_recorder_subs)))
+            + self.monitor.unrecorded_text(others, self._dead_recorder_subs))
 
     def _finish(self) -> None:
         """Freeze the session's end: time, wall time, memory and CPU of the graph."""
