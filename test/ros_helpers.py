@@ -50,16 +50,28 @@ class RosHarness:
         rclpy.try_shutdown(context=self.context)
 
 
+#: characters of a node's log shown with a failure (node_process)
+LOG_TAIL = 3000
+
+
 @contextlib.contextmanager
 def node_process(module: str, params: dict, log_dir: Path, name: str, params_file=None,
                  base_env: dict[str, str] | None = None):
     """Run ``module`` as a node process in this test's ROS domain (in the node environment
-    made from ``base_env``, ours by default); yields (proc, log path)."""
+    made from ``base_env``, ours by default); yields (proc, log path). A failure inside
+    carries the node's log (stopped first, so its shutdown lines are there: what it
+    rejected, what it published), since pytest's temporary directories do not last."""
     log = log_dir / f"{name}.log"
     env = ros_env(int(os.environ["ROS_DOMAIN_ID"]), os.environ["ROS_LOG_DIR"], base_env)
     proc = start_node(module, params, env=env, log_path=log, params_file=params_file)
     try:
         yield proc, log
+    except BaseException as err:
+        stop(proc)
+        text = log.read_text(errors="replace") if log.exists() else "(no log)"
+        err.add_note(f"{name}'s log ({log}), its last {LOG_TAIL} characters:\n"
+                     f"{text[-LOG_TAIL:]}")
+        raise
     finally:
         stop(proc)
 

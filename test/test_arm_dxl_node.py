@@ -50,18 +50,18 @@ def emulator_log(bus: Bus) -> list[dict]:
     return [json.loads(x) for x in lines[:-1]]  # the last line may be half written
 
 
-def first_states(ros, probe, proc, log) -> None:
+def first_states(ros, probe, proc) -> None:
     """Wait for the node's first joint states; a failure (or the node's exit: at once)
-    shows the node's log and which side was missing: the probe's matched publishers of joint
-    states (0: discovery) and how many states it got (a node that did not publish)."""
+    says which side was missing: the probe's matched publishers of joint states (0:
+    discovery) and how many states it got (a node that did not publish); the node's log
+    comes with it (``node_process``)."""
     try:
         ros.spin_until(lambda: len(probe.states) >= 3 or proc.poll() is not None, DISCOVERY_S,
                        "first joint_states")
         assert proc.poll() is None, f"arm_dxl exited ({proc.returncode}) before joint states"
     except AssertionError as err:
         raise AssertionError(f"{err}; the probe matched {probe.subs[0].get_publisher_count()} "
-                             f"joint_states publishers and got {len(probe.states)} states; "
-                             f"arm_dxl log:\n{log.read_text()[-3000:]}") from None
+                             f"joint_states publishers and got {len(probe.states)} states") from None
 
 
 def drive(ros, probe, command: dict, until, what: str, timeout: float = 30.0) -> None:
@@ -75,7 +75,7 @@ def drive(ros, probe, command: dict, until, what: str, timeout: float = 30.0) ->
 
 def test_the_node_drives_the_emulated_arm_in_si_and_reports_stale_then_recovers(ros, probe, emulator, tmp_path):
     with node_process(NODE, {"port": emulator.path}, tmp_path, "arm_dxl") as (proc, log):
-        first_states(ros, probe, proc, log)
+        first_states(ros, probe, proc)
         msg = probe.states[-1][1]
         assert list(msg.name) == list(JOINTS) and len(msg.effort) == 5
         drive(ros, probe, {"shoulder": 0.5},
@@ -99,7 +99,7 @@ def test_the_node_drives_the_emulated_arm_in_si_and_reports_stale_then_recovers(
 def test_kill_9_while_moving_every_joint_stops_within_the_horizon(ros, probe, emulator, tmp_path):
     h, v = ARM.horizon_s, 1.0
     with node_process(NODE, {"port": emulator.path}, tmp_path, "arm_dxl") as (proc, log):
-        first_states(ros, probe, proc, log)
+        first_states(ros, probe, proc)
         drive(ros, probe, {"shoulder": -v},
               lambda: probe.states[-1][1].velocity[0] < -0.9 * v, "the shoulder at speed")
         killed = time.time()
@@ -121,7 +121,7 @@ def test_kill_9_while_moving_every_joint_stops_within_the_horizon(ros, probe, em
 
 def test_bento_arm_estop_turns_torque_off_at_once(ros, probe, emulator, tmp_path):
     with node_process(NODE, {"port": emulator.path}, tmp_path, "arm_dxl") as (proc, log):
-        first_states(ros, probe, proc, log)
+        first_states(ros, probe, proc)
         env = os.environ | {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
         out = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "arm", "estop",
                               "--timeout", str(DISCOVERY_S)], env=env, capture_output=True,
@@ -145,7 +145,7 @@ def test_on_shutdown_the_arm_holds_or_goes_limp_as_configured(ros, probe, emulat
                                                               on_shutdown, torque):
     with node_process(NODE, {"port": emulator.path, "on_shutdown": on_shutdown}, tmp_path,
                       "arm_dxl") as (proc, log):
-        first_states(ros, probe, proc, log)
+        first_states(ros, probe, proc)
     assert proc.returncode == 0 and f"shutdown ({on_shutdown})" in log.read_text()
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline and emulator_log(emulator)[-1]["torque"] != torque:
@@ -193,7 +193,7 @@ def test_the_real_arms_driver_stops_for_a_publisher_the_plan_does_not_name(ros, 
     params = {"port": emulator.path, "diagnostics_period": 0.2,
               "source_check": ["/bento/arm/velocity_command=/switching_controller"]}
     with node_process(NODE, params, tmp_path, "arm_dxl") as (proc, log):
-        first_states(ros, probe, proc, log)
+        first_states(ros, probe, proc)
         ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1].get(
             "foreign_publishers", "").endswith(me), DISCOVERY_S, "the foreign publisher reported")
         reported = len(probe.diagnostics) - 1

@@ -201,10 +201,8 @@ def test_lockstep_rejects_commands_for_steps_not_yet_run(ros, probe, tmp_path):
         ros.spin_for(0.3)
         assert len(probe.states) == 1
         probe.send({"elbow": 1.0}, stamp=probe.states[0][1].header.stamp)
-        try:  # (timed out once beside a loaded make test: the node's log says why next time)
-            ros.spin_until(lambda: len(probe.states) == 2, 5.0, "joint_states(1)")
-        except AssertionError as err:
-            raise AssertionError(f"{err}; arm log:\n{log.read_text()[-3000:]}") from None
+        # (timed out once beside a loaded make test: the node's log says why next time)
+        ros.spin_until(lambda: len(probe.states) == 2, 5.0, "joint_states(1)")
     assert "has not run yet" in log.read_text()
 
 

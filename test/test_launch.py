@@ -357,9 +357,12 @@ def test_relearn_on_a_real_time_bag_matches_each_sequence_to_the_state_before_it
         first.setdefault(t, ns)
     rows = out["sequences"]
     assert rows
-    for row in rows:  # the latest state at or before the sequence's first switch
+    for row in rows:  # the latest state at or before the sequence's first switch: the event
+        # lies between it and the next one (50 ms apart; more after a stall under load: once
+        # 340 ms, which a fixed 200 ms bound here took for a wrong match)
         event = first[next(t for t in first if round(t, 3) == row["start_t"])]
-        assert event - 200_000_000 <= row["state_t_ns"] <= event
+        k = s.t_ns.tolist().index(row["state_t_ns"])
+        assert s.t_ns[k] <= event and (k + 1 == len(s.t_ns) or event < s.t_ns[k + 1])
     # the learner's ranking, not the static order it started from
     assert any(row["ranking"] != list(STATIC_ORDER) for row in rows)
 

@@ -31,7 +31,7 @@ def _assert_local(env) -> None:
     assert root.find(".//{*}heartbeatPeriod/{*}nanosec").text == "100000000"
 
 
-def test_a_local_graph_listens_on_loopback_only_without_shared_memory(tmp_path):
+def test_a_local_graph_listens_on_loopback_only(tmp_path):
     _assert_local(transport.environment({"ROS_STATIC_PEERS": "10.0.0.9"}, None, tmp_path))
 
 
