@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -54,6 +55,22 @@ class RosHarness:
 LOG_TAIL = 3000
 
 
+def native_stacks(pid: int, name: str, limit: int = 8000) -> str:
+    """Every thread's native stack of process ``pid`` (gdb, if this machine has it): where a
+    node that did not answer was (Fast DDS, numba, the interpreter)."""
+    gdb = shutil.which("gdb")
+    if gdb is None:
+        return f"{name}: no native stacks (gdb is not installed)"
+    try:
+        out = subprocess.run([gdb, "-p", str(pid), "-batch", "-ex", "thread apply all bt 25"],
+                             capture_output=True, text=True, timeout=60,
+                             stdin=subprocess.DEVNULL)
+        text = out.stdout + out.stderr
+    except subprocess.TimeoutExpired:
+        text = "(gdb did not finish in 60 s)"
+    return f"{name}'s native stacks (gdb, pid {pid}):\n{text[-limit:]}"
+
+
 @contextlib.contextmanager
 def node_process(module: str, params: dict, log_dir: Path, name: str, params_file=None,
                  base_env: dict[str, str] | None = None):
@@ -67,6 +84,8 @@ def node_process(module: str, params: dict, log_dir: Path, name: str, params_fil
     try:
         yield proc, log
     except BaseException as err:
+        if proc.poll() is None and "timed out" in str(err):  # a hang: where is it?
+            err.add_note(native_stacks(proc.pid, name))
         stop(proc)
         text = log.read_text(errors="replace") if log.exists() else "(no log)"
         err.add_note(f"{name}'s log ({log}), its last {LOG_TAIL} characters:\n"
