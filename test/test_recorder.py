@@ -342,12 +342,11 @@ def test_the_launchers_wait_for_the_recorder_names_what_it_sees_on_each_topic(ro
     whose subscriptions the launcher sees (node name and endpoint id), so a recurrence tells
     missing endpoints from a node name not yet known. Here: the test's own node on one of
     the controller's recorded topics, nobody on the others."""
-    controller = next(n for n in plan(record=False, method="static").nodes
-                      if n.name == "controller")
+    static = plan(record=False, method="static")
+    controller = next(n for n in static.nodes if n.name == "controller")
     sub = ros.node.create_subscription(DiagnosticArray, topics.SWITCHING_STATE,
                                        lambda m: None, STEP_QOS)
-    monitor = Monitor(plan(record=False, method="static"),
-                      {"ROS_DOMAIN_ID": os.environ["ROS_DOMAIN_ID"]})
+    monitor = Monitor(static, {"ROS_DOMAIN_ID": os.environ["ROS_DOMAIN_ID"]})
     try:
         ros.spin_until(lambda: f"{topics.SWITCHING_STATE} (its subscriptions: "
                        f"{ros.node.get_name()} " in monitor.unrecorded_text([controller]),
