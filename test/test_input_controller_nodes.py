@@ -64,15 +64,32 @@ def test_lsl_outlet_drives_the_command_and_a_lost_stream_gives_zero(ros, collect
         ros.spin_until(of_step, DISCOVERY_S, "the envelope of the flexion's step")
         assert of_step()[0].axes[0] > of_step()[0].axes[1], of_step()[0]
         push(0.02, 0.02, 0.02, 0.5, at_rest, "rest")
+        # One switch contraction, one press. This process streams the samples: on a loaded
+        # machine it can be descheduled for longer than the source's stale_after (0.25 s),
+        # the node then rightly counts the stream lost (its log says so), and what is
+        # streamed until it has connected again is not seen. A contraction made across such
+        # a loss may give no press (never two), and is made again.
+        losses = lambda: log.read_text().count("emg_lsl lost (")  # noqa: E731
+        reconnects = lambda: log.read_text().count("emg_lsl connected again")  # noqa: E731
+        connected = lambda: reconnects() == losses()  # noqa: E731
         n = len(commands.items)
-        push(0.02, 0.02, 1.2, 0.3)  # one switch contraction
-        pressed = lambda: any(m.buttons[0] for _, m in commands.items[n:])
-        push(0.02, 0.02, 0.02, 0.5, lambda: pressed() and at_rest(), "a press, then rest")
+        for attempt in range(1, 6):
+            push(0.02, 0.02, 0.02, 0.0, connected, "the stream connected")
+            before, start = losses(), len(commands.items)
+            push(0.02, 0.02, 1.2, 0.3)
+            pressed = lambda: any(m.buttons[0] for _, m in commands.items[start:])  # noqa: E731
+            push(0.02, 0.02, 0.02, 0.5, lambda: at_rest() and (pressed() or losses() > before),
+                 "a press, then rest")
+            if losses() == before:
+                break
+        else:
+            pytest.fail(f"the stream was lost during each of {attempt} contractions")
         presses = [m.buttons[0] for _, m in commands.items[n:]]
-        assert presses.count(1) == 1, presses
+        assert 1 <= presses.count(1) <= attempt, presses  # attempt 1 of 1 (no loss): exactly 1
         push(0.02, 0.6, 0.02, 1.0, lambda: commands.last().axes[0] < -0.5, "extension < -0.5")
+        lost_before_end = losses()
         outlet = None  # the amplifier goes away (the outlet is destroyed)
-        ros.spin_until(lambda: "lost" in log.read_text(), 20.0, "the loss to be logged")
+        ros.spin_until(lambda: losses() > lost_before_end, 20.0, "the loss to be logged")
         ros.spin_until(lambda: commands.last().axes[0] == 0.0, 10.0, "a zero command")
         assert proc.poll() is None
 
