@@ -1,5 +1,6 @@
 """`bento launch`, `bento evaluate` and `bento experiment` with real node processes."""
 import json
+import math
 import os
 import shutil
 import signal
@@ -180,12 +181,18 @@ def test_killed_nodes_are_restarted_the_arm_stops_and_learning_resumes(ros, tmp_
     moved = [(round(t - killed_ns / 1e9, 3), [round(x, 4) for x in v]) for t, v in window
              if any(abs(x) >= LATCH_SPEED for x in v)]
     assert not moved, f"the arm kept moving (s after the kill, velocities): {moved[:5]}"
-    # the restarted controller goes on with the joint the user had selected
-    states = [(m.header.stamp.sec * 1e9 + m.header.stamp.nanosec, recording.key_values(m)["selected"])
+    # the restarted controller goes on with the joint the user had selected: its states show
+    # it until its first switch, and that switch is away from it (the user may press at the
+    # restarted controller's very first step, whose state then shows the next joint already)
+    states = [(stamp_ns(m.header.stamp), recording.key_values(m)["selected"])
               for _, m, _ in bag.decoded([topics.SWITCHING_STATE])]
+    switches = [(stamp_ns(m.header.stamp), kv) for _, m, _ in bag.decoded([topics.SWITCHING_EVENT])
+                if "from" in (kv := recording.key_values(m))]
     before = [sel for t, sel in states if t < killed_ns][-1]
-    after = [sel for t, sel in states if t > killed_ns][0]
-    assert after == before
+    first = next(((t, kv) for t, kv in switches if t > killed_ns), None)
+    assert {sel for t, sel in states if killed_ns < t < (first[0] if first else math.inf)} \
+        <= {before}, (before, first)
+    assert first is None or first[1]["from"] == before, (before, first)
     # learning goes on from the checkpoint: the restarted learner resumed the very checkpoint
     # the killed one left, and that one had learned (a fresh learner's weights are all 0)
     resumed, extra = checkpoint.load_with_extra(tmp_path / "resumed_from.npz",
