@@ -22,6 +22,7 @@ from typing import Any
 
 from bento_control.bag import qos
 from bento_control.bag.record import Recorder
+from bento_control.engine.interrupts import BetweenSteps
 from bento_control.graph import codec, step, topics
 from bento_control.graph.config import node_params
 from bento_control.graph.lockstep import StepInputs
@@ -118,14 +119,17 @@ class Engine:
         run = self.start(bag, custom_data)
         next_report = time.monotonic() + 5.0
         try:
-            while run.step():
-                if progress is not None and time.monotonic() >= next_report:
-                    next_report += 5.0
-                    progress(run.result.end_ns / NS_PER_S, run.result.state)
+            with BetweenSteps() as signals:  # Ctrl-C between steps: never a torn bag record
+                try:
+                    while run.step():
+                        signals.deliver()
+                        if progress is not None and time.monotonic() >= next_report:
+                            next_report += 5.0
+                            progress(run.result.end_ns / NS_PER_S, run.result.state)
+                finally:
+                    run.close()
         except KeyboardInterrupt:
             run.result.interrupted = True
-        finally:
-            run.close()
         return run.result
 
     def start(self, bag: Path | None = None,

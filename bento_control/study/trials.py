@@ -19,6 +19,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from bento_control.engine.interrupts import BetweenSteps
 from bento_control.evaluation.marks import mark
 from bento_control.graph import topics
 
@@ -106,37 +107,50 @@ class EngineTrial:
         from bento_control.engine.engine import session_summary
         self._wall0 = time.monotonic()
         self.run_.mark(mark("start", 0.0))
-        next_tick = 0.0
         try:
-            while not self.ended:
-                now = time.monotonic()
-                if self.held != "pause":
-                    if self.run_.done:
-                        self.end("done")
-                        break
-                    if not self.paced or self.run_.k * self.dt_s <= now - self._wall0 - self._paused_s:
-                        self.run_.step()
-                        tick(self)  # after every step: what it sees does not depend on speed
-                        next_tick = now + 0.05
-                        continue
-                    if now < next_tick:
-                        time.sleep(min(self.dt_s / 4, next_tick - now))
-                if now >= next_tick:
-                    tick(self)
-                    next_tick = now + 0.05
-                elif self.held == "pause":
-                    time.sleep(0.01)
-        except KeyboardInterrupt:  # Ctrl-C: the trial is aborted, its bag closed and marked
+            with BetweenSteps() as signals:  # never inside a step: no torn bag record
+                try:
+                    self._steps(tick, signals)
+                except KeyboardInterrupt:  # Ctrl-C, SIGTERM, between steps: the trial is
+                    self.run_.result.interrupted = True  # aborted, its bag marked and closed
+                    self.end("aborted")
+                finally:
+                    self._close()
+        except KeyboardInterrupt:  # it came while the bag was closing: closed, then taken
             self.run_.result.interrupted = True
-            self.end("aborted")
-        finally:
-            self.run_.close()
-            try:
-                if self.on_end is not None and self.outcome == "done":
-                    self.on_end(self.engine.roles)
-            finally:
-                self.engine.close()
         return session_summary(self.plan, self.run_.result)
+
+    def _steps(self, tick: Callable[[EngineTrial], None], signals: BetweenSteps) -> None:
+        """Step until the trial has ended; signals are acted on between steps."""
+        next_tick = 0.0
+        while not self.ended:
+            signals.deliver()
+            now = time.monotonic()
+            if self.held != "pause":
+                if self.run_.done:
+                    self.end("done")
+                    break
+                if not self.paced or self.run_.k * self.dt_s <= now - self._wall0 - self._paused_s:
+                    self.run_.step()
+                    tick(self)  # after every step: what it sees does not depend on speed
+                    next_tick = now + 0.05
+                    continue
+                if now < next_tick:
+                    time.sleep(min(self.dt_s / 4, next_tick - now))
+            if now >= next_tick:
+                tick(self)
+                next_tick = now + 0.05
+            elif self.held == "pause":
+                time.sleep(0.01)
+
+    def _close(self) -> None:
+        """The bag closed, the learners handed on (a done trial), the engine closed."""
+        self.run_.close()
+        try:
+            if self.on_end is not None and self.outcome == "done":
+                self.on_end(self.engine.roles)
+        finally:
+            self.engine.close()
 
     def pause(self) -> None:
         if self.held or self.ended:
