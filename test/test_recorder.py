@@ -361,6 +361,7 @@ def test_the_launchers_wait_for_the_recorder_names_what_it_sees_on_each_topic(ro
         ros.node.destroy_subscription(sub)
 
 
+@pytest.mark.ros  # a recorder node process (it refuses before rclpy starts, but it is one)
 def test_recorder_refuses_an_existing_bag(tmp_path):
     (tmp_path / "exists").mkdir()
     with recorder(tmp_path, "exists") as (proc, log):
