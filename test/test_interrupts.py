@@ -13,6 +13,15 @@ from bento_control.graph.plan import plan
 from bento_control.study.trials import EngineTrial
 
 
+@pytest.fixture(autouse=True)
+def python_handles_sigint():
+    """SIGINT raises KeyboardInterrupt, as in a terminal (a process started in the background
+    by a non-interactive shell inherits SIGINT ignored, and Python then keeps it so)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 def test_signals_are_held_until_delivered_then_handled_as_before():
     got = []
     ours = lambda s, f: got.append(s)  # noqa: E731
