@@ -335,8 +335,6 @@ def test_a_lockstep_session_waits_for_a_stalled_recorder_and_loses_nothing(ros, 
     assert logs == sorted(logs) and all(abs(s - t) <= 1_000_000_000 for s, t in js)
 
 
-@pytest.mark.ros
-@pytest.mark.ros
 def test_the_launchers_wait_for_the_recorder_names_what_it_sees_on_each_topic(ros):
     """A launch that times out waiting for the recorder's subscriptions says, per topic,
     whose subscriptions the launcher sees (node name and endpoint id), so a recurrence tells
@@ -361,7 +359,7 @@ def test_the_launchers_wait_for_the_recorder_names_what_it_sees_on_each_topic(ro
         ros.node.destroy_subscription(sub)
 
 
-@pytest.mark.ros  # a recorder node process (it refuses before rclpy starts, but it is one)
+@pytest.mark.ros
 def test_recorder_refuses_an_existing_bag(tmp_path):
     (tmp_path / "exists").mkdir()
     with recorder(tmp_path, "exists") as (proc, log):
