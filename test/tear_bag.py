@@ -22,7 +22,10 @@ for r in range(rounds):
     out.mkdir()
     p = subprocess.Popen([*bento, "launch", "--engine", "inproc", "--duration", "600",
                           "--bag-dir", str(out), "--json"],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         # Ctrl-C handled as in a terminal, even when this script runs in the
+                         # background (a non-interactive shell starts it with SIGINT ignored)
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     while not list(out.glob("*/*.mcap")) and p.poll() is None:
         time.sleep(0.01)
     time.sleep(rng.uniform(0.5, 2.0))  # then Ctrl-C at a random moment

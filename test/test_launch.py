@@ -234,16 +234,22 @@ def test_a_controller_killed_mid_sequence_goes_on_where_it_was(ros, tmp_path):
         os.kill(controller, signal.SIGKILL)
         killed_ns = time.time_ns()
         ros.spin_until(lambda: not alive(controller), 10.0, "the controller's death")
-        ros.spin_for(0.1)  # its last states, already sent, reach this node
-        old = len(states)
-        ros.spin_until(lambda: len(states) > old, 60.0, "the restarted controller's first state")
+        ros.spin_until(lambda: any(stamp > killed_ns for stamp, _ in states), 60.0,
+                       "the restarted controller's first state")
         ros.spin_until(lambda: any(stamp > killed_ns for stamp, _ in commands), 30.0,
                        "the restarted controller's first command")
         out, err = end(launcher)  # the session ends when the test has seen it all
     assert launcher.returncode == 130, err
     summary = json.loads(out)
     assert summary["restarts"] == 1
-    last_old, first_new = states[old - 1][1], states[old][1]
+    # from the bag, whole: the dead controller's states are stamped before the kill, the
+    # restarted one's after (it drops inputs older than its start). (This test's own last
+    # state before the restart's was once not the dead one's last: under load its last
+    # states had not reached this process after the fixed 0.1 s it waited for them.)
+    recorded = [(stamp_ns(m.header.stamp), recording.key_values(m))
+                for _, m, _ in open_bag(summary["bag"]).decoded([topics.SWITCHING_STATE])]
+    last_old = [kv for t, kv in recorded if t < killed_ns][-1]
+    first_new = next(kv for t, kv in recorded if t > killed_ns)
     held = (next(tmp_path.glob("*.logs")) / "checkpoints" / "switching_controller.json").read_text()
     assert held == last_old[SNAPSHOT_KEY]  # the launcher held the very last one
     assert "resumed from" in (next(tmp_path.glob("*.logs")) / "controller.log").read_text()
