@@ -255,15 +255,25 @@ def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path)
                                       "arm.position_noise=0.0", "--seeds", "3", "--duration",
                                       "240", "--workers", "1", "--json", "--out", str(out)],
                              stdout=subprocess.PIPE, stderr=stderr_file, text=True)
+    seen = set()
+
+    def new_attempt(label: str) -> None:
+        seen.add(poll(lambda: (b := _bag_of(bags, label)) and b not in seen and b, 120,
+                      f"a new attempt of {label}"))
+
+    def kill_the_worker() -> None:
+        worker = poll(lambda: _workers_of(p.pid), 30, "the worker process")
+        assert len(worker) == 1
+        os.kill(worker[0], signal.SIGKILL)
     try:
-        seen = set()
-        for label in ("p0-s0-t0", "p0-s1-t0", "p0-s1-t0"):
-            bag = poll(lambda: (b := _bag_of(bags, label)) and b not in seen and b, 120,
-                       f"a new attempt of {label}")
-            seen.add(bag)
-            worker = poll(lambda: _workers_of(p.pid), 30, "the worker process")
-            assert len(worker) == 1
-            os.kill(worker[0], signal.SIGKILL)
+        new_attempt("p0-s0-t0")
+        kill_the_worker()
+        # each step waited for on its own: s0's retry starts (a new worker) and runs its whole
+        # session before s1 starts (one wait for both missed s1 by 5 s at a load of 22)
+        new_attempt("p0-s0-t0")
+        for _ in range(2):
+            new_attempt("p0-s1-t0")
+            kill_the_worker()
         stdout, _ = p.communicate(timeout=300)
     except (AssertionError, subprocess.TimeoutExpired) as e:  # killed below, in finally
         raise AssertionError(f"{e}; bento experiment's stderr:\n"
