@@ -12,6 +12,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from proc_helpers import sigint_default  # test/, this script's folder
+
 rng = random.Random(int(sys.argv[1]) if len(sys.argv) > 1 else 0)
 rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 12
 root = Path(tempfile.mkdtemp(prefix="bento-tear-"))
@@ -23,9 +25,7 @@ for r in range(rounds):
     p = subprocess.Popen([*bento, "launch", "--engine", "inproc", "--duration", "600",
                           "--bag-dir", str(out), "--json"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         # Ctrl-C handled as in a terminal, even when this script runs in the
-                         # background (a non-interactive shell starts it with SIGINT ignored)
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                         preexec_fn=sigint_default)  # Ctrl-C as in a terminal, even backgrounded
     while not list(out.glob("*/*.mcap")) and p.poll() is None:
         time.sleep(0.01)
     time.sleep(rng.uniform(0.5, 2.0))  # then Ctrl-C at a random moment
