@@ -15,7 +15,7 @@ from bento_sim.user import UserParams
 
 from .dxl_helpers import ARM, Bus
 from .ros_helpers import DISCOVERY_S, node_process
-from .test_arm_node import Probe
+from .test_arm_node import Probe, held_until_a_second_reader
 
 pytestmark = [pytest.mark.ros, pytest.mark.realtime]
 
@@ -94,6 +94,14 @@ def test_the_node_drives_the_emulated_arm_in_si_and_reports_stale_then_recovers(
         ros.spin_until(lambda: len(probe.states) > n + 3, DISCOVERY_S, "joint states again")
         assert int(probe.diagnostics[-1]["reconnects"]) >= 1
         assert proc.poll() is None
+
+
+def test_the_node_publishes_nothing_until_its_readers_have_matched(ros, probe, emulator, tmp_path):
+    params = {"port": emulator.path, "expected_subscribers": 2, "diagnostics_period": 0.2}
+    with node_process(NODE, params, tmp_path, "arm_dxl") as (proc, log):
+        held_until_a_second_reader(ros, probe)
+        assert probe.diagnostics[0]["published"] == "0" and proc.poll() is None
+    assert "2 of 2 readers matched" in log.read_text()
 
 
 def test_kill_9_while_moving_every_joint_stops_within_the_horizon(ros, probe, emulator, tmp_path):

@@ -157,6 +157,37 @@ def test_malformed_commands_are_logged_once_and_ignored(ros, probe, tmp_path):
     assert "unknown joints ['knee']" in lines[0] and "1 names but 2 velocities" in lines[1]
 
 
+def held_until_a_second_reader(ros, probe) -> None:
+    """An arm node with ``expected_subscribers`` 2 and one reader (the probe) runs
+    (diagnostics, ``started: false``) and publishes no joint states; a second reader: the
+    first state is stamped after it subscribed, both readers get it, and the diagnostics
+    say ``started: true`` (a late reader, such as a recorder, loses none of the arm's states)."""
+    ros.spin_until(lambda: probe.diagnostics and probe.subs[0].get_publisher_count() >= 1,
+                   DISCOVERY_S, "the arm's diagnostics and joint_states publisher")
+    assert probe.diagnostics[-1]["started"] == "false" and not probe.states
+    second: list[JointState] = []
+    subscribed_ns = time.time_ns()
+    sub = ros.node.create_subscription(JointState, JOINT_STATES, second.append, STEP_QOS)
+    try:
+        ros.spin_until(lambda: len(second) >= 3 and probe.states, DISCOVERY_S,
+                       "joint states on both readers")
+        ros.spin_until(lambda: probe.diagnostics[-1]["started"] == "true", DISCOVERY_S,
+                       "diagnostics started: true")
+    finally:
+        ros.node.destroy_subscription(sub)
+    first = stamp_ns(probe.states[0][1].header.stamp)
+    assert first == stamp_ns(second[0].header.stamp) and first > subscribed_ns
+
+
+@pytest.mark.realtime
+def test_real_time_the_arm_publishes_nothing_until_its_readers_have_matched(ros, probe, tmp_path):
+    params = {"lockstep": False, "expected_subscribers": 2, "diagnostics_period": 0.2}
+    with node_process("bento_control.ros.arm_node", params, tmp_path, "arm") as (proc, log):
+        held_until_a_second_reader(ros, probe)
+        assert probe.diagnostics[0]["steps"] == "0" and proc.poll() is None
+    assert "2 of 2 readers matched" in log.read_text()
+
+
 def test_lockstep_200_commands_advance_the_clock_by_exactly_10_s(ros, probe, tmp_path):
     sim_yaml = config_file("sim")  # lockstep: true comes from the installed parameter file
     with node_process("bento_control.ros.arm_node", {}, tmp_path, "arm", params_file=sim_yaml) as (proc, log):

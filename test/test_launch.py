@@ -2,6 +2,7 @@
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -353,6 +354,26 @@ def test_sigterm_ends_a_session_cleanly_and_no_node_outlives_the_launcher(ros, t
     assert summary["interrupted"] and open_bag(summary["bag"]).topics[topics.JOINT_STATES].count >= 20
     assert all(not Path(f"/proc/{pid}").exists() or
                Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z" for pid in children)
+
+
+@pytest.mark.realtime
+def test_a_real_time_session_ended_as_it_starts_has_every_joint_state_the_arm_published(tmp_path):
+    """0.1 s of real time (a study's e-stop at once), with a recorder slow to subscribe (it
+    looks for new topics every 4 s, as a loaded machine's took 1-4 s): the session runs from
+    the arm's first joint states, which wait for the recorder, so the bag holds every state
+    the arm says it published (its log, at shutdown) and evaluates (the launcher used to run
+    the session as soon as it saw the arm's publisher: this bag had none)."""
+    slow = tmp_path / "slow_recorder.yaml"
+    slow.write_text("recorder:\n  ros__parameters:\n    discovery_period: 4.0\n")
+    r = bento("launch", "--real-time", "--method", "static", "--duration", "0.1", "--bag-dir",
+              str(tmp_path), "--json", "--domain-id", DOMAIN, "--config", str(slow))
+    assert r.returncode == 0, r.stderr
+    bag = Path(json.loads(r.stdout)["bag"])
+    log = (bag.with_name(bag.name + ".logs") / "arm.log").read_text()
+    published = re.search(rf"published at shutdown: .*{topics.JOINT_STATES}=(\d+)", log)
+    assert published, log[-2000:]
+    assert open_bag(bag).topics[topics.JOINT_STATES].count == int(published[1]) >= 1
+    assert len(recording.load(bag).t_ns) == int(published[1])
 
 
 @pytest.mark.slow("a 30 s real-time session")

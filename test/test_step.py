@@ -126,6 +126,19 @@ def test_the_plan_counts_its_readers_and_publishers_from_the_step(method, tmp_pa
             assert n.publishes == s[n.name].every_output() + extra, n.name
 
 
+def test_the_arm_waits_for_the_readers_this_launch_starts_in_real_time(tmp_path):
+    # hand-counted: autonomous-feedback in real time, every node: input (the simulated
+    # user), learner, predictor, controller and the recorder; the paper's split, arm, input
+    # and controller on one host without a recorder: input and controller; in lockstep the
+    # split waits for the whole graph's five
+    split = ["arm", "input", "controller"]
+    for sim_time, only, record, readers in ((False, None, True, 5), (False, split, False, 2),
+                                            (True, split, True, 5)):
+        arm = next(n for n in plan(sim_time=sim_time, only=only, record=record,
+                                   bag_path=tmp_path / "b").nodes if n.name == "arm")
+        assert arm.params["expected_subscribers"] == readers, (sim_time, only, record)
+
+
 def test_step_inputs_come_from_the_spec_and_refuse_what_it_does_not_declare():
     s = StepInputs.of(step.role_step("haptic"), 10)
     assert s.feed(topics.AUTONOMOUS_SWITCH, 0, "p0") == [

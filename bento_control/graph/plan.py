@@ -138,8 +138,6 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     paper = config_file("paper")
     ckpt = {"checkpoint_dir": str(checkpoint_dir)} if checkpoint_dir else {}
     steps = step.spec(method, input, sim_time)
-    # the arm starts when every reader of joint_states (and the recorder) has matched
-    lockstep_subscribers = step.readers(steps.values(), topics.JOINT_STATES) + int(record)
     nodes: list[NodeSpec] = []
     if record:
         # the parameters evaluation needs, as the nodes will have them (files in order)
@@ -177,7 +175,7 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     nodes.append(NodeSpec("input", "bento_control.ros.input_node",
                           [*(config_file(f) for f in INPUT_CONFIG), *extra],
                           user, steps["input"].every_output()))
-    nodes.append(arm_node(arm, sim_time, seed, duration_s, lockstep_subscribers,
+    nodes.append(arm_node(arm, sim_time, seed, duration_s,
                           recorder_lag_steps if record else 0, port, baud, extra,
                           steps["arm"].every_output() + (DIAGNOSTICS_TOPIC,)))
     for n in nodes:
@@ -189,13 +187,23 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         for n in nodes:
             if n.name in sources.GUARDED:
                 n.params["source_check"] = sources.to_param(sources.allowed(n.name, publishers))
+    names = {n.name for n in nodes}
     if only is not None:
-        names = {n.name for n in nodes}
         unknown = sorted(set(only) - names)
         if unknown:
             raise PlanError(f"--nodes: {', '.join(unknown)} not in this graph "
                             f"(it has {', '.join(n.name for n in nodes)})")
         nodes = [n for n in nodes if n.name in only]
+    # the arm publishes once every reader of joint_states (and the recorder) has matched:
+    # in lockstep the whole graph's, in real time the ones this launch starts (a split
+    # graph's other half, on another host, is not waited for)
+    if not sim_time:
+        names = {n.name for n in nodes}
+    for n in nodes:
+        if n.name == "arm":
+            n.params["expected_subscribers"] = step.readers(
+                (s for r, s in steps.items() if r in names), topics.JOINT_STATES) + \
+                int("recorder" in names)
     nodes.sort(key=lambda n: ORDER.index(n.name))
     return Plan(method, input, sim_time, seed, duration_s, nodes)
 
@@ -210,14 +218,15 @@ def live_params(live: tuple[str, int] | None) -> dict[str, object]:
     return {"live": True, "live_host": str(host), "live_port": int(port)}
 
 
-def arm_node(arm: str, sim_time: bool, seed: int, duration_s: float, subscribers: int,
+def arm_node(arm: str, sim_time: bool, seed: int, duration_s: float,
              recorder_lag_steps: int, port: str, baud: int, extra: list[Path],
              publishes: tuple[str, ...]) -> NodeSpec:
-    """The arm's node: the simulated arm (``arm_sim``) or the Dynamixel driver (``arm_dxl``)."""
+    """The arm's node: the simulated arm (``arm_sim``) or the Dynamixel driver (``arm_dxl``);
+    its ``expected_subscribers`` is the plan's to set."""
     if arm != "sim":
         return NodeSpec("arm", "bento_control.ros.arm_dxl_node", extra,
                         {"port": str(port), "baud": int(baud)}, publishes, ros_name="arm_dxl")
-    params = {"lockstep": sim_time, "seed": seed, "expected_subscribers": subscribers}
+    params = {"lockstep": sim_time, "seed": seed}
     if sim_time:
         params |= {"stop_after": float(duration_s), "recorder_lag_steps": recorder_lag_steps}
     return NodeSpec("arm", "bento_control.ros.arm_node", [config_file("sim"), *extra], params,

@@ -26,9 +26,10 @@ from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_
 from bento_control.graph import codec, topics, validate
 from bento_control.graph.announce import LAUNCHER_NODE, LaunchPlan, plan_contents
 from bento_control.graph.plan import NodeSpec, Plan
+from bento_control.graph.step import NODE_OF
 from bento_control.roles.controller import SNAPSHOT_KEY
-from bento_control.ros.common import (PLAN_QOS, STEP_QOS, SubscriptionPump, diagnostic_array,
-                                      key_values)
+from bento_control.ros.common import (ARM_STARTED, PLAN_QOS, STEP_QOS, SubscriptionPump,
+                                      diagnostic_array, key_values)
 
 
 class Monitor:
@@ -40,6 +41,10 @@ class Monitor:
         self.first_state: tuple[float, int] | None = None  #: (monotonic s, stamp ns)
         self._raw_state: bytes | None = None
         self._raw_predictions: dict[str, bytes] = {}
+        #: the arm's diagnostics said it has published its first joint states
+        self.arm_started = False
+        arm = next((n for n in plan.nodes if n.name == "arm"), None)
+        self._arm_status = f"{arm.ros_name or NODE_OF['arm']}:" if arm is not None else None
         self.context = rclpy.Context()
         domain = int(env["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in env else None
         rclpy.init(args=[], context=self.context,
@@ -61,6 +66,9 @@ class Monitor:
             subs.append(node.create_subscription(
                 JointState, topic, functools.partial(self._on_prediction, topic), STEP_QOS,
                 raw=True))
+        if self._arm_status is not None:
+            subs.append(node.create_subscription(DiagnosticArray, codec.DIAGNOSTICS_TOPIC,
+                                                 self._on_diagnostics, 10, raw=True))
         self.pump = SubscriptionPump(node, subs)
 
     def await_step(self, t_ns: int, topics_: Iterable[str], timeout_s: float) -> list[str]:
@@ -128,6 +136,16 @@ class Monitor:
             return
         if old is None or t >= codec.cdr_stamp_ns(old):
             self._raw_predictions[topic] = data
+
+    def _on_diagnostics(self, data: bytes) -> None:
+        if self.arm_started:
+            return
+        try:
+            msg = deserialize_message(data, DiagnosticArray)
+        except Exception:  # bad input on /diagnostics must not end the launcher
+            return
+        self.arm_started = any(s.name.startswith(self._arm_status) and any(
+            kv.key == ARM_STARTED and kv.value == "true" for kv in s.values) for s in msg.status)
 
     def _on_task(self, data: bytes) -> None:
         if self._usable(topics.USER_TASK, data) is not None:

@@ -2,7 +2,9 @@
 
 Every node is its own process (this venv's python, ``--ros-args --params-file``). The
 session starts the recorder and the nodes, waits until every expected topic has its
-publisher and the recorder has subscribed what it records, starts the arm (the clock) last,
+publisher and the recorder has subscribed what it records, starts the arm (the clock) last
+and runs the session from the arm's first joint states (which wait for every reader the
+plan counts, the recorder's among them, so the bag has every one),
 restarts a node that dies (with backoff; the event is logged and published on
 /bento/launch/event, so the bag has it), and at the end of ``--duration`` (s of simulated
 time in a simulated session), when the simulated user's task is done, or on Ctrl-C stops
@@ -238,6 +240,11 @@ class LaunchedSession:
                 self._start(specs["arm"])
             self._spin_until(lambda: not self.monitor.publishers_missing(self.plan.nodes),
                              self.discovery_timeout_s, "the arm's joint_states")
+            if "arm" in specs:  # the session runs from the arm's first states, all recorded
+                readers = specs["arm"].params["expected_subscribers"]
+                self._spin_until(lambda: self.monitor.arm_started, self.discovery_timeout_s,
+                                 f"the arm's first joint states (it publishes once {readers} "
+                                 f"readers have matched; see {self.running['arm'].log})")
             self._check_scheduling()
             if not self.quiet:
                 status("graph up; session running (Ctrl-C ends it)")

@@ -17,7 +17,10 @@ STALE while the bus does not answer: no joint states are published then, the ser
 Parameters: ``port`` (required), ``baud`` (0: the description's), ``description`` (YAML;
 empty: the installed config/bento_arm_dxl.yaml), ``horizon`` (s, 0: the description's),
 ``watchdog_timeout`` (s), ``dt`` (s), ``torque_limit`` (share of maximum torque),
-``on_shutdown`` (``hold`` or ``torque_off``), ``diagnostics_period`` (s).
+``on_shutdown`` (``hold`` or ``torque_off``), ``diagnostics_period`` (s),
+``expected_subscribers`` (no joint states before joint_states has this many subscribers,
+as the simulated arm; the servos hold meanwhile; diagnostics ``started`` says when the first
+are out).
 """
 from __future__ import annotations
 
@@ -32,8 +35,8 @@ from bento_control.core.dxl_arm import BusError, DxlArm, DxlConfigError
 from bento_control.graph import codec, topics, validate
 from bento_control.graph.values import Named
 from bento_control.roles.arm import parse_command
-from bento_control.ros.common import (NS_PER_S, STEP_QOS, NodeFailure, diagnostic_array, main_for,
-                                      steady_timer)
+from bento_control.ros.common import (ARM_STARTED, NS_PER_S, STEP_QOS, NodeFailure, ReadersGate,
+                                      diagnostic_array, main_for, steady_timer)
 from bento_control.ros.pauses import p50_p99_max
 from bento_control.ros.source_check import source_guard
 from bento_sim.description import DescriptionError, load
@@ -42,7 +45,7 @@ ESTOP_SERVICE = "/bento/arm/estop"
 LEVEL = {"ok": 0, "estopped": 2, "stale": 3}
 PARAMS = {"port": "", "baud": 0, "description": "", "horizon": 0.0, "watchdog_timeout": 0.25,
           "dt": 0.05, "torque_limit": 1.0, "on_shutdown": "hold", "diagnostics_period": 1.0,
-          "lockstep": False, "source_check": [""]}
+          "lockstep": False, "source_check": [""], "expected_subscribers": 1}
 
 
 class ArmDxlNode(Node):
@@ -82,6 +85,7 @@ class ArmDxlNode(Node):
                                          topics.JOINT_STATES, STEP_QOS)
         self.sub = self.create_subscription(codec.message_class(codec.TYPES[topics.VELOCITY_COMMAND]),
                                             topics.VELOCITY_COMMAND, self.on_command, STEP_QOS, raw=True)
+        self.gate = ReadersGate(self, self.pub, p["expected_subscribers"], topics.JOINT_STATES)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.srv = self.create_service(Trigger, ESTOP_SERVICE, self.on_estop)
         self.last_state = self.arm.state
@@ -124,10 +128,13 @@ class ArmDxlNode(Node):
         if reading is not None and not self.command_used and self.arm.write_ns is not None:
             self.latency_ns.append(self.arm.write_ns - self.command_stamp)
             self.command_used = True
-        if reading is not None:
+        first = not self.counts["published"]
+        if reading is not None and (not first or self.gate.is_open()):
             self.pub.publish(codec.encode(topics.JOINT_STATES, t_ns, Named(
                 self.names, reading.position, reading.velocity, reading.effort)))
             self.counts["published"] += 1
+            if first:
+                self.publish_diagnostics()  # started: the launcher's session runs from here
         self.tick_ns.append(time.perf_counter_ns() - start)
         if self.arm.state != self.last_state or self.arm.counts["overheat_stops"] != self.counts.get("hot"):
             self.last_state, self.counts["hot"] = self.arm.state, self.arm.counts["overheat_stops"]
@@ -147,7 +154,8 @@ class ArmDxlNode(Node):
 
     def publish_diagnostics(self) -> None:
         arm = self.arm
-        values = {"state": arm.state, "port": self.p["port"], "problem": arm.problem}
+        values = {"state": arm.state, "port": self.p["port"], "problem": arm.problem,
+                  ARM_STARTED: str(bool(self.counts["published"])).lower()}
         values |= {k: str(v) for k, v in arm.counts.items()}
         values |= {k: str(v) for k, v in self.counts.items() if k != "hot"}
         values["bad_inputs"] = ",".join(f"{k}={n}" for k, n in sorted(self.bad.items()))

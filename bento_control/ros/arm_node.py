@@ -20,14 +20,16 @@ Topics:
                                       ``latency_us``: every command's since the last one, µs,
                                       comma-separated, so a bag holds each command's latency;
                                       ``bad_inputs``: kind=count of the commands dropped,
-                                      docs/topics.md "Bad input")
+                                      docs/topics.md "Bad input"; ``started``: ``true``
+                                      from the first joint states on, published then too)
 
 Parameters (``config/sim.yaml``): ``lockstep`` (false: real time on a wall-clock timer;
 true: simulated time), ``dt`` (s), ``substeps``, ``seed``, ``watchdog_timeout`` (s, real
 time: no joint moves on a command older than this, by its header stamp or by its arrival;
 a step that would end past the deadline runs with every joint stopped), ``lockstep_timeout`` (s of wall
-time to wait for a step's command before failing), ``expected_subscribers`` (lockstep starts
-when joint_states has this many subscribers and the command topic a publisher),
+time to wait for a step's command before failing), ``expected_subscribers`` (no joint
+states before joint_states has this many subscribers, in real time as in lockstep; lockstep
+also waits for the command topic's publisher),
 ``stop_after`` (lockstep: s of simulated time after which the arm no longer steps; 0: no
 end), ``recorder_lag_steps`` (lockstep: 0, or hold a step while the recorder's progress is more
 than this many steps behind — or dead and being restarted —, so a fast session slows down
@@ -48,8 +50,9 @@ from rosgraph_msgs.msg import Clock
 
 from bento_control.graph import codec, topics
 from bento_control.graph.values import Stamp
-from bento_control.ros.common import (NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump,
-                                      diagnostic_array, main_for, stamp_ns, steady_timer)
+from bento_control.ros.common import (ARM_STARTED, NS_PER_S, STEP_QOS, NodeFailure, ReadersGate,
+                                      SubscriptionPump, diagnostic_array, main_for, stamp_ns,
+                                      steady_timer)
 from bento_control.ros.driver import RoleNode
 from bento_control.ros.pauses import p50_p99_max
 
@@ -81,7 +84,11 @@ class ArmSimNode(RoleNode):
         self.last_command = -math.inf  # monotonic s
         self.last_tick = None
         self._diag_mark = (time.monotonic(), 0)
-        self.started = False
+        self.started = False  #: the first joint states are out (diagnostics ``started``)
+        #: lockstep and real time alike: no joint states before every reader the plan
+        #: counts has matched (the recorder among them), so the bag has every one
+        self.gate = ReadersGate(self, self.pubs[topics.JOINT_STATES], p["expected_subscribers"],
+                                topics.JOINT_STATES)
         self.t_ns = 0  # stamp of the last joint states published
         if self.lockstep:
             self.waiting_since = time.monotonic()
@@ -158,6 +165,10 @@ class ArmSimNode(RoleNode):
 
     # -- timers (wall clock) ---------------------------------------------------------------
     def real_time_tick(self) -> None:
+        first = not self.started
+        if first and not self.gate.is_open():
+            return  # the arm does not step before its readers are there
+        self.started = True
         now = time.monotonic()
         if self.last_tick is not None:
             self.stats["missed_steps"] += max(0, round((now - self.last_tick) * NS_PER_S / self.dt_ns) - 1)
@@ -169,17 +180,19 @@ class ArmSimNode(RoleNode):
             self.stats["watchdog_stops"] += 1
             self.get_logger().warning(f"no velocity command for {self.watchdog_timeout} s: stopping")
         self.run_real_time(self.get_clock().now().nanoseconds)
+        if first:
+            self.publish_diagnostics()  # started: the launcher's session runs from here
 
     def check_lockstep(self) -> None:
         now = time.monotonic()
         if not self.started:
-            if (self.pubs[topics.JOINT_STATES].get_subscription_count() >= self.p["expected_subscribers"]
-                    and self.subs[0].get_publisher_count() >= 1):
+            if self.subs[0].get_publisher_count() >= 1 and self.gate.is_open():
                 self.started = True
                 self.get_logger().info("lockstep: subscribers matched, starting at t = 0")
                 self.inputs.start_at(0)
                 for t_ns, values in self.inputs.ready():
                     self.run(t_ns, values)
+                self.publish_diagnostics()
             return
         if now - self.waiting_since > self.p["lockstep_timeout"] and not self.finished:
             k = self.inputs.next_ns // self.dt_ns - 1
@@ -198,6 +211,7 @@ class ArmSimNode(RoleNode):
         self._diag_mark = (now, self.stats["steps"])
         sim = self.role.sim
         values = {"mode": "lockstep" if self.lockstep else "real_time", "rate_hz": f"{rate:.2f}",
+                  ARM_STARTED: str(self.started).lower(),
                   "sim_time_s": f"{self.t_ns / NS_PER_S:.3f}" if self.lockstep else f"{sim.t:.3f}",
                   "nonfinite_commands": str(sim.nonfinite_commands)}
         values |= {k: str(v) for k, v in self.stats.items()}

@@ -100,6 +100,36 @@ def hand_off(node: Node, timeout_s: float = HANDOFF_S) -> tuple[int, list[str]]:
     return len(pubs), short
 
 
+#: diagnostics key of an arm node: "true" once it has published its first joint states
+#: (the launcher declares a session running then)
+ARM_STARTED = "started"
+
+
+class ReadersGate:
+    """Hold a publisher's first message until it has matched ``readers`` subscriptions
+    (a session plan counts every node that reads the topic, and the recorder), so that
+    nothing it publishes is missing from a reader (a bag) that matches late; once open, it
+    stays open. ``is_open()`` logs what it waits for every 5 s."""
+
+    def __init__(self, node: Node, publisher, readers: int, topic: str) -> None:
+        self.node, self.publisher, self.readers, self.topic = node, publisher, int(readers), topic
+        self.open = self.readers <= 0
+        self._said = -math.inf  # monotonic s of the last "waiting" line
+
+    def is_open(self) -> bool:
+        if not self.open:
+            matched = self.publisher.get_subscription_count()
+            if matched >= self.readers:
+                self.open = True
+                self.node.get_logger().info(f"{self.topic}: {matched} of {self.readers} readers "
+                                            "matched: publishing")
+            elif time.monotonic() - self._said >= 5.0:
+                self._said = time.monotonic()
+                self.node.get_logger().info(f"{self.topic}: waiting for {self.readers} readers "
+                                            f"to match ({matched} so far) before the first message")
+        return self.open
+
+
 def run(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Init, build the node, spin until SIGINT/SIGTERM; returns the process exit code.
 
