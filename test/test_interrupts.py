@@ -1,11 +1,14 @@
 """Ctrl-C in an in-process session lands between two steps (bento_control.engine.interrupts):
 the bag holds every step run, whole, and reads back."""
+import json
 import signal
 
 import mcap.writer
 import pytest
 
-from bento_control.engine.engine import Engine
+from bento_control.bag.record import Recorder
+from bento_control.cli import evaluate
+from bento_control.engine.engine import Engine, bag_metadata
 from bento_control.engine.interrupts import BetweenSteps
 from bento_control.evaluation import recording
 from bento_control.evaluation.marks import outcome_of
@@ -91,3 +94,47 @@ def test_ctrl_c_inside_a_step_of_a_study_trial_aborts_it_and_keeps_every_step(tm
     session = recording.load(bag)
     assert len(session.t) == trial.run_.result.steps > 0
     assert outcome_of(session.launch_events) == "aborted"
+
+
+def ctrl_c_while_the_bag_is_opened(monkeypatch) -> None:
+    """SIGINT raised as the run's bag gets its third topic (its header and first records
+    written, the rest not yet): a Ctrl-C just as a run or a study trial starts."""
+    add_topic, calls = Recorder.add_topic, [0]
+
+    def add_and_interrupt(self, *args, **kwargs):
+        calls[0] += 1
+        if calls[0] == 3:
+            signal.raise_signal(signal.SIGINT)
+        return add_topic(self, *args, **kwargs)
+    monkeypatch.setattr(Recorder, "add_topic", add_and_interrupt)
+
+
+def test_ctrl_c_as_an_engine_run_opens_its_bag_ends_it_after_one_whole_step(tmp_path,
+                                                                           monkeypatch):
+    # before: KeyboardInterrupt out of Engine.run and a bag never closed
+    ctrl_c_while_the_bag_is_opened(monkeypatch)
+    bag = tmp_path / "bag"
+    with Engine(plan("autonomous-feedback", "sim_user", True, 0, 120.0, bag, True)) as engine:
+        result = engine.run(bag)
+    assert result.interrupted and result.steps == 1
+    assert len(recording.load(bag).t) == 1
+
+
+def test_ctrl_c_as_a_study_trial_opens_its_bag_aborts_it_and_the_table_lists_it(
+        tmp_path, monkeypatch, capsys):
+    """The trial is aborted before its first step: its bag reads, has its marks and no
+    joint states, and the subject's table lists it as not done (before: a torn bag, and
+    ``bento evaluate`` of the folder failed on it)."""
+    ctrl_c_while_the_bag_is_opened(monkeypatch)
+    bag = tmp_path / "S01" / "trial"
+    p = plan("static", "sim_user", True, 0, 120.0, bag, True)
+    custom = bag_metadata(p) | {"subject.code": "S01", "study.trial": "1", "study.trials": "1"}
+    trial = EngineTrial(p, bag, custom, paced=False)
+    summary = trial.run(lambda t: None)
+    assert summary["interrupted"] and trial.outcome == "aborted" and trial.run_.result.steps == 0
+    capsys.readouterr()
+    assert evaluate.main([str(tmp_path / "S01"), "--json"]) == 0
+    table = json.loads(capsys.readouterr().out)["subjects"]["S01"]
+    assert table["done"] == 0 and table["missing"] == [1]
+    assert [(b["trial"], b["outcome"], b["bag"]) for b in table["not_done"]] == [
+        (1, "aborted", str(bag))]

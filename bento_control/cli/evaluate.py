@@ -194,7 +194,12 @@ def _trial(path: Path, plots_dir: str | None) -> dict:
     """One study trial's row (and, done, its Fig 4 under ``plots_dir/<subject>/``)."""
     from bento_control.evaluation import recording
     from bento_control.study import evaluation as study
-    s = recording.load(path)
+    try:
+        s = recording.load(path)
+    except BagError:  # an attempt stopped before its first step is listed, not averaged
+        if (row := study.unstepped_row(path)) is None:
+            raise
+        return row
     row = study.trial_row(s)
     if plots_dir and row["outcome"] == "done":
         from bento_control.evaluation import plots

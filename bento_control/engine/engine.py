@@ -116,10 +116,11 @@ class Engine:
     def run(self, bag: Path | None = None, custom_data: Mapping[str, str] | None = None,
             progress: Callable[[float, dict], None] | None = None) -> EngineResult:
         """Steps 0..N (or until the simulated user's task is done, or Ctrl-C)."""
-        run = self.start(bag, custom_data)
         next_report = time.monotonic() + 5.0
         try:
-            with BetweenSteps() as signals:  # Ctrl-C between steps: never a torn bag record
+            # Ctrl-C between steps, from the bag's opening to its close: never a torn record
+            with BetweenSteps() as signals:
+                run = self.start(bag, custom_data)
                 try:
                     while run.step():
                         signals.deliver()
@@ -128,7 +129,7 @@ class Engine:
                             progress(run.result.end_ns / NS_PER_S, run.result.state)
                 finally:
                     run.close()
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # acted on between steps or once the bag was closed
             run.result.interrupted = True
         return run.result
 

@@ -93,13 +93,39 @@ def trial_row(s: Recording) -> dict:
     bag's custom data)."""
     from bento_control.evaluation.marks import outcome_of
     from bento_control.evaluation.metrics import metrics
-    row = metrics(s)
-    study = _prefixed(s.custom, "study.")
+    return metrics(s) | _fields(s.custom, outcome_of(s.launch_events))
+
+
+def _fields(custom: dict[str, str], outcome: str) -> dict:
+    study = _prefixed(custom, "study.")
     for k in INT_FIELDS:
         if str(study.get(k, "")).isdigit():
             study[k] = int(study[k])
-    return row | {"outcome": outcome_of(s.launch_events), "input": s.custom.get("input"),
-                  "study": study, "subject": _prefixed(s.custom, "subject.")}
+    return {"outcome": outcome, "input": custom.get("input"), "study": study,
+            "subject": _prefixed(custom, "subject.")}
+
+
+def unstepped_row(path: str | Path) -> dict | None:
+    """The row of a trial attempt that ended before its first step (its bag has the study's
+    marks and no joint states: stopped as it started): ``outcome``, ``method``, ``bag`` and
+    the fields, no metrics, so the tables list it with the attempts left out of the means.
+    None if the bag has joint states or its marks say the trial was done."""
+    import collections
+
+    from bento_control.bag.reader import open_bag
+    from bento_control.evaluation.marks import outcome_of
+    from bento_control.evaluation.recording import usable
+    from bento_control.graph import topics
+    bag = open_bag(path)
+    if bag.topics.get(topics.JOINT_STATES) and bag.topics[topics.JOINT_STATES].count:
+        return None
+    marks = [topics.LAUNCH_EVENT] if topics.LAUNCH_EVENT in bag.topics else []
+    events = [dict(v.values) for _, _, v in usable(bag, marks, collections.Counter())]
+    outcome = outcome_of(events)
+    if outcome == "done":
+        return None
+    return {"method": bag.custom_data.get("method"), "seed": bag.custom_data.get("seed"),
+            "bag": str(bag.path)} | _fields(bag.custom_data, outcome)
 
 
 def folder_name(code: str) -> str:

@@ -79,10 +79,11 @@ class EngineTrial:
                  restore: Callable[[dict], None] | None = None) -> None:
         from bento_control.engine.engine import Engine
         self.plan, self.paced, self.threshold = plan, paced, threshold
+        self.bag, self.custom_data = bag, custom_data
         self.engine = Engine(plan)
         if restore is not None:
             restore(self.engine.roles)
-        self.run_ = self.engine.start(bag, custom_data)
+        self.run_ = None  #: the engine's run, from :meth:`run` on (its bag opened then)
         self.dt_s = self.engine.dt_ns / 1e9
         self.held, self.ended, self.outcome = "", False, "done"
         self.quit, self.estop_message = False, ""
@@ -94,9 +95,11 @@ class EngineTrial:
 
     @property
     def t_s(self) -> float:
-        return self.run_.result.end_ns / 1e9 if self.run_.k else 0.0
+        return self.run_.result.end_ns / 1e9 if self.run_ is not None and self.run_.k else 0.0
 
     def status(self) -> TrialStatus:
+        if self.run_ is None:
+            return TrialStatus(0.0, self.plan.duration_s, threshold=self.threshold)
         r = self.run_.result
         return status_from(self.t_s, self.plan.duration_s, r.state, r.task, r.predictions,
                            self.threshold, self.held)
@@ -105,11 +108,17 @@ class EngineTrial:
         """Step the trial to its end, calling ``tick(self)`` after every step (and every 50 ms
         of wall time while paused); returns the session summary (``bento launch --json``'s keys)."""
         from bento_control.engine.engine import session_summary
-        self._wall0 = time.monotonic()
-        self.run_.mark(mark("start", 0.0))
         try:
-            with BetweenSteps() as signals:  # never inside a step: no torn bag record
+            # signals held from the bag's opening to its close: never a torn record
+            with BetweenSteps() as signals:
                 try:
+                    self.run_ = self.engine.start(self.bag, self.custom_data)
+                except Exception:  # e.g. the bag cannot be written: nothing left open
+                    self.engine.close()
+                    raise
+                try:
+                    self._wall0 = time.monotonic()
+                    self.run_.mark(mark("start", 0.0))
                     self._steps(tick, signals)
                 except KeyboardInterrupt:  # Ctrl-C, SIGTERM, between steps: the trial is
                     self.run_.result.interrupted = True  # aborted, its bag marked and closed
