@@ -1,14 +1,12 @@
 """A launched session: start the whole graph, supervise it, stop it in order, summarise it.
 
 Every node is its own process (this venv's python, ``--ros-args --params-file``). The
-session starts the recorder and the nodes, waits until every expected topic has its
-publisher and the recorder has subscribed what it records, starts the arm (the clock) last
-and runs the session from the arm's first joint states (which wait for every reader the
-plan counts, the recorder's among them, so the bag has every one),
-restarts a node that dies (with backoff; the event is logged and published on
-/bento/launch/event, so the bag has it), and at the end of ``--duration`` (s of simulated
-time in a simulated session), when the simulated user's task is done, or on Ctrl-C stops
-the nodes in order (the recorder last). The launcher's own node is
+session starts the recorder and the nodes, waits for every expected topic's publisher and
+the recorder's subscriptions, starts the arm (the clock) last and runs from its first joint
+states (held until the plan's readers, the recorder's too, have matched), restarts a node
+that dies (with backoff; logged and published on /bento/launch/event, so the bag has it),
+and at the end of ``--duration`` (s of simulated time in a simulated session), when the
+simulated user's task is done, or on Ctrl-C stops the nodes in order (the recorder last). The launcher's own node is
 :class:`~bento_control.launch.monitor.Monitor`; the command is :mod:`bento_control.cli.launch`.
 """
 from __future__ import annotations
@@ -237,14 +235,11 @@ class LaunchedSession:
                 if self.monitor.node.count_publishers(topics.JOINT_STATES):
                     raise LaunchError("an arm already publishes /bento/arm/joint_states in this "
                                       "ROS domain (another session?): use another --domain-id")
-                self._start(specs["arm"])
-            self._spin_until(lambda: not self.monitor.publishers_missing(self.plan.nodes),
-                             self.discovery_timeout_s, "the arm's joint_states")
-            if "arm" in specs:  # the session runs from the arm's first states, all recorded
-                readers = specs["arm"].params["expected_subscribers"]
-                self._spin_until(lambda: self.monitor.arm_started, self.discovery_timeout_s,
-                                 f"the arm's first joint states (it publishes once {readers} "
-                                 f"readers have matched; see {self.running['arm'].log})")
+                self._start(specs["arm"])  # the session runs from its first states, all recorded
+                self._spin_until(lambda: self.monitor.arm_started and not
+                                 self.monitor.publishers_missing(self.plan.nodes),
+                                 self.discovery_timeout_s, "the arm's first joint states (held "
+                                 f"until its readers have matched; see {self.running['arm'].log})")
             self._check_scheduling()
             if not self.quiet:
                 status("graph up; session running (Ctrl-C ends it)")
@@ -329,8 +324,7 @@ class LaunchedSession:
         steps = step.spec(self.plan.method, self.plan.input, True)
         last = [[t for t in s.outputs if t not in step.SOMETIMES][-1]
                 for r, s in steps.items() if r in names]
-        short = self.monitor.await_step(self.monitor.state_ns, last, 10.0)
-        if short:
+        if short := self.monitor.await_step(self.monitor.state_ns, last, 10.0):
             status(f"note: the last step ({self.monitor.state_ns} ns) is not complete on "
                    f"{', '.join(short)} after 10 s; stopping anyway")
 
