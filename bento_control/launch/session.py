@@ -2,12 +2,12 @@
 
 Every node is its own process (this venv's python, ``--ros-args --params-file``). The
 session starts the recorder and the nodes, waits for every expected topic's publisher and
-the recorder's subscriptions, starts the arm (the clock) last and runs from its first joint
-states (held until the plan's readers, the recorder's too, have matched), restarts a node
-that dies (with backoff; logged and published on /bento/launch/event, so the bag has it),
-and at the end of ``--duration`` (s of simulated time in a simulated session), when the
-simulated user's task is done, or on Ctrl-C stops the nodes in order (the recorder last). The launcher's own node is
-:class:`~bento_control.launch.monitor.Monitor`; the command is :mod:`bento_control.cli.launch`.
+the recorder's subscriptions, starts the arm (the clock) last, runs from its first joint
+states (held until the plan's readers, the recorder's too, have matched), restarts a dead
+node (backoff; logged and published on /bento/launch/event, so the bag has it), and at the
+end of ``--duration`` (s of simulated time in a simulated session), when the simulated
+user's task is done, or on Ctrl-C stops the nodes in order (the recorder last). Its own
+node: :class:`~bento_control.launch.monitor.Monitor`; the command: :mod:`bento_control.cli.launch`.
 """
 from __future__ import annotations
 
