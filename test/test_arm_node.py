@@ -158,15 +158,17 @@ def test_malformed_commands_are_logged_once_and_ignored(ros, probe, tmp_path):
 
 
 def held_until_a_second_reader(ros, probe) -> None:
-    """An arm node with ``expected_subscribers`` 2 and one reader (the probe) runs
-    (diagnostics, ``started: false``) and publishes no joint states; a second reader: the
-    first state is stamped after it subscribed, both readers get it, and the diagnostics
-    say ``started: true`` (a late reader, such as a recorder, loses none of the arm's states)."""
+    """An arm node with ``expected_subscribers`` 2 and one reader (the probe), diagnostics
+    every 0.2 s: two more diagnostics after the probe saw its publisher (the node ticking at
+    20 Hz all along) say ``started: false`` and no joint state came; a second reader: both
+    get the same first state, and the diagnostics say ``started: true`` (a late reader,
+    such as a recorder, loses none of the arm's states)."""
     ros.spin_until(lambda: probe.diagnostics and probe.subs[0].get_publisher_count() >= 1,
                    DISCOVERY_S, "the arm's diagnostics and joint_states publisher")
+    seen = len(probe.diagnostics)
+    ros.spin_until(lambda: len(probe.diagnostics) >= seen + 2, DISCOVERY_S, "two more diagnostics")
     assert probe.diagnostics[-1]["started"] == "false" and not probe.states
     second: list[JointState] = []
-    subscribed_ns = time.time_ns()
     sub = ros.node.create_subscription(JointState, JOINT_STATES, second.append, STEP_QOS)
     try:
         ros.spin_until(lambda: len(second) >= 3 and probe.states, DISCOVERY_S,
@@ -175,8 +177,7 @@ def held_until_a_second_reader(ros, probe) -> None:
                        "diagnostics started: true")
     finally:
         ros.node.destroy_subscription(sub)
-    first = stamp_ns(probe.states[0][1].header.stamp)
-    assert first == stamp_ns(second[0].header.stamp) and first > subscribed_ns
+    assert stamp_ns(probe.states[0][1].header.stamp) == stamp_ns(second[0].header.stamp)
 
 
 @pytest.mark.realtime
