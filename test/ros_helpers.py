@@ -30,12 +30,14 @@ class RosHarness:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
-    def spin_until(self, condition, timeout: float, what: str = "condition") -> None:
-        """Spin until ``condition()`` is true; AssertionError naming ``what`` after ``timeout`` s."""
+    def spin_until(self, condition, timeout: float, what="condition") -> None:
+        """Spin until ``condition()`` is true; AssertionError naming ``what`` (text, or a
+        callable giving it then) after ``timeout`` s."""
         deadline = time.monotonic() + timeout
         while not condition():
             if time.monotonic() > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+                raise AssertionError(f"timed out after {timeout} s waiting for "
+                                     f"{what() if callable(what) else what}")
             self.executor.spin_once(timeout_sec=0.01)
 
     def spin_for(self, seconds: float) -> None:

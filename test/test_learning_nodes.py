@@ -253,9 +253,11 @@ def test_the_whole_loop_learns_to_switch_and_the_vibration_comes_first(ros, coll
             node_process("bento_control.ros.learner_node", {}, tmp_path, "learner", params_file=paper), \
             node_process("bento_control.ros.predictor_node", {}, tmp_path, "predictor", params_file=paper), \
             node_process("bento_control.ros.haptic_node", {}, tmp_path, "haptic", params_file=paper):
-        ros.spin_until(lambda: all(c.sub.get_publisher_count() >= 1
-                                   for c in (ranking, prediction, vibration, haptic, events)),
-                       DISCOVERY_S, "every node's publishers")
+        waited = {topics.RANKING: ranking, topics.SWITCH_PREDICTION: prediction,
+                  topics.VIBRATION: vibration, topics.HAPTIC: haptic, topics.SWITCHING_EVENT: events}
+        ros.spin_until(lambda: all(c.sub.get_publisher_count() >= 1 for c in waited.values()),
+                       DISCOVERY_S, lambda: "every node's publishers (none yet on " + ", ".join(
+                           t for t, c in waited.items() if not c.sub.get_publisher_count()) + ")")
         with node_process("bento_control.ros.arm_node", {"expected_subscribers": 5}, tmp_path, "arm",
                           params_file=config_file("sim")):
             ros.spin_until(lambda: joints.items and stamp_ns(joints.last().header.stamp) >= 90e9,
