@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -95,6 +96,13 @@ def node_process(module: str, params: dict, log_dir: Path, name: str, params_fil
         raise
     finally:
         stop(proc)
+
+
+def published(log_text: str, what: str = "published at shutdown:") -> dict[str, int]:
+    """A node's shutdown counts per topic (or, with ``what="last stamps at shutdown:"``, the
+    stamp of its last publication per topic, ns)."""
+    line = next(x for x in log_text.splitlines() if what in x)
+    return {t: int(n) for t, n in re.findall(r"(/\S+)=(\d+)", line)}
 
 
 class Collector:

@@ -27,7 +27,7 @@ from bento_control.ros.common import STEP_QOS
 from bento_sim.joints import POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT
 
 from .fuzz_inputs import GOOD, INPUT_TOPICS, NS, encodable, examples, raw, value_kind
-from .ros_helpers import end
+from .ros_helpers import end, published
 
 BENTO = [sys.executable, "-m", "bento_control.cli.main"]
 DOMAIN = os.environ["ROS_DOMAIN_ID"]
@@ -107,13 +107,6 @@ def node_counts(log_text: str) -> tuple[dict, collections.Counter]:
     warnings = collections.Counter(WARNING.search(x).groups() for x in log_text.splitlines()
                                    if WARNING.search(x))
     return counts, warnings
-
-
-def published(log_text: str, what: str = "published at shutdown:") -> dict[str, int]:
-    """A node's shutdown counts per topic (or, with ``what="last stamps at shutdown:"``, the
-    stamp of its last publication per topic, ns)."""
-    line = next(x for x in log_text.splitlines() if what in x)
-    return {t: int(n) for t, n in re.findall(r"(/\S+)=(\d+)", line)}
 
 
 @pytest.mark.slow("a real-time session while ~680 fuzzed messages are sent and acknowledged")

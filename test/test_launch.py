@@ -2,7 +2,6 @@
 import json
 import math
 import os
-import re
 import shutil
 import signal
 import subprocess
@@ -31,7 +30,7 @@ from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 from bento_sim.arm import LATCH_SPEED
 
-from .ros_helpers import alive, child, end, launched, learner_checkpoint_t_ns
+from .ros_helpers import alive, child, end, launched, learner_checkpoint_t_ns, published
 from .test_plan import fifo_permitted
 
 pytestmark = pytest.mark.ros
@@ -369,11 +368,9 @@ def test_a_real_time_session_ended_as_it_starts_has_every_joint_state_the_arm_pu
               str(tmp_path), "--json", "--domain-id", DOMAIN, "--config", str(slow))
     assert r.returncode == 0, r.stderr
     bag = Path(json.loads(r.stdout)["bag"])
-    log = (bag.with_name(bag.name + ".logs") / "arm.log").read_text()
-    published = re.search(rf"published at shutdown: .*{topics.JOINT_STATES}=(\d+)", log)
-    assert published, log[-2000:]
-    assert open_bag(bag).topics[topics.JOINT_STATES].count == int(published[1]) >= 1
-    assert len(recording.load(bag).t_ns) == int(published[1])
+    sent = published((bag.with_name(bag.name + ".logs") / "arm.log").read_text())
+    assert open_bag(bag).topics[topics.JOINT_STATES].count == sent[topics.JOINT_STATES] >= 1
+    assert len(recording.load(bag).t_ns) == sent[topics.JOINT_STATES]
 
 
 @pytest.mark.slow("a 30 s real-time session")
