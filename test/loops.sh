@@ -4,14 +4,15 @@
 # exit code, wall s, 1-min load, pytest's last line) and each run's output kept beside it.
 # Start the load apart, e.g. `make test` again and again in a fresh clone.
 #   bash test/loops.sh test/test_launch.py test/test_recorder.py
-# Touch $LOOPS_DIR/STOP to end after the current run.
+# Touch $LOOPS_DIR/STOP to end after the current run. LOOPS_N runs per file (10), numbered
+# from LOOPS_FROM (1): e.g. LOOPS_N=2 LOOPS_FROM=9 for a loop's last two runs.
 set -u
 cd "$(dirname "$0")/.."
 dir=${LOOPS_DIR:-/tmp/loops}
 mkdir -p "$dir"
 commit=$(git rev-parse --short HEAD)
 for f in "$@"; do
-  for i in $(seq 1 10); do
+  for i in $(seq "${LOOPS_FROM:-1}" $(( ${LOOPS_FROM:-1} + ${LOOPS_N:-10} - 1 ))); do
     [ -e "$dir/STOP" ] && exit 0
     log="$dir/$(basename "$f" .py)-$i.log"
     start=$(date +%s)
