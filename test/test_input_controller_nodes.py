@@ -5,6 +5,7 @@ import uuid
 
 import numpy as np
 import pytest
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState, Joy
 
@@ -243,16 +244,24 @@ def check_closed_loop(joints, states, events, commands):
 
 
 @pytest.mark.timing  # a stated tolerance (+-5 ms): run alone (docs/testing.md)
-@pytest.mark.parametrize("phase", [0.5, 0.8])
+@pytest.mark.parametrize("phase", [None, 0.5, 0.8])  # None: config/input.yaml's (0.2)
 def test_a_real_time_simulated_user_ticks_its_phase_after_the_arm(ros, collect, tmp_path, phase):
     """Real time: the input's ticks (its commands' stamps) sit ``tick_phase`` x 50 ms after the
-    arm's ticks (the joint states' stamps), wherever each node's start put its timer."""
+    arm's ticks (the joint states' stamps), wherever each node's start put its timer; with the
+    default phase, their 5th to 95th percentiles as `bento bench soak` reads them too."""
+    from bento_control.bench.soak import command_phase
+
+    default = phase is None
+    params = {"lockstep": False} if default else {"lockstep": False, "tick_phase": phase}
+    if default:
+        phase = yaml.safe_load(config_file("input").read_text())["input"]["ros__parameters"][
+            "tick_phase"]
     joints = collect(JointState, topics.JOINT_STATES)
     commands = collect(Joy, topics.USER_COMMAND)
     with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm",
                       params_file=config_file("sim")), \
-            node_process("bento_control.ros.input_node", {"lockstep": False, "tick_phase": phase},
-                         tmp_path, "input", params_file=config_file("input")):
+            node_process("bento_control.ros.input_node", params, tmp_path, "input",
+                         params_file=config_file("input")):
         # the input steps once it has joint states, and aligns within 5 of them (unless
         # its start put it within the tolerance already: then no "ticks moved" line)
         ros.spin_until(lambda: len(commands.items) > 20, DISCOVERY_S + 10.0, "1 s of commands")
@@ -262,6 +271,9 @@ def test_a_real_time_simulated_user_ticks_its_phase_after_the_arm(ros, collect, 
     user = np.array([stamp_ns(m.header.stamp) for _, m in commands.items[n:n + 40]])
     after_ms = (user - arm[np.searchsorted(arm, user) - 1]) / 1e6
     assert np.median(after_ms) == pytest.approx(phase * 50.0, abs=5.0), after_ms
+    soak = command_phase(arm, user)  # the soak test's bound, moved here (a wall-clock one)
+    assert not default or phase * 50.0 - 5.0 <= soak["p5_ms"] <= soak["p50_ms"] \
+        <= soak["p95_ms"] <= phase * 50.0 + 5.0, soak
 
 
 def test_the_tick_phase_error_is_hand_computed():

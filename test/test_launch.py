@@ -502,8 +502,9 @@ def test_the_soak_bench_watches_a_real_time_session_and_reports_per_window():
     assert len(out["windows"]) >= 3 and sum(w["n"] for w in out["windows"]) > 200
     assert all(0 < w["p50_ms"] <= w["p99_ms"] <= w["max_ms"] for w in out["windows"])
     assert set(out["targets"]) == {"no_loss", "rss_growth", "p99_every_window"}
-    phase = out["command_phase_ms"]  # the input ticks 0.2 of a period (10 ms) after the arm
-    assert 5.0 <= phase["p5_ms"] <= phase["p50_ms"] <= phase["p95_ms"] <= 15.0, phase
+    phase = out["command_phase_ms"]  # reported here; its bound (10 +- 5 ms), a wall-clock
+    # tolerance, is the tick-phase `timing` test's (test_input_controller_nodes.py), run alone
+    assert 0.0 <= phase["p5_ms"] <= phase["p50_ms"] <= phase["p95_ms"], phase
     assert {"arm_sim", "switching_controller", "input"} <= set(out["gc"])  # each node's pauses
     assert {"arm_sim", "switching_controller", "input"} <= set(out["step_ms"])  # and steps
     bad = bento("bench", "soak", "--minutes", "0")
