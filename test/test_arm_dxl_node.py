@@ -1,5 +1,6 @@
 """The Dynamixel driver node (``arm_dxl``) against the servo-bus emulator: real rclpy, the real
 dynamixel-sdk, a pty; and a recorded ``bento launch --arm dxl-emulated`` session."""
+import ast
 import json
 import os
 import signal
@@ -14,7 +15,7 @@ from bento_sim.joints import JOINTS
 from bento_sim.user import UserParams
 
 from .dxl_helpers import ARM, Bus
-from .ros_helpers import DISCOVERY_S, node_process
+from .ros_helpers import DISCOVERY_S, node_process, published
 from .test_arm_node import Probe, held_until_a_second_reader
 
 pytestmark = [pytest.mark.ros, pytest.mark.realtime]
@@ -167,7 +168,14 @@ def test_the_node_refuses_to_start_without_a_bus(tmp_path, ros):
     assert "arm_dxl: not starting" in log.read_text() and "no-such-tty" in log.read_text()
 
 
-@pytest.mark.slow("a 60 s lockstep session on the emulated servo bus")
+def bus_counts(log_text: str) -> dict[str, int]:
+    """The driver's bus counts at shutdown (its ``counts: {...}`` line): ticks, stale ticks,
+    timeouts, reconnects, ..."""
+    line = next(x for x in log_text.splitlines() if "); counts: {" in x)
+    return ast.literal_eval(line.split("counts: ", 1)[1])
+
+
+@pytest.mark.slow("a 60 s real-time session on the emulated servo bus")
 def test_a_recorded_session_through_the_real_driver_and_protocol(tmp_path):
     """60 s: the simulated user's first task repetition completes at about 38 s on either arm
     (the same seed on the simulated arm gives 0 completions in 30 s, 2 in 60 s)."""
@@ -180,7 +188,12 @@ def test_a_recorded_session_through_the_real_driver_and_protocol(tmp_path):
     assert s["clock"] == "system_time" and s["task_completions"] >= 1 and s["manual_switches"] > 0
     bag = open_bag(s["bag"])
     assert bag.custom_data.get("arm") == "dxl-emulated", bag.custom_data
-    assert bag.topics["/bento/arm/joint_states"].count >= 0.9 * 60 * 20
+    # the driver ticked at 20 Hz for the 60 s (a late bus reply makes a stale tick without a
+    # state: the emulated bus's latency under load, docs/testing.md), and every joint state
+    # it published is in the bag
+    arm_log = (tmp_path / (os.path.basename(s["bag"]) + ".logs") / "arm.log").read_text()
+    assert bus_counts(arm_log)["ticks"] >= 0.9 * 60 * 20, bus_counts(arm_log)
+    assert bag.topics["/bento/arm/joint_states"].count == published(arm_log)["/bento/arm/joint_states"]
     # the grip force (present load -> N) reaches the user's grasp force: the 11th input exists
     grip = max(m.effort[4] for _, m, _ in bag.decoded(["/bento/arm/joint_states"]))
     assert grip >= UserParams().grasp_force, grip
@@ -189,7 +202,6 @@ def test_a_recorded_session_through_the_real_driver_and_protocol(tmp_path):
     assert ev.returncode == 0, ev.stderr[-3000:]
     metrics = json.loads(ev.stdout.strip().splitlines()[-1])
     assert metrics["task_completions"] == s["task_completions"]
-    arm_log = (tmp_path / (os.path.basename(s["bag"]) + ".logs") / "arm.log").read_text()
     assert "arm_dxl" in arm_log and "torque on" in arm_log
 
 

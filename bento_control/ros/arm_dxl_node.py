@@ -181,6 +181,8 @@ class ArmDxlNode(Node):
         if arm is not None:
             arm.shutdown(torque_off=self.p["on_shutdown"] == "torque_off")
             self.get_logger().info(f"shutdown ({self.p['on_shutdown']}); counts: {arm.counts}")
+        if (counts := getattr(self, "counts", None)) is not None:  # as a role node logs it
+            self.get_logger().info(f"published at shutdown: {topics.JOINT_STATES}={counts['published']}")
         super().destroy_node()
 
 
