@@ -178,6 +178,28 @@ def test_a_dropped_reply_or_a_corrupt_checksum_is_stale_and_hold_then_recovery(b
     assert r.position == pytest.approx(r.position)  # a reading again, in SI
 
 
+def test_a_late_reply_of_another_length_is_asked_again_never_an_index_error(bus, monkeypatch):
+    """The SDK takes any status packet of the servo's id as the answer and indexes its bytes
+    unchecked (an IndexError from inside dynamixel-sdk killed a driver at a reconnect under
+    load: a write's late, empty reply read as a model number). A reply of another length is
+    drained and asked again; if every one is, the read is ``corrupt``."""
+    bus.bus.open()
+    real = bus.bus.ph.readTxRx
+    replies = [([], 0, 0), ([0x1D, 0x01, 0x00, 0x00], 0, 0)]  # COMM_SUCCESS is 0: a write's ack,
+    # then a late bulk read's 4 bytes (both well formed, both of servo 1), then the real one
+    monkeypatch.setattr(bus.bus.ph, "readTxRx", lambda *a: replies.pop(0) if replies else real(*a))
+    model = bus.bus.model_number(1)
+    assert not replies and model in ARM.models, model  # the third reply, the servo's own
+    monkeypatch.setattr(bus.bus.ph, "readTxRx", lambda *a: ([], 0, 0))
+    with pytest.raises(BusError) as err:
+        bus.bus.read_register(1, 0, 2, tries=3)
+    assert err.value.kind == "corrupt" and "a reply of 0 bytes" in str(err.value)
+    monkeypatch.setattr(bus.bus.ph, "readRx", lambda *a: ([], 0, 0))  # the bulk read's replies
+    with pytest.raises(BusError) as err:
+        bus.bus.read()
+    assert err.value.kind == "corrupt" and err.value.ids == (1,), err.value
+
+
 @pytest.mark.realtime
 def test_a_power_cut_bus_reconnects_with_torque_back_on_where_the_joints_are(bus):
     arm = DxlArm(bus.bus, ARM, H)

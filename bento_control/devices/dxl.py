@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import serial
-from dynamixel_sdk import (COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupSyncWrite,
-                           PacketHandler, PortHandler)
+from dynamixel_sdk import (COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead,
+                           GroupSyncWrite, PacketHandler, PortHandler)
 
 from bento_control.core.dxl_arm import BusError, DxlConfigError
 from bento_sim.description import ArmDescription
@@ -91,6 +91,8 @@ class _BulkRead(GroupBulkRead):
         result = COMM_SUCCESS
         for dxl_id, entry in self.data_dict.items():
             entry[0], result, self.errors[dxl_id] = self.ph.readRx(self.port, dxl_id, entry[2])
+            if result == COMM_SUCCESS and len(entry[0]) != entry[2]:
+                result = COMM_RX_CORRUPT  # another request's late reply (readRx takes any)
             if result != COMM_SUCCESS:
                 self.failed_id = dxl_id
                 return result
@@ -169,25 +171,36 @@ class DxlBus:
             # TypeError: pyserial on a vanished device reads None
             raise BusError("port", f"{self.name}: the servo bus is gone: {err}") from err
 
-    def _asked(self, call, args: tuple, dxl_id: int, what: str, tries: int):
+    def _asked(self, call, args: tuple, dxl_id: int, what: str, tries: int,
+               n_data: int | None = None):
         """``call(port, dxl_id, *args)`` until the servo answers; a lost reply is asked again
         up to ``tries`` times (start-up only uses single registers, and a first request after
-        opening may find a slow link); the SDK's return values without result and error."""
+        opening may find a slow link); the SDK's return values without result and error.
+        ``n_data``: the bytes a read's reply must hold; the SDK takes any status packet of
+        the servo's id and does not check its length, so a late reply to an earlier request
+        (a write's, with none) can come as this one's: it is drained and asked again, as a
+        lost one (``corrupt`` if it is the last try)."""
         for k in range(tries):
             *value, result, error = self._io(call, dxl_id, *args)
+            late = result == COMM_SUCCESS and n_data is not None and len(value[0]) != n_data
             try:
                 self._check(result, error, dxl_id, what)
+                if late:
+                    self.drain()
+                    raise BusError("corrupt", f"{self.name}: servo {dxl_id}: {what}: a reply "
+                                   f"of {len(value[0])} bytes (a late reply to an earlier "
+                                   "request?)", (dxl_id,))
                 return value
             except BusError as err:
-                if err.kind != "timeout" or k == tries - 1:
+                if not (err.kind == "timeout" or late) or k == tries - 1:
                     raise
         raise AssertionError("unreachable")
 
     def read_register(self, dxl_id: int, addr: int, n: int, tries: int = START_TRIES) -> int:
-        """One register (asked again as in :meth:`_asked`)."""
-        call = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx}[n]
-        (value,) = self._asked(call, (addr,), dxl_id, f"read {n} bytes at {addr}", tries)
-        return int(value)
+        """One register of ``n`` bytes, little-endian (asked again as in :meth:`_asked`)."""
+        (data,) = self._asked(self.ph.readTxRx, (addr, n), dxl_id, f"read {n} bytes at {addr}",
+                              tries, n_data=n)
+        return int.from_bytes(bytes(data), "little")
 
     def write_register(self, dxl_id: int, addr: int, value: int, n: int,
                        tries: int = START_TRIES) -> None:
