@@ -3,8 +3,10 @@ emulator on a pty (no ROS here: test_arm_dxl_node.py runs the node)."""
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -198,6 +200,23 @@ def test_a_late_reply_of_another_length_is_asked_again_never_an_index_error(bus,
     with pytest.raises(BusError) as err:
         bus.bus.read()
     assert err.value.kind == "corrupt" and err.value.ids == (1,), err.value
+
+
+def test_a_first_start_outlasts_a_stalled_bus_and_a_reconnect_asks_once(bus):
+    """Under load this machine's host takes a vCPU for 100 ms at a time (docs/testing.md): a
+    first start asks again for ``patience_s``, a reconnect (patience 0) asks once."""
+    os.kill(bus.proc.pid, signal.SIGSTOP)  # the servos stop answering
+    try:
+        with pytest.raises(BusError) as err:
+            DxlArm(bus.bus, ARM, H).start(patience_s=0.0)
+        assert err.value.kind == "timeout"
+        resume = threading.Timer(0.3, os.kill, (bus.proc.pid, signal.SIGCONT))
+        resume.start()
+        arm = DxlArm(bus.bus, ARM, H)
+        arm.start(patience_s=10.0)  # answers again 0.3 s on: started, the late replies drained
+        assert arm.state == "ok" and ticks_until(arm, None, lambda r: r is not None)
+    finally:
+        os.kill(bus.proc.pid, signal.SIGCONT)
 
 
 @pytest.mark.realtime

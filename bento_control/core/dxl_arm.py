@@ -30,6 +30,10 @@ log = logging.getLogger("bento_control.dxl")
 HOLD_SPEED = 0.25  #: share of a joint's velocity limit a held (latched) goal is approached with
 COOL_MARGIN_C = 5.0  #: an overheated joint moves again below its limit minus this
 NO_LATCH = -1
+#: s a first start keeps asking while the bus does not answer (a lost or a late reply): longer
+#: than a stall of either end, e.g. a VM's vCPU taken for 100 ms by its host (measured here
+#: under load: docs/testing.md) or a USB adapter's 16 ms latency timer; a reconnect asks once
+START_PATIENCE_S = 0.5
 
 
 class BusError(Exception):
@@ -111,9 +115,20 @@ class DxlArm:
         self._retorque: list[int] = []  #: ids to turn torque on again (cooled down)
 
     # -- start ----------------------------------------------------------------------------
-    def start(self) -> None:
+    def start(self, patience_s: float = START_PATIENCE_S) -> None:
         """Check every servo, then torque on holding where each joint is (no jump to an old
-        goal). DxlConfigError/BusError/ValueError say why not."""
+        goal). DxlConfigError/BusError/ValueError say why not; a lost or late reply (timeout,
+        corrupt) has the whole sequence asked again until ``patience_s`` has passed (a
+        reconnect: 0, once per tick, so that a stale tick stays short)."""
+        end = time.monotonic() + patience_s
+        while True:
+            try:
+                return self._start_once()
+            except BusError as err:
+                if err.kind not in ("timeout", "corrupt") or time.monotonic() >= end:
+                    raise
+
+    def _start_once(self) -> None:
         bus, t = self.bus, self.arm.table
         if not bus.is_open:
             bus.open()
@@ -220,7 +235,7 @@ class DxlArm:
             self._next_open = now + 1.0
             self.bus.open()
         was = self.state
-        self.start()
+        self.start(patience_s=0.0)
         if was == "stale":
             self.counts["reconnects"] += 1
             log.warning("bus back: reconnected, holding where the joints are")
