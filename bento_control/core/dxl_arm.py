@@ -34,6 +34,10 @@ NO_LATCH = -1
 #: than a stall of either end, e.g. a VM's vCPU taken for 100 ms by its host (measured here
 #: under load: docs/testing.md) or a USB adapter's 16 ms latency timer; a reconnect asks once
 START_PATIENCE_S = 0.5
+#: s of silence on the bus before a first start asks again after a lost or late reply: a
+#: stalled servo's (emulator's) reply may still come after a short drain, and the SDK would
+#: take it for the answer to the next request of that id (1.5 x the 100 ms stall)
+STALL_QUIET_S = 0.15
 
 
 class BusError(Exception):
@@ -117,16 +121,23 @@ class DxlArm:
     # -- start ----------------------------------------------------------------------------
     def start(self, patience_s: float = START_PATIENCE_S) -> None:
         """Check every servo, then torque on holding where each joint is (no jump to an old
-        goal). DxlConfigError/BusError/ValueError say why not; a lost or late reply (timeout,
-        corrupt) has the whole sequence asked again until ``patience_s`` has passed (a
-        reconnect: 0, once per tick, so that a stale tick stays short)."""
+        goal). DxlConfigError/BusError/ValueError say why not; with ``patience_s``, a lost or
+        late reply (timeout, corrupt) has the whole sequence asked again, each register once,
+        after the bus has been quiet for ``STALL_QUIET_S`` (so that no late reply is read as
+        another's answer), until ``patience_s`` has passed; a reconnect (0: once per tick, so
+        that a stale tick stays short) asks each register up to the bus's ``tries``."""
         end = time.monotonic() + patience_s
-        while True:
-            try:
-                return self._start_once()
-            except BusError as err:
-                if err.kind not in ("timeout", "corrupt") or time.monotonic() >= end:
-                    raise
+        tries, self.bus.tries = self.bus.tries, (1 if patience_s > 0 else self.bus.tries)
+        try:
+            while True:
+                try:
+                    return self._start_once()
+                except BusError as err:
+                    if err.kind not in ("timeout", "corrupt") or time.monotonic() >= end:
+                        raise
+                    self.bus.drain(STALL_QUIET_S, 4 * STALL_QUIET_S)  # a late reply ends here
+        finally:
+            self.bus.tries = tries
 
     def _start_once(self) -> None:
         bus, t = self.bus, self.arm.table

@@ -113,6 +113,7 @@ class DxlBus:
         for i in self.ids:
             self.bulk.addParam(i, READ_START, READ_BYTES)
         self.is_open = False
+        self.tries = START_TRIES  #: requests of a single register before it counts as lost
 
     # -- port -----------------------------------------------------------------------------
     def open(self) -> None:
@@ -196,17 +197,19 @@ class DxlBus:
                     raise
         raise AssertionError("unreachable")
 
-    def read_register(self, dxl_id: int, addr: int, n: int, tries: int = START_TRIES) -> int:
-        """One register of ``n`` bytes, little-endian (asked again as in :meth:`_asked`)."""
+    def read_register(self, dxl_id: int, addr: int, n: int, tries: int | None = None) -> int:
+        """One register of ``n`` bytes, little-endian (asked again as in :meth:`_asked`, up to
+        ``tries`` or :attr:`tries` times)."""
         (data,) = self._asked(self.ph.readTxRx, (addr, n), dxl_id, f"read {n} bytes at {addr}",
-                              tries, n_data=n)
+                              tries or self.tries, n_data=n)
         return int.from_bytes(bytes(data), "little")
 
     def write_register(self, dxl_id: int, addr: int, value: int, n: int,
-                       tries: int = START_TRIES) -> None:
+                       tries: int | None = None) -> None:
         """One register, confirmed by the servo's reply (asked again as in :meth:`_asked`)."""
         call = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx}[n]
-        self._asked(call, (addr, int(value)), dxl_id, f"write {value} at {addr}", tries)
+        self._asked(call, (addr, int(value)), dxl_id, f"write {value} at {addr}",
+                    tries or self.tries)
 
     def model_number(self, dxl_id: int) -> int:
         """The servo's model number (a read of address 0: the SDK's ``ping`` of 3.8-4.1
