@@ -5,13 +5,13 @@ import uuid
 
 import numpy as np
 import pytest
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState, Joy
 
 from bento_control.devices.gamepad import ABS_Y, BTN_B, EV_ABS, EV_KEY, event_bytes
 from bento_control.devices.lsl import pylsl  # sets LSLAPICFG to the host-local config first
 from bento_control.graph import topics
+from bento_control.graph.config import node_params
 from bento_control.paths import config_file
 from bento_control.ros.common import STEP_QOS, key_values, set_stamp, stamp_ns
 
@@ -254,8 +254,7 @@ def test_a_real_time_simulated_user_ticks_its_phase_after_the_arm(ros, collect, 
     default = phase is None
     params = {"lockstep": False} if default else {"lockstep": False, "tick_phase": phase}
     if default:
-        phase = yaml.safe_load(config_file("input").read_text())["input"]["ros__parameters"][
-            "tick_phase"]
+        phase = node_params([config_file("input")], "input")["tick_phase"]
     joints = collect(JointState, topics.JOINT_STATES)
     commands = collect(Joy, topics.USER_COMMAND)
     with node_process("bento_control.ros.arm_node", {"lockstep": False}, tmp_path, "arm",
