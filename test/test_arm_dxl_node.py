@@ -11,6 +11,7 @@ import time
 import pytest
 
 from bento_control.bag.reader import open_bag
+from bento_control.ros.common import stamp_ns
 from bento_sim.joints import JOINTS
 from bento_sim.user import UserParams
 
@@ -29,7 +30,22 @@ class DxlProbe(Probe):
             if status.name.startswith("arm_dxl"):
                 self.diagnostics.append({kv.key: kv.value for kv in status.values} |
                                         {"level": status.level[0] if isinstance(status.level, bytes)
-                                         else int(status.level)})
+                                         else int(status.level), "stamp": stamp_ns(msg.header.stamp)})
+
+    def driven_states(self) -> list:
+        """The joint states of ticks that drove the arm, as far as the diagnostics tell. A
+        reconnect's tick holds where the joints are (after a stall of the bus, its velocity is
+        about 0): its state is the last before the diagnostics of its stale -> ok, which the
+        node publishes after it in the same tick. Diagnostics come in order, so a state is
+        known once a diagnostics message stamped after it has come; only those are given."""
+        d = self.diagnostics
+        if not d:
+            return []
+        stamps = [stamp_ns(m.header.stamp) for _, m in self.states]
+        known = [(t, m) for t, (_, m) in zip(stamps, self.states) if t < d[-1]["stamp"]]
+        held = {max((t for t in stamps if t < b["stamp"]), default=None)
+                for a, b in zip(d, d[1:]) if a["state"] != "ok" and b["state"] == "ok"}
+        return [m for t, m in known if t not in held]
 
 
 @pytest.fixture
@@ -79,9 +95,9 @@ def test_the_node_drives_the_emulated_arm_in_si_and_reports_stale_then_recovers(
         first_states(ros, probe, proc)
         msg = probe.states[-1][1]
         assert list(msg.name) == list(JOINTS) and len(msg.effort) == 5
-        drive(ros, probe, {"shoulder": 0.5},
-              lambda: probe.states[-1][1].position[0] > 0.3, "the shoulder past 0.3 rad")
-        assert probe.states[-1][1].velocity[0] == pytest.approx(0.5, rel=0.15)
+        past = lambda: [m for m in probe.driven_states() if m.position[0] > 0.3]  # noqa: E731
+        drive(ros, probe, {"shoulder": 0.5}, past, "the shoulder past 0.3 rad, driven")
+        assert past()[0].velocity[0] == pytest.approx(0.5, rel=0.15)
         ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1]["state"] == "ok",
                        DISCOVERY_S, "diagnostics ok")
         emulator.fault("drop 3")

@@ -16,7 +16,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from bento_control.core.dxl_arm import NO_LATCH, BusError, DxlArm, DxlConfigError, failsafe_goals
+from bento_control.core.dxl_arm import (NO_LATCH, STALL_PATIENCE_S, STALL_QUIET_S, BusError, DxlArm,
+                                        DxlConfigError, failsafe_goals)
 from bento_sim import dxl_protocol as dp
 from bento_sim.description import DescriptionError, default_path, load
 from bento_sim.joints import POSITION_HIGH, POSITION_LOW
@@ -136,12 +137,15 @@ def bus(tmp_path):
     b.close()
 
 
-def ticks_until(arm: DxlArm, command, condition, timeout=10.0):
-    """Tick every 50 ms until ``condition(reading)``; the last reading."""
+def ticks_until(arm: DxlArm, command, condition, timeout=10.0, driven=False):
+    """Tick every 50 ms until ``condition(reading)``; the last reading. ``driven``: only a
+    reading of a tick that found the arm ok counts (a reconnect's holds where the joints
+    are: after a stall of the bus its velocity is about 0)."""
     deadline = time.monotonic() + timeout
     while True:
+        was = arm.state
         r = arm.tick(command)
-        if condition(r):
+        if (was == "ok" or not driven) and condition(r):
             return r
         assert time.monotonic() < deadline, f"timed out; arm {arm.state}: {arm.problem}"
         time.sleep(0.05)
@@ -154,7 +158,8 @@ def test_sdk_round_trips_position_speed_and_load_in_si(bus):
     r = arm.tick(None)
     assert r.position == pytest.approx([0, 0, 0, 0, 0], abs=0.01)
     assert r.temperature.tolist() == [36] * 5 and r.voltage.tolist() == [12.0] * 5
-    r = ticks_until(arm, {"shoulder": 0.5}, lambda r: r is not None and r.position[0] > 0.3)
+    r = ticks_until(arm, {"shoulder": 0.5}, lambda r: r is not None and r.position[0] > 0.3,
+                    driven=True)
     assert r.velocity[0] == pytest.approx(0.5, rel=0.1)
     # the gripper closes on nothing until its range end; grip force from present load, N
     r = ticks_until(arm, {"gripper": 0.1}, lambda r: r is not None and r.position[4] >= 0.074)
@@ -305,6 +310,35 @@ def test_emergency_stop_turns_torque_off_on_every_servo(bus):
     assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == [0] * 5
     arm.tick({"shoulder": 1.0})  # estopped: no goal is written any more
     assert bus.bus.read_register(1, ARM.table["torque_enable"], 1) == 0
+
+
+@pytest.mark.realtime
+def test_an_emergency_stop_is_confirmed_across_a_stalled_bus_and_says_when_it_is_not(bus):
+    """The broadcast goes out at once; each servo's confirmation is asked again for
+    ``STALL_PATIENCE_S`` (the e-stop's per-servo confirmation once failed in a 100-ms stall)."""
+    arm = DxlArm(bus.bus, ARM, H)
+    arm.start()
+    os.kill(bus.proc.pid, signal.SIGSTOP)  # the servos stop answering
+    resume = threading.Timer(0.2, os.kill, (bus.proc.pid, signal.SIGCONT))  # a stall
+    try:
+        resume.start()
+        assert arm.estop() == (True, "torque off on every servo")
+    finally:
+        resume.join()
+    assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == [0] * 5
+    arm = DxlArm(bus.bus, ARM, H)
+    arm.start()
+    os.kill(bus.proc.pid, signal.SIGSTOP)
+    try:
+        start = time.monotonic()
+        ok, message = arm.estop()
+        took = time.monotonic() - start
+    finally:
+        os.kill(bus.proc.pid, signal.SIGCONT)
+    assert not ok and message.startswith("torque off broadcast sent; not every servo confirmed: ")
+    assert STALL_PATIENCE_S <= took, took  # asked for its whole patience, then said so
+    bus.bus.drain(STALL_QUIET_S, 4 * STALL_QUIET_S)
+    assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == [0] * 5
 
 
 @pytest.mark.realtime

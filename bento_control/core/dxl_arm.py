@@ -30,11 +30,12 @@ log = logging.getLogger("bento_control.dxl")
 HOLD_SPEED = 0.25  #: share of a joint's velocity limit a held (latched) goal is approached with
 COOL_MARGIN_C = 5.0  #: an overheated joint moves again below its limit minus this
 NO_LATCH = -1
-#: s a first start keeps asking while the bus does not answer (a lost or a late reply): longer
-#: than a stall of either end, e.g. a VM's vCPU taken for 100 ms by its host (measured here
-#: under load: docs/testing.md) or a USB adapter's 16 ms latency timer; a reconnect asks once
-START_PATIENCE_S = 0.5
-#: s of silence on the bus before a first start asks again after a lost or late reply: a
+#: s a first start, and an emergency stop's confirmation, keep asking while the bus does not
+#: answer (a lost or a late reply): longer than a stall of either end, e.g. a VM's vCPU taken
+#: for 100 ms by its host (measured here under load: docs/testing.md) or a USB adapter's 16 ms
+#: latency timer; a reconnect asks once
+STALL_PATIENCE_S = 0.5
+#: s of silence on the bus before a patient request asks again after a lost or late reply: a
 #: stalled servo's (emulator's) reply may still come after a short drain, and the SDK would
 #: take it for the answer to the next request of that id (1.5 x the 100 ms stall)
 STALL_QUIET_S = 0.15
@@ -119,19 +120,25 @@ class DxlArm:
         self._retorque: list[int] = []  #: ids to turn torque on again (cooled down)
 
     # -- start ----------------------------------------------------------------------------
-    def start(self, patience_s: float = START_PATIENCE_S) -> None:
+    def start(self, patience_s: float = STALL_PATIENCE_S) -> None:
         """Check every servo, then torque on holding where each joint is (no jump to an old
-        goal). DxlConfigError/BusError/ValueError say why not; with ``patience_s``, a lost or
-        late reply (timeout, corrupt) has the whole sequence asked again, each register once,
-        after the bus has been quiet for ``STALL_QUIET_S`` (so that no late reply is read as
-        another's answer), until ``patience_s`` has passed; a reconnect (0: once per tick, so
-        that a stale tick stays short) asks each register up to the bus's ``tries``."""
+        goal). DxlConfigError/BusError/ValueError say why not; asked as in :meth:`_patiently`
+        (a reconnect, patience 0: once per tick, so that a stale tick stays short)."""
+        self._patiently(self._start_once, patience_s)
+
+    def _patiently(self, call, patience_s: float):
+        """``call()``; with ``patience_s`` > 0 a lost or late reply (timeout, corrupt) has it
+        asked again, each register once, after the bus has been quiet for ``STALL_QUIET_S``
+        (so that no late reply is read as another's answer), until ``patience_s`` has passed;
+        with 0, once, each register asked up to the bus's ``tries``."""
+        if patience_s <= 0:
+            return call()
         end = time.monotonic() + patience_s
-        tries, self.bus.tries = self.bus.tries, (1 if patience_s > 0 else self.bus.tries)
+        tries, self.bus.tries = self.bus.tries, 1
         try:
             while True:
                 try:
-                    return self._start_once()
+                    return call()
                 except BusError as err:
                     if err.kind not in ("timeout", "corrupt") or time.monotonic() >= end:
                         raise
@@ -253,10 +260,17 @@ class DxlArm:
 
     # -- stops ----------------------------------------------------------------------------
     def estop(self) -> tuple[bool, str]:
-        """Torque off at once; stays off until the driver restarts. (success, message)."""
+        """Torque off at once (one broadcast), then every servo's confirmation, asked as a
+        first start is (:meth:`_patiently`, ``STALL_PATIENCE_S``: a stall of the bus does not
+        make a stop that went out look failed); stays off until the driver restarts.
+        (success, message)."""
         self.state = "estopped"
         try:
-            self.bus.torque_off_now()
+            self.bus.torque_off_broadcast()
+        except BusError as err:
+            return False, f"torque off not sent: {err}"
+        try:
+            self._patiently(lambda: self.bus.torque(False), STALL_PATIENCE_S)
         except BusError as err:
             return False, f"torque off broadcast sent; not every servo confirmed: {err}"
         return True, "torque off on every servo"

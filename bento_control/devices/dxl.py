@@ -246,11 +246,10 @@ class DxlBus:
         for i in self.ids:
             self.write_register(i, self.arm.table["torque_enable"], int(on), 1)
 
-    def torque_off_now(self) -> None:
-        """Emergency: one broadcast write of torque enable 0 (no reply to wait for), then each
-        servo confirmed; BusError if one did not confirm (the broadcast may still have)."""
+    def torque_off_broadcast(self) -> None:
+        """Emergency: one broadcast write of torque enable 0 (no reply to wait for; confirm
+        with :meth:`torque`); BusError(port) if it could not be sent."""
         self._io(self.ph.write1ByteTxOnly, BROADCAST, self.arm.table["torque_enable"], 0)
-        self.torque(False)
 
     # -- every tick -----------------------------------------------------------------------
     def read(self) -> Reading:
