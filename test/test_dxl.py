@@ -342,6 +342,30 @@ def test_an_emergency_stop_is_confirmed_across_a_stalled_bus_and_says_when_it_is
 
 
 @pytest.mark.realtime
+def test_a_shutdown_from_stale_still_turns_torque_off_or_holds(bus):
+    """A stall of the bus in the driver's last tick left a limp-configured arm stiff (the
+    shutdown acted only from ok): from stale it asks as a first start does."""
+    for torque_off, torque in ((False, 1), (True, 0)):
+        arm = DxlArm(bus.bus, ARM, H)
+        arm.start()
+        ticks_until(arm, {"elbow": 0.4}, lambda r: r is not None and r.position[1] > 0.1)
+        os.kill(bus.proc.pid, signal.SIGSTOP)  # the servos stop answering
+        try:
+            assert arm.tick(None) is None and arm.state == "stale"
+        finally:
+            os.kill(bus.proc.pid, signal.SIGCONT)
+        arm.shutdown(torque_off=torque_off)
+        assert not bus.bus.is_open
+        bus.bus.open()
+        assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == \
+            [torque] * 5
+        if not torque_off:  # held where it was at the shutdown, no jump
+            present = bus.bus.read_register(2, ARM.table["present_position"], 2)
+            assert abs(bus.bus.read_register(2, ARM.table["goal_position"], 2) - present) <= 3
+        bus.bus.close()
+
+
+@pytest.mark.realtime
 def test_the_emulator_does_not_outlive_the_process_that_pipes_its_stdin(tmp_path):
     link = tmp_path / "bus"
     proc = subprocess.Popen([sys.executable, "-m", "bento_sim.dxl_emulator", "--link", str(link),

@@ -276,19 +276,25 @@ class DxlArm:
         return True, "torque off on every servo"
 
     def shutdown(self, torque_off: bool = False) -> None:
-        """Hold where the joints are (or turn torque off); errors only logged."""
+        """Hold where the joints are, or turn torque off as an emergency stop does; from ok
+        and from stale (a stall of the bus at shutdown must not leave a limp-configured arm
+        stiff), each asked as a first start is (:meth:`_patiently`); errors only logged."""
         try:
-            if self.state == "ok":
+            if self.state in ("ok", "stale") and self.bus.is_open:
                 if torque_off:
-                    self.bus.torque(False)
+                    ok, message = self.estop()
+                    if not ok:
+                        log.warning(f"shutdown: {message}")
                 else:
-                    r = self.bus.read()
-                    goal, speed, _ = failsafe_goals(self.arm, r.position, np.zeros(len(r.position)),
-                                                    np.full(len(r.position), NO_LATCH), self.hot,
-                                                    self.horizon_s)
-                    self.bus.write(goal, speed)
+                    self._patiently(self._hold_here, STALL_PATIENCE_S)
         except BusError as err:
             log.warning(f"shutdown: {err}")
         finally:
             self.bus.close()
 
+    def _hold_here(self) -> None:
+        r = self.bus.read()
+        n = len(r.position)
+        goal, speed, _ = failsafe_goals(self.arm, r.position, np.zeros(n), np.full(n, NO_LATCH),
+                                        self.hot, self.horizon_s)
+        self.bus.write(goal, speed)
