@@ -33,19 +33,21 @@ class DxlProbe(Probe):
                                          else int(status.level), "stamp": stamp_ns(msg.header.stamp)})
 
     def driven_states(self) -> list:
-        """The joint states of ticks that drove the arm, as far as the diagnostics tell. A
-        reconnect's tick holds where the joints are (after a stall of the bus, its velocity is
-        about 0): its state is the last before the diagnostics of its stale -> ok, which the
-        node publishes after it in the same tick. Diagnostics come in order, so a state is
-        known once a diagnostics message stamped after it has come; only those are given."""
+        """The joint states of ticks that drove a moving arm, as far as the diagnostics tell.
+        A reconnect's tick holds where the joints are (after a stall of the bus its velocity
+        is about 0): its state is the last before the diagnostics of its stale -> ok, which
+        the node publishes after it in the same tick; the next state may find the servo still
+        speeding up from the hold (the emulator takes 40 ms, and a tick late by a stall can be
+        followed at once by the next), so it is left out too. Diagnostics come in order: a
+        state is known once diagnostics stamped after it have come; only those are given."""
         d = self.diagnostics
         if not d:
             return []
         stamps = [stamp_ns(m.header.stamp) for _, m in self.states]
-        known = [(t, m) for t, (_, m) in zip(stamps, self.states) if t < d[-1]["stamp"]]
         held = {max((t for t in stamps if t < b["stamp"]), default=None)
                 for a, b in zip(d, d[1:]) if a["state"] != "ok" and b["state"] == "ok"}
-        return [m for t, m in known if t not in held]
+        return [m for i, (t, (_, m)) in enumerate(zip(stamps, self.states))
+                if t < d[-1]["stamp"] and t not in held and (i == 0 or stamps[i - 1] not in held)]
 
 
 @pytest.fixture
