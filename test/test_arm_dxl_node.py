@@ -30,24 +30,7 @@ class DxlProbe(Probe):
             if status.name.startswith("arm_dxl"):
                 self.diagnostics.append({kv.key: kv.value for kv in status.values} |
                                         {"level": status.level[0] if isinstance(status.level, bytes)
-                                         else int(status.level), "stamp": stamp_ns(msg.header.stamp)})
-
-    def driven_states(self) -> list:
-        """The joint states of ticks that drove a moving arm, as far as the diagnostics tell.
-        A reconnect's tick holds where the joints are (after a stall of the bus its velocity
-        is about 0): its state is the last before the diagnostics of its stale -> ok, which
-        the node publishes after it in the same tick; the next state may find the servo still
-        speeding up from the hold (the emulator takes 40 ms, and a tick late by a stall can be
-        followed at once by the next), so it is left out too. Diagnostics come in order: a
-        state is known once diagnostics stamped after it have come; only those are given."""
-        d = self.diagnostics
-        if not d:
-            return []
-        stamps = [stamp_ns(m.header.stamp) for _, m in self.states]
-        held = {max((t for t in stamps if t < b["stamp"]), default=None)
-                for a, b in zip(d, d[1:]) if a["state"] != "ok" and b["state"] == "ok"}
-        return [m for i, (t, (_, m)) in enumerate(zip(stamps, self.states))
-                if t < d[-1]["stamp"] and t not in held and (i == 0 or stamps[i - 1] not in held)]
+                                         else int(status.level)})
 
 
 @pytest.fixture
@@ -83,6 +66,26 @@ def first_states(ros, probe, proc) -> None:
                              f"joint_states publishers and got {len(probe.states)} states") from None
 
 
+def steady_states(probe, emulator, joint: int, past: float) -> list:
+    """The joint states past ``past`` (rad) of ``joint`` read while that servo moved steadily
+    by the emulator's own log: one velocity, not 0, in every sample from 60 ms before the
+    state's stamp until 20 ms after the next state's (the tick read the bus in between; a
+    sample is taken every 20 ms). Not a reconnect's state, then, which holds where the joints
+    are after a stall of the bus, nor one of the servo speeding up from a hold (40 ms)."""
+    rows = emulator_log(emulator)
+    stamps = [stamp_ns(m.header.stamp) / 1e9 for _, m in probe.states]
+    out = []
+    for (_, m), t, t_next in zip(probe.states, stamps, stamps[1:]):
+        if m.position[joint] <= past:
+            continue
+        if not rows or rows[-1]["t"] < t_next + 0.02:
+            break  # the emulator's log does not cover it yet
+        v = {r["v"][joint] for r in rows if t - 0.06 <= r["t"] <= t_next + 0.02}
+        if len(v) == 1 and 0.0 not in v:
+            out.append(m)
+    return out
+
+
 def drive(ros, probe, command: dict, until, what: str, timeout: float = 30.0) -> None:
     """Send ``command`` every 50 ms (as a controller does) until ``until()``."""
     def sent() -> bool:
@@ -97,8 +100,8 @@ def test_the_node_drives_the_emulated_arm_in_si_and_reports_stale_then_recovers(
         first_states(ros, probe, proc)
         msg = probe.states[-1][1]
         assert list(msg.name) == list(JOINTS) and len(msg.effort) == 5
-        past = lambda: [m for m in probe.driven_states() if m.position[0] > 0.3]  # noqa: E731
-        drive(ros, probe, {"shoulder": 0.5}, past, "the shoulder past 0.3 rad, driven")
+        past = lambda: steady_states(probe, emulator, 0, 0.3)  # noqa: E731
+        drive(ros, probe, {"shoulder": 0.5}, past, "the shoulder past 0.3 rad, moving steadily")
         assert past()[0].velocity[0] == pytest.approx(0.5, rel=0.15)
         ros.spin_until(lambda: probe.diagnostics and probe.diagnostics[-1]["state"] == "ok",
                        DISCOVERY_S, "diagnostics ok")
