@@ -214,12 +214,12 @@ def test_a_recorded_session_through_the_real_driver_and_protocol(tmp_path):
     # that can overrun its tick (under load here, docs/testing.md), so only the accounting holds
     arm_log = (tmp_path / (os.path.basename(s["bag"]) + ".logs") / "arm.log").read_text()
     counts, n = bus_counts(arm_log), published(arm_log)["/bento/arm/joint_states"]
-    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
-              for _, m, _ in bag.decoded(["/bento/arm/joint_states"])]
+    states = [m for _, m, _ in bag.decoded(["/bento/arm/joint_states"])]
+    stamps = [stamp_ns(m.header.stamp) / 1e9 for m in states]
     assert stamps[-1] - stamps[0] >= 0.9 * 60, (stamps[0], stamps[-1])
     assert bag.topics["/bento/arm/joint_states"].count == n <= counts["ticks"] - counts["stale_ticks"]
     # the grip force (present load -> N) reaches the user's grasp force: the 11th input exists
-    grip = max(m.effort[4] for _, m, _ in bag.decoded(["/bento/arm/joint_states"]))
+    grip = max(m.effort[4] for m in states)
     assert grip >= UserParams().grasp_force, grip
     ev = subprocess.run([sys.executable, "-m", "bento_control.cli.main", "evaluate", s["bag"], "--json"],
                         env=env, capture_output=True, text=True, timeout=300)
