@@ -357,6 +357,8 @@ def test_a_shutdown_from_stale_still_turns_torque_off_or_holds(bus):
         arm.shutdown(torque_off=torque_off)
         assert not bus.bus.is_open
         bus.bus.open()
+        bus.bus.drain(STALL_QUIET_S, 4 * STALL_QUIET_S)  # the stall's late replies (once
+        # read as servo 1's torque enable: 252)
         assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == \
             [torque] * 5
         if not torque_off:  # held where it was at the shutdown, no jump
