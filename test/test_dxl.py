@@ -312,6 +312,21 @@ def test_emergency_stop_turns_torque_off_on_every_servo(bus):
     assert bus.bus.read_register(1, ARM.table["torque_enable"], 1) == 0
 
 
+def after_a_stall(bus, call, patience_s=2.0):
+    """``call()`` once the bus has been quiet for ``STALL_QUIET_S`` (a stalled reply would be
+    read as the next answer), asked again so across a stall: under load the host takes a vCPU
+    for 100 ms at a time, which the bus's ten quick tries do not outlast. A test's own reading
+    after it stopped the emulator, as patient as the driver's first start."""
+    end = time.monotonic() + patience_s
+    while True:
+        bus.drain(STALL_QUIET_S, 4 * STALL_QUIET_S)
+        try:
+            return call()
+        except BusError as err:
+            if err.kind not in ("timeout", "corrupt") or time.monotonic() >= end:
+                raise
+
+
 @pytest.mark.realtime
 def test_an_emergency_stop_is_confirmed_across_a_stalled_bus_and_says_when_it_is_not(bus):
     """The broadcast goes out at once; each servo's confirmation is asked again for
@@ -325,7 +340,7 @@ def test_an_emergency_stop_is_confirmed_across_a_stalled_bus_and_says_when_it_is
         assert arm.estop() == (True, "torque off on every servo")
     finally:
         resume.join()
-    assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == [0] * 5
+    assert after_a_stall(bus.bus, lambda: [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids]) == [0] * 5
     arm = DxlArm(bus.bus, ARM, H)
     arm.start()
     os.kill(bus.proc.pid, signal.SIGSTOP)
@@ -337,8 +352,7 @@ def test_an_emergency_stop_is_confirmed_across_a_stalled_bus_and_says_when_it_is
         os.kill(bus.proc.pid, signal.SIGCONT)
     assert not ok and message.startswith("torque off broadcast sent; not every servo confirmed: ")
     assert STALL_PATIENCE_S <= took, took  # asked for its whole patience, then said so
-    bus.bus.drain(STALL_QUIET_S, 4 * STALL_QUIET_S)
-    assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == [0] * 5
+    assert after_a_stall(bus.bus, lambda: [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids]) == [0] * 5
 
 
 @pytest.mark.realtime
@@ -356,14 +370,12 @@ def test_a_shutdown_from_stale_still_turns_torque_off_or_holds(bus):
             os.kill(bus.proc.pid, signal.SIGCONT)
         arm.shutdown(torque_off=torque_off)
         assert not bus.bus.is_open
-        bus.bus.open()
-        bus.bus.drain(STALL_QUIET_S, 4 * STALL_QUIET_S)  # the stall's late replies (once
-        # read as servo 1's torque enable: 252)
-        assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == \
-            [torque] * 5
+        bus.bus.open()  # the stall's late replies were once read as a torque enable of 252
+        assert after_a_stall(bus.bus, lambda: [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids]) == [torque] * 5
         if not torque_off:  # held where it was at the shutdown, no jump
-            present = bus.bus.read_register(2, ARM.table["present_position"], 2)
-            assert abs(bus.bus.read_register(2, ARM.table["goal_position"], 2) - present) <= 3
+            goal, present = after_a_stall(bus.bus, lambda: [bus.bus.read_register(
+                2, ARM.table[r], 2) for r in ("goal_position", "present_position")])
+            assert abs(goal - present) <= 3
         bus.bus.close()
 
 
