@@ -302,12 +302,17 @@ def test_what_reaches_the_servos_stays_inside_the_limits_whatever_the_command(sh
         (goal, speed)
 
 
+def torque_enables(b) -> list[int]:
+    """Every servo's torque enable register, read over the bus (joint order)."""
+    return [b.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids]
+
+
 @pytest.mark.realtime
 def test_emergency_stop_turns_torque_off_on_every_servo(bus):
     arm = DxlArm(bus.bus, ARM, H)
     arm.start()
     assert arm.estop() == (True, "torque off on every servo")
-    assert [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids] == [0] * 5
+    assert torque_enables(bus.bus) == [0] * 5
     arm.tick({"shoulder": 1.0})  # estopped: no goal is written any more
     assert bus.bus.read_register(1, ARM.table["torque_enable"], 1) == 0
 
@@ -340,7 +345,7 @@ def test_an_emergency_stop_is_confirmed_across_a_stalled_bus_and_says_when_it_is
         assert arm.estop() == (True, "torque off on every servo")
     finally:
         resume.join()
-    assert after_a_stall(bus.bus, lambda: [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids]) == [0] * 5
+    assert after_a_stall(bus.bus, lambda: torque_enables(bus.bus)) == [0] * 5
     arm = DxlArm(bus.bus, ARM, H)
     arm.start()
     os.kill(bus.proc.pid, signal.SIGSTOP)
@@ -352,7 +357,7 @@ def test_an_emergency_stop_is_confirmed_across_a_stalled_bus_and_says_when_it_is
         os.kill(bus.proc.pid, signal.SIGCONT)
     assert not ok and message.startswith("torque off broadcast sent; not every servo confirmed: ")
     assert STALL_PATIENCE_S <= took, took  # asked for its whole patience, then said so
-    assert after_a_stall(bus.bus, lambda: [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids]) == [0] * 5
+    assert after_a_stall(bus.bus, lambda: torque_enables(bus.bus)) == [0] * 5
 
 
 @pytest.mark.realtime
@@ -371,7 +376,7 @@ def test_a_shutdown_from_stale_still_turns_torque_off_or_holds(bus):
         arm.shutdown(torque_off=torque_off)
         assert not bus.bus.is_open
         bus.bus.open()  # the stall's late replies were once read as a torque enable of 252
-        assert after_a_stall(bus.bus, lambda: [bus.bus.read_register(i, ARM.table["torque_enable"], 1) for i in ARM.ids]) == [torque] * 5
+        assert after_a_stall(bus.bus, lambda: torque_enables(bus.bus)) == [torque] * 5
         if not torque_off:  # held where it was at the shutdown, no jump
             goal, present = after_a_stall(bus.bus, lambda: [bus.bus.read_register(
                 2, ARM.table[r], 2) for r in ("goal_position", "present_position")])
