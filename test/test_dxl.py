@@ -195,7 +195,8 @@ def test_a_late_reply_of_another_length_is_asked_again_never_an_index_error(bus,
     replies = [([], 0, 0), ([0x1D, 0x01, 0x00, 0x00], 0, 0)]  # COMM_SUCCESS is 0: a write's ack,
     # then a late bulk read's 4 bytes (both well formed, both of servo 1), then the real one
     monkeypatch.setattr(bus.bus.ph, "readTxRx", lambda *a: replies.pop(0) if replies else real(*a))
-    model = bus.bus.model_number(1)
+    # the two replies go in the first call; the servo's own may have to outlast a stall
+    model = after_a_stall(bus.bus, lambda: bus.bus.model_number(1))
     assert not replies and model in ARM.models, model  # the third reply, the servo's own
     monkeypatch.setattr(bus.bus.ph, "readTxRx", lambda *a: ([], 0, 0))
     with pytest.raises(BusError) as err:
