@@ -51,6 +51,58 @@ def poll(condition, timeout_s=120.0, what="the condition"):
     raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
+def written(out: Path) -> dict[str, int]:
+    """Every file under ``out`` (the manifest, the bags being written) and its size (bytes)."""
+    sizes = {}
+    for f in out.rglob("*") if out.exists() else ():
+        try:
+            sizes[str(f)] = f.stat().st_size
+        except FileNotFoundError:  # a killed attempt's bag, removed
+            pass
+    return sizes
+
+
+def poll_while_writing(condition, out: Path, what: str, still_s: float = 120.0):
+    """``condition()``'s first true value, waited for as long as the experiment writes under
+    ``out``: fails only when nothing there has grown or changed for ``still_s`` (wall s). A
+    session's recorder flushes at least every second while it steps, so a slow machine only
+    slows this wait; a hung experiment fails it (a fixed wait was crossed at a load of 21)."""
+    last, since = written(out), time.monotonic()
+    while True:
+        value = condition()
+        if value:
+            return value
+        now = written(out)
+        if now != last:
+            last, since = now, time.monotonic()
+        elif time.monotonic() - since > still_s:
+            raise AssertionError(f"nothing under {out} changed for {still_s} s while waiting "
+                                 f"for {what} ({len(now)} files)")
+        time.sleep(0.1)
+
+
+def test_the_wait_on_an_experiment_fails_only_once_nothing_is_written(tmp_path):
+    """poll_while_writing's known answers (each call of the condition writes a byte for its
+    first 10 calls): an answer at the 10th call is returned; with no answer, the wait goes
+    on through every write and fails 0.2 s after the last (a duration would fail sooner)."""
+    calls = []
+
+    def writing(answer_at=None):
+        def condition():
+            calls.append(1)
+            if len(calls) <= 10:
+                with open(tmp_path / "bag.mcap", "ab") as f:
+                    f.write(b"x")
+            return len(calls) if len(calls) == answer_at else None
+        return condition
+    assert poll_while_writing(writing(answer_at=10), tmp_path, "the answer", 0.2) == 10
+    calls.clear()
+    with pytest.raises(AssertionError, match=r"nothing under .* changed for 0.2 s while "
+                                             r"waiting for no answer \(1 files\)"):
+        poll_while_writing(writing(), tmp_path, "no answer", 0.2)
+    assert len(calls) > 10
+
+
 @pytest.fixture(scope="module")
 def one_worker(tmp_path_factory):
     out = tmp_path_factory.mktemp("w1") / "out"
@@ -258,8 +310,8 @@ def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path)
     seen = set()
 
     def new_attempt(label: str) -> None:
-        seen.add(poll(lambda: (b := _bag_of(bags, label)) and b not in seen and b, 120,
-                      f"a new attempt of {label}"))
+        seen.add(poll_while_writing(lambda: (b := _bag_of(bags, label)) and b not in seen
+                                    and b, out, f"a new attempt of {label}"))
 
     def kill_the_worker() -> None:
         worker = poll(lambda: _workers_of(p.pid), 30, "the worker process")
@@ -302,9 +354,10 @@ def test_a_killed_worker_retries_its_session_once_then_fails_it_loudly(tmp_path)
 
 @pytest.mark.slow("an experiment run until some sessions are done, then interrupted")
 def test_ctrl_c_stops_the_workers_and_leaves_the_finished_bags_and_a_partial_table(tmp_path):
-    out = tmp_path / "out"
-    p = subprocess.Popen(BENTO + ["experiment", "compare", "--trials", "2", "--duration", "300",
-                                  "--workers", "2", "--json", "--out", str(out)],
+    out, seconds = tmp_path / "out", 60.0  # 8 sessions on 2 workers: at Ctrl-C after the
+    # first is done, at least 3 more sessions' time is left whatever their length
+    p = subprocess.Popen(BENTO + ["experiment", "compare", "--trials", "2", "--duration",
+                                  f"{seconds:g}", "--workers", "2", "--json", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True,  # its own process group, as a terminal's
                          preexec_fn=sigint_default)
@@ -316,7 +369,7 @@ def test_ctrl_c_stops_the_workers_and_leaves_the_finished_bags_and_a_partial_tab
             return None
         return sum(s["status"] == "done" for s in m["sessions"]) >= 1
     try:
-        poll(finished, 180, "a finished session in the manifest")
+        poll_while_writing(finished, out, "a finished session in the manifest")
         workers = _workers_of(p.pid)
         assert len(workers) == 2
         os.killpg(p.pid, signal.SIGINT)  # what Ctrl-C in its terminal does
@@ -332,7 +385,7 @@ def test_ctrl_c_stops_the_workers_and_leaves_the_finished_bags_and_a_partial_tab
     assert 1 <= len(result["sessions"]) < 8
     assert len(result["sessions"]) + len(result["unfinished"]) == 8
     for s in result["sessions"]:
-        assert s["duration_s"] == 300.0 and recording.load(s["bag"]).t[-1] == pytest.approx(300.0)
+        assert s["duration_s"] == seconds and recording.load(s["bag"]).t[-1] == pytest.approx(seconds)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "interrupted"
     assert {s["label"] for s in manifest["sessions"] if s["status"] == "not finished"} == \
