@@ -385,7 +385,8 @@ def test_ctrl_c_stops_the_workers_and_leaves_the_finished_bags_and_a_partial_tab
     assert 1 <= len(result["sessions"]) < 8
     assert len(result["sessions"]) + len(result["unfinished"]) == 8
     for s in result["sessions"]:
-        assert s["duration_s"] == seconds and recording.load(s["bag"]).t[-1] == pytest.approx(seconds)
+        assert s["duration_s"] == seconds
+        assert recording.load(s["bag"]).t[-1] == pytest.approx(seconds)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["status"] == "interrupted"
     assert {s["label"] for s in manifest["sessions"] if s["status"] == "not finished"} == \
