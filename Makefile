@@ -24,15 +24,24 @@ $(STAMP): setup.py setup.cfg package.xml
 
 install: $(STAMP)
 
+# The realtime file that runs once the parallel part is done, beside the rest of the realtime
+# part, which is the critical path (the parallel part ends about 2.5 min before it here; this
+# file's session and twenty CLI discoveries take about 75 s).
+RT_LATE := test/test_introspection_session.py
+
 # The whole suite: the tests that do not run on the wall clock on 2 xdist workers (each its own
 # ROS domain) while, beside them, the `realtime` ones run one at a time in a pytest process of
-# their own (its output is shown when both are done); then the `timing` tests, alone. Each
-# part prints its slowest 15 tests; any part's failure fails the target.
+# their own (its output is shown when both are done); after the xdist workers, RT_LATE's
+# realtime tests in a pytest process of theirs; then the `timing` tests, alone. Each part
+# prints its slowest 15 tests; any part's failure fails the target.
 test: $(STAMP)
 	@$(BYTECODE)
 	@status=0; log=$$(mktemp); \
-	$(PY) -m pytest -m "realtime and not timing" --durations=15 > $$log 2>&1 & rt=$$!; \
+	$(PY) -m pytest -m "realtime and not timing" --ignore=$(RT_LATE) --durations=15 \
+	  > $$log 2>&1 & rt=$$!; \
 	$(PY) -m pytest -m "not realtime" -n 2 --dist loadfile --durations=15 || status=1; \
+	echo; echo "== $(RT_LATE)'s realtime tests (beside the realtime tests)"; \
+	$(PY) -m pytest -m "realtime and not timing" --durations=15 $(RT_LATE) || status=1; \
 	wait $$rt || status=1; echo; echo "== the realtime tests (beside the above)"; \
 	cat $$log; rm -f $$log; echo; echo "== the timing tests, alone"; \
 	$(PY) -m pytest -m timing --durations=15 || status=1; exit $$status
