@@ -25,8 +25,8 @@ $(STAMP): setup.py setup.cfg package.xml
 install: $(STAMP)
 
 # The realtime file that runs once the parallel part is done, beside the rest of the realtime
-# part, which is the critical path (the parallel part ends about 2.5 min before it here; this
-# file's session and twenty CLI discoveries take about 75 s).
+# part, which is the critical path and ends minutes after the parallel part (the measured
+# times: docs/testing.md).
 RT_LATE := test/test_introspection_session.py
 
 # The whole suite: the tests that do not run on the wall clock on 2 xdist workers (each its own
@@ -47,9 +47,9 @@ test: $(STAMP)
 	$(PY) -m pytest -m timing --durations=15 || status=1; exit $$status
 
 # The inner loop: every ROS-free test (layout and docs checks included) on 3 workers (on 2
-# CPUs: the experiments' tests wait on their worker processes, so a third fills the gaps:
-# 165 s here for 172 s on 2), with ROS made unusable for every process of the run; a subset
-# of `make test`.
+# CPUs: the experiments' tests wait on their worker processes, so a third fills the gaps;
+# docs/testing.md has the times), with ROS made unusable for every process of the run; a
+# subset of `make test`.
 check: $(STAMP)
 	@$(BYTECODE)
 	BENTO_TEST_NO_ROS=1 $(PY) -m pytest -m "not ros" -n 3 --dist worksteal --durations=10
