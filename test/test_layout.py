@@ -153,3 +153,15 @@ def test_the_folders_of_bento_control_import_each_other_without_a_cycle():
         if start not in done:
             visit(start, [start])
     assert len(edges) >= 10 and cycles == []
+
+
+def test_time_units_are_defined_once():
+    """ns per s (and per ms) are written in bento_control.units only: no module defines its
+    own NS_PER_S or writes the number out."""
+    from bento_control import units
+    assert (units.NS_PER_S, units.NS_PER_MS, units.NS_PER_US) == (10**9, 10**6, 10**3)
+    assert units.ns_to_stamp(-1) == (-1, 999_999_999) and units.stamp_to_ns(-1, 999_999_999) == -1
+    assert units.ns_to_stamp(3_050_000_000) == (3, 50_000_000)
+    found = {module_name(p) for p in modules()
+             if any(s in p.read_text() for s in ("NS_PER_S =", "1_000_000_000", "1e9", "/ 1e6"))}
+    assert found == {"bento_control.units"}

@@ -4,6 +4,7 @@ from __future__ import annotations
 import datetime as dt
 
 from bento_control.bag.reader import Bag
+from bento_control.units import NS_PER_S, ns_to_stamp
 
 
 def _size(n: int) -> str:
@@ -15,12 +16,12 @@ def _size(n: int) -> str:
 
 
 def _time(ns: int) -> str:
-    t = dt.datetime.fromtimestamp(int(ns) // 1_000_000_000, tz=dt.timezone.utc)
-    return f"{t:%b %d %Y %H:%M:%S}.{int(ns) % 1_000_000_000:09d} ({_seconds(ns)})"
+    t = dt.datetime.fromtimestamp(int(ns) // NS_PER_S, tz=dt.timezone.utc)
+    return f"{t:%b %d %Y %H:%M:%S}.{int(ns) % NS_PER_S:09d} ({_seconds(ns)})"
 
 
 def _seconds(ns: int) -> str:
-    sec, nsec = divmod(int(ns), 1_000_000_000)
+    sec, nsec = ns_to_stamp(ns)
     return f"{sec}.{nsec:09d}"
 
 

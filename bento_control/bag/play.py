@@ -10,8 +10,7 @@ from collections.abc import Iterator, Sequence
 
 from bento_control.bag.errors import BagError
 from bento_control.bag.reader import Bag
-
-NS_PER_S = 1_000_000_000
+from bento_control.units import NS_PER_S
 
 
 #: played only when named in ``--topics``: replaying them into a live graph would drive an arm

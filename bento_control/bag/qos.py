@@ -7,6 +7,7 @@ from typing import Any
 import yaml
 
 from bento_sim import yamlio
+from bento_control.units import ns_to_stamp
 
 INFINITE = {"sec": 2147483647, "nsec": 4294967295}  # rmw's "infinite" duration
 
@@ -14,7 +15,7 @@ INFINITE = {"sec": 2147483647, "nsec": 4294967295}  # rmw's "infinite" duration
 def _duration(ns: int) -> dict[str, int]:
     if ns >= 2**63 - 1:
         return dict(INFINITE)
-    sec, nsec = divmod(int(ns), 1_000_000_000)
+    sec, nsec = ns_to_stamp(ns)
     return {"sec": sec, "nsec": nsec}
 
 

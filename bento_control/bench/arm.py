@@ -27,6 +27,7 @@ from bento_control.launch import domains
 from bento_control.launch.procs import ros_env, start_node, stop
 from bento_control.ros.common import STEP_QOS, SubscriptionPump, joint_array, stamp_ns
 from bento_sim.bench import sim_x_realtime
+from bento_control.units import NS_PER_S
 
 
 def command_msg(stamp, velocities: dict[str, float]) -> JointState:
@@ -76,7 +77,7 @@ def lockstep_x_realtime(steps: int = 1000, domain_id: int = 117, dt: float = 0.0
                                        f"steps; arm node log:\n{open(f'{tmp}/arm_sim.log').read()}")
                 pump.pump(0.1)
             wall = node.wall[-1] - node.wall[0]
-            sim = (node.stamps[-1] - node.stamps[0]) / 1e9
+            sim = (node.stamps[-1] - node.stamps[0]) / NS_PER_S
             node.destroy_node()
         finally:
             rclpy.try_shutdown(context=context)

@@ -21,6 +21,7 @@ from pathlib import Path
 from bento_control.bag.reader import open_bag
 from bento_control.launch import domains
 from bento_control.launch.procs import cpu_s, node_command, ros_env, stop
+from bento_control.units import NS_PER_S
 
 NORMAL_RATE = 12 * 20.0  # msg/s: the graph's per-step topics at 20 Hz
 
@@ -56,7 +57,7 @@ def run_load(rate: float, duration: float, publishers: int, domain_id: int, tmp:
     b = open_bag(bag)
     got = {t: b.topics[t].count if t in b.topics else 0 for t in sent}
     times = [log for _, _, log, _ in b.messages(list(sent))]
-    span = (max(times) - min(times)) / 1e9 if len(times) > 1 else float("inf")
+    span = (max(times) - min(times)) / NS_PER_S if len(times) > 1 else float("inf")
     return {"offered": rate, "sent": sum(sent.values()), "recorded": sum(got.values()),
             "dropped": sum(sent[t] - got[t] for t in sent),
             "lost_reported": int(b.custom_data.get("messages_lost", "0")),

@@ -25,6 +25,7 @@ from bento_control.cli.args import OneLineParser, print_result
 from bento_control.graph import codec, step, topics
 from bento_control.launch import domains
 from bento_sim.joints import JOINTS
+from bento_control.units import NS_PER_S
 
 DT_NS = 50_000_000
 #: the design's lockstep graph (autonomous switching with feedback, the simulated user):
@@ -137,7 +138,7 @@ class _Role:
         if self.arm and t_ns >= self.steps * DT_NS:
             wall = time.monotonic() - self.t0
             self.result.write_text(json.dumps({"steps": self.steps, "wall_s": wall,
-                                               "x_realtime": self.steps * DT_NS / 1e9 / wall}))
+                                               "x_realtime": self.steps * DT_NS / NS_PER_S / wall}))
             raise SystemExit(0)
 
     def start(self, pump) -> None:

@@ -22,6 +22,7 @@ from pathlib import Path
 from bento_control.cli.args import OneLineParser, print_result
 from bento_control.graph import topics
 from bento_control.launch import transport
+from bento_control.units import NS_PER_MS, NS_PER_S
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     if "ROS_STATIC_PEERS" not in env:
         os.environ.pop("ROS_STATIC_PEERS", None)
     received = _listen(args.duration, args.domain_id)
-    latencies = [lat for stamp, lat in received if stamp - received[0][0] >= args.warm_up * 1e9] \
+    latencies = [lat for stamp, lat in received if stamp - received[0][0] >= args.warm_up * NS_PER_S] \
         if received else []
     if not latencies:
         print(f"bento bench link: no switch request in {args.duration:g} s (is the predictor "
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     p50, p99, top = p50_p99_max(latencies)
     print_result({"link_latency_ms_p50": round(p50, 3), "link_latency_ms_p99": round(p99, 3),
                   "link_latency_ms_max": round(top, 3), "link_n": len(latencies),
-                  "link_latency_ms_max_all": round(max(lat for _, lat in received) / 1e6, 3)},
+                  "link_latency_ms_max_all": round(max(lat for _, lat in received) / NS_PER_MS, 3)},
                  args.json)
     return 0
 

@@ -19,6 +19,7 @@ from bento_control.graph import topics
 from bento_control.graph.codec import cdr_stamp_ns
 from bento_control.live.client import LiveClient, LiveClientError, announced_url
 from bento_control.ros.pauses import p50_p99_max
+from bento_control.units import NS_PER_S
 
 
 class Watcher:
@@ -26,7 +27,7 @@ class Watcher:
 
     def __init__(self, bag_dir: Path, timeout_s: float = 120.0, warm_up_s: float = 1.0) -> None:
         self.bag_dir, self.timeout_s = Path(bag_dir), timeout_s
-        self.warm_up_ns = int(warm_up_s * 1e9)
+        self.warm_up_ns = int(warm_up_s * NS_PER_S)
         self.frames = 0
         self.latencies_ns: list[int] = []
         self.error: str | None = None

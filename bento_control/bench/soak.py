@@ -48,6 +48,7 @@ from bento_control.graph import topics
 from bento_control.graph.codec import DIAGNOSTICS_TOPIC, cdr_stamp_ns
 from bento_control.launch import domains
 from bento_control.launch.procs import rss_mb
+from bento_control.units import NS_PER_MS, NS_PER_S
 
 #: node name -> the module its process runs
 MODULES = {"arm": "bento_control.ros.arm_node", "input": "bento_control.ros.input_node",
@@ -99,7 +100,7 @@ def latency_windows(bag_path: str, window_s: float) -> list[dict[str, float]]:
     t0 = values[0][0]
     by: dict[int, list[float]] = {}
     for stamp, ms in values:
-        by.setdefault(int((stamp - t0) / 1e9 // window_s), []).append(ms)
+        by.setdefault(int((stamp - t0) / NS_PER_S // window_s), []).append(ms)
     return [{"window": k, "from_min": round(k * window_s / 60, 2), "n": len(v),
              "p50_ms": round(float(np.percentile(v, 50)), 3),
              "p99_ms": round(float(np.percentile(v, 99)), 3), "max_ms": round(max(v), 3)}
@@ -128,7 +129,7 @@ def command_phase(joint_stamps: np.ndarray, user_stamps: np.ndarray) -> dict[str
     where the command path runs in the arm's 50 ms period (``tick_phase`` of the input
     node), from the sorted stamps (ns). None without both topics."""
     last = np.searchsorted(joint_stamps, user_stamps, side="right") - 1
-    after = (user_stamps[last >= 0] - joint_stamps[last[last >= 0]]) / 1e6
+    after = (user_stamps[last >= 0] - joint_stamps[last[last >= 0]]) / NS_PER_MS
     if not len(after):
         return None
     p5, p50, p95 = np.percentile(after, [5, 50, 95])

@@ -30,8 +30,8 @@ from bento_control.graph.plan import Plan, summary
 from bento_control.graph.values import Status
 from bento_control.launch.procs import pss_mb, rss_mb
 from bento_control.roles import Role, make
+from bento_control.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 #: the QoS the graph's publishers offer on step topics, as the recorder stores it
 STEP_QOS_PROFILE = qos.profile_dict("unknown", 0, "reliable", "transient_local",
                                     2**63 - 1, 2**63 - 1, "automatic", 2**63 - 1)

@@ -21,9 +21,9 @@ from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import codec, topics, validate
 from bento_control.graph.codec import InputError
 from bento_control.paths import config_file
+from bento_control.units import NS_PER_S
 from bento_sim import yamlio
 
-NS = 1e9
 #: the autonomous-switch threshold of the paper (a bag's own is in its metadata)
 THRESHOLD = 0.3
 NEEDED = (topics.JOINT_STATES, topics.SWITCHING_STATE)
@@ -188,14 +188,14 @@ def load(path: str | Path) -> Recording:
             elif v.name == "sequence":
                 seqs.append(dict(v.values))
         elif topic == topics.AUTONOMOUS_SWITCH:
-            dt_.append(stamp / NS)
+            dt_.append(stamp / NS_PER_S)
             dec.append(v.axes[0])
         elif topic == topics.USER_TASK:
-            task.append((stamp / NS, dict(v.values)))
+            task.append((stamp / NS_PER_S, dict(v.values)))
         elif topic == topics.LAUNCH_EVENT:
             launch.append(dict(v.values))
         elif topic == topics.VIBRATION:
-            vib_t.append(stamp / NS)
+            vib_t.append(stamp / NS_PER_S)
             vib.append(v.axes[0])
     if not t_ns:
         raise BagError(f"{bag.path}: not a switching session (no usable joint_states; "
@@ -204,7 +204,7 @@ def load(path: str | Path) -> Recording:
     arr = lambda rows: np.asarray(rows, float).reshape(-1, len(STATIC_ORDER))[order]
     switches.sort(key=lambda s: s[4])  # stable: a step's switches keep their order
     stamps = np.asarray(t_ns, dtype=np.int64)[order]
-    return Recording(bag.path, bag.custom_data, stamps / NS, arr(pos), arr(vel), arr(eff),
+    return Recording(bag.path, bag.custom_data, stamps / NS_PER_S, arr(pos), arr(vel), arr(eff),
                      [s[:4] for s in switches], seqs, np.asarray(dt_), np.asarray(dec),
                      sorted(task, key=lambda x: x[0]), launch,
                      stamps, [s[4] for s in switches],

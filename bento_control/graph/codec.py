@@ -18,8 +18,8 @@ import numpy as np
 
 from bento_control.graph import topics
 from bento_control.graph.values import Axes, Feedback, Named, Stamp, Status
+from bento_control.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 JOINT_STATE = "sensor_msgs/msg/JointState"
 JOY = "sensor_msgs/msg/Joy"
 DIAGNOSTICS = "diagnostic_msgs/msg/DiagnosticArray"
@@ -82,7 +82,7 @@ def cdr_stamp_ns(data: bytes) -> int:
         raise ValueError(f"{len(data)} bytes: too short for a stamp")
     little = data[1] == 1
     sec, nsec = struct.unpack("<iI" if little else ">iI", data[4:12])
-    return sec * 1_000_000_000 + nsec
+    return sec * NS_PER_S + nsec
 
 
 def message_class(type_name: str):

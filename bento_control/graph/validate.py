@@ -34,9 +34,9 @@ from bento_control.graph.codec import (EMPTY, FUTURE_STAMP, JOINT_ORDER, MALFORM
                                        UNKNOWN_JOINT, WRONG_LENGTH, InputError)
 from bento_control.graph.codec import decode as codec_decode
 from bento_control.graph.values import Axes, Named, Status, parse_switches
+from bento_control.units import NS_PER_S
 from bento_sim.joints import EFFORT_LIMIT, JOINTS, POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT
 
-NS_PER_S = 1_000_000_000
 #: How far a stamp may be ahead of the reader's clock where the reader has no maximum input
 #: age of its own (the launcher's monitor, evaluation): the nodes' default one, 0.25 s.
 AHEAD_NS = 250_000_000

@@ -4,9 +4,10 @@ from __future__ import annotations
 import math
 from collections import deque
 
+from bento_control.units import NS_PER_S
+
 #: ros2 topic hz's default window (intervals).
 DEFAULT_WINDOW = 10000
-NS_PER_S = 1_000_000_000
 
 
 class RateStats:

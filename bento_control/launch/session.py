@@ -29,7 +29,7 @@ from bento_control.launch import cpu_latency, shm, transport
 from bento_control.launch.monitor import Monitor
 from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
                                         start_node, stop_together)
-from bento_control.ros.common import NS_PER_S
+from bento_control.units import NS_PER_S
 
 MAX_RESTARTS = 5
 #: s from SIGINT to SIGKILL: a node's (its hand-off, ``ros.common.HANDOFF_S``, and final

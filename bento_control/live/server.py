@@ -34,6 +34,7 @@ from foxglove.websocket import ServerListener
 from bento_control.live import DEFAULT_HOST, DEFAULT_PORT
 from bento_control.live.kinematics import ARM_URDF, Kinematics
 from bento_control.live.view import SUMMARY_SCHEMA, SWITCH_SCHEMA, SwitchingView
+from bento_control.units import NS_PER_S
 
 DESCRIPTION_TOPIC = "/robot_description"
 TRANSFORMS_TOPIC = "/bento/live/transforms"
@@ -42,7 +43,6 @@ SWITCHES_TOPIC = "/bento/live/switches"
 #: the channels the live view adds to the graph's topics
 DERIVED_TOPICS = (DESCRIPTION_TOPIC, TRANSFORMS_TOPIC, SWITCHING_TOPIC, SWITCHES_TOPIC)
 STRING = "std_msgs/msg/String"
-NS_PER_S = 1_000_000_000
 
 
 class LiveError(RuntimeError):

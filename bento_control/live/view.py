@@ -14,11 +14,11 @@ import math
 
 from bento_control.graph import topics
 from bento_control.graph.codec import CodecError, decode
+from bento_control.units import NS_PER_S
 
 #: the topics the view reads (the rest are only relayed)
 TOPICS = (topics.JOINT_STATES, topics.SWITCHING_STATE, topics.SWITCHING_EVENT, topics.RANKING,
           topics.AUTONOMOUS_SWITCH, topics.VIBRATION)
-NS_PER_S = 1_000_000_000
 
 #: JSON schema of :meth:`SwitchingView.summary` (the live channel's schema)
 SUMMARY_SCHEMA = {

@@ -4,7 +4,7 @@
 ``inputs`` maps each input topic of the role's step (:attr:`Role.step_spec`) to its decoded
 value (None: not there, e.g. the previous step's at step 0); ``outputs`` is a list of
 (topic, value) in publication order, every one stamped t_k by the driver. Time is ``t_ns``
-(integer ns; seconds derived as ``t_ns / 1e9``). Parameters (:attr:`Role.PARAMS`, the names
+(integer ns; seconds derived as ``t_ns / NS_PER_S``, :mod:`bento_control.units`). Parameters (:attr:`Role.PARAMS`, the names
 and defaults of the node's ROS parameters) come in through :meth:`Role.from_params`.
 """
 from __future__ import annotations
@@ -16,8 +16,8 @@ from typing import Any, ClassVar
 
 from bento_control.graph import validate
 from bento_control.graph.step import RoleStep
+from bento_control.units import NS_PER_S
 
-NS_PER_S = 1_000_000_000
 Outputs = list[tuple[str, Any]]
 
 

@@ -19,8 +19,9 @@ from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import topics
 from bento_control.graph.step import role_step
 from bento_control.graph.values import Named, Status, format_switches
-from bento_control.roles.base import NS_PER_S, Outputs, Role
+from bento_control.roles.base import Outputs, Role
 from bento_sim.joints import MOVE_THRESHOLD
+from bento_control.units import NS_PER_S
 
 #: the switching-state key that carries the controller's snapshot (JSON)
 SNAPSHOT_KEY = "snapshot"

@@ -20,7 +20,8 @@ from bento_control.graph import topics
 from bento_control.graph.codec import JOY_FEEDBACK_TOPIC
 from bento_control.graph.step import role_step
 from bento_control.graph.values import LED, RUMBLE, Axes, Feedback, Status
-from bento_control.roles.base import NS_PER_S, Outputs, Role
+from bento_control.roles.base import Outputs, Role
+from bento_control.units import NS_PER_S
 
 
 def automatic(state: Status | None) -> bool:

@@ -26,11 +26,12 @@ import numpy as np
 from bento_control.graph import topics
 from bento_control.graph.step import role_step
 from bento_control.graph.values import Axes, Named, parse_switches
-from bento_control.roles.base import NS_PER_S, Outputs, Role
+from bento_control.roles.base import Outputs, Role
 from bento_learning import checkpoint
 from bento_learning.adaptive import AdaptiveSwitching
 from bento_learning.autonomous import AutonomousSwitching
 from bento_sim.joints import MOVE_THRESHOLD
+from bento_control.units import NS_PER_S
 
 TILE_PARAMS = {"tiles": 6, "tilings": 4, "memory": 2**20, "tile_seed": 0}
 

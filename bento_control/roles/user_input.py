@@ -33,8 +33,9 @@ from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import topics
 from bento_control.graph.step import SIMULATED_INPUTS, role_step
 from bento_control.graph.values import Axes, Status
-from bento_control.roles.base import NS_PER_S, Outputs, Role
+from bento_control.roles.base import Outputs, Role
 from bento_sim.user import Perception, SimUser, UserParams
+from bento_control.units import NS_PER_S
 
 SOURCES = ("sim_user", "emg_synthetic", "gamepad", "emg_lsl")
 _USER = UserParams()

@@ -35,11 +35,12 @@ from bento_control.core.dxl_arm import BusError, DxlArm, DxlConfigError
 from bento_control.graph import codec, topics, validate
 from bento_control.graph.values import Named
 from bento_control.roles.arm import parse_command
-from bento_control.ros.common import (ARM_STARTED, NS_PER_S, STEP_QOS, NodeFailure, ReadersGate,
+from bento_control.ros.common import (ARM_STARTED, STEP_QOS, NodeFailure, ReadersGate,
                                       diagnostic_array, main_for, steady_timer)
 from bento_control.ros.pauses import p50_p99_max
 from bento_control.ros.source_check import source_guard
 from bento_sim.description import DescriptionError, load
+from bento_control.units import NS_PER_S
 
 ESTOP_SERVICE = "/bento/arm/estop"
 LEVEL = {"ok": 0, "estopped": 2, "stale": 3}

@@ -50,11 +50,12 @@ from rosgraph_msgs.msg import Clock
 
 from bento_control.graph import codec, topics
 from bento_control.graph.values import Stamp
-from bento_control.ros.common import (ARM_STARTED, NS_PER_S, STEP_QOS, NodeFailure, ReadersGate,
+from bento_control.ros.common import (ARM_STARTED, STEP_QOS, NodeFailure, ReadersGate,
                                       SubscriptionPump, diagnostic_array, main_for, stamp_ns,
                                       steady_timer)
 from bento_control.ros.driver import RoleNode
 from bento_control.ros.pauses import p50_p99_max
+from bento_control.units import NS_PER_S
 
 
 class ArmSimNode(RoleNode):

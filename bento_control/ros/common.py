@@ -18,6 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from bento_control.ros.pauses import GcPauses, freeze_startup
+from bento_control.units import NS_PER_S
 
 #: Per-step topics: reliable with a deep queue, so lockstep consumers never lose a step, and
 #: transient-local, so a subscription that matches late still gets what it missed (the
@@ -29,7 +30,6 @@ STEP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPol
 PLAN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
-NS_PER_S = 1_000_000_000
 
 
 class NodeFailure(RuntimeError):

@@ -51,9 +51,10 @@ from bento_control.graph.lockstep import StepInputs
 from bento_control.graph.step import NODE_OF
 from bento_control.graph.values import merge_events
 from bento_control.roles import Role, role_class
-from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
+from bento_control.ros.common import STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
 from bento_control.ros.pauses import p50_p99_max
 from bento_control.ros.source_check import source_guard
+from bento_control.units import NS_PER_S
 
 #: how far (fraction of a period) a timer role's ticks may sit from their ``tick_phase``
 PHASE_TOLERANCE = 0.04
@@ -256,7 +257,7 @@ class RoleNode(Node):
         if self.off_phase >= 5:
             self.pump.next_tick, self.off_phase = due, 0
             self.get_logger().info(f"ticks moved by {off * -1e3:+.1f} ms: now "
-                                   f"{self.phase_ns / 1e6:.1f} ms after the arm's")
+                                   f"{self.phase_ns / NS_PER_MS:.1f} ms after the arm's")
 
     # -- steps ----------------------------------------------------------------------------
     def run(self, t_ns: int, values: Mapping[str, Any]) -> None:

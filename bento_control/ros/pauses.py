@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import gc
 import time
+from bento_control.units import NS_PER_MS
 
 
 def p50_p99_max(values_ns) -> tuple[float, float, float]:
     """p50, p99 and max of durations in ns, as ms (the nearest-rank values; non-empty)."""
     d = sorted(values_ns)
-    return (d[len(d) // 2] / 1e6, d[min(len(d) - 1, int(0.99 * len(d)))] / 1e6, d[-1] / 1e6)
+    return (d[len(d) // 2] / NS_PER_MS, d[min(len(d) - 1, int(0.99 * len(d)))] / NS_PER_MS,
+            d[-1] / NS_PER_MS)
 
 
 def freeze_startup() -> None:

@@ -22,6 +22,7 @@ from pathlib import Path
 from bento_control.engine.interrupts import BetweenSteps
 from bento_control.evaluation.marks import mark
 from bento_control.graph import topics
+from bento_control.units import NS_PER_S
 
 
 @dataclass
@@ -84,7 +85,7 @@ class EngineTrial:
         if restore is not None:
             restore(self.engine.roles)
         self.run_ = None  #: the engine's run, from :meth:`run` on (its bag opened then)
-        self.dt_s = self.engine.dt_ns / 1e9
+        self.dt_s = self.engine.dt_ns / NS_PER_S
         self.held, self.ended, self.outcome = "", False, "done"
         self.quit, self.estop_message = False, ""
         #: called with the roles before they are closed (e.g. to keep the learners)
@@ -95,7 +96,7 @@ class EngineTrial:
 
     @property
     def t_s(self) -> float:
-        return self.run_.result.end_ns / 1e9 if self.run_ is not None and self.run_.k else 0.0
+        return self.run_.result.end_ns / NS_PER_S if self.run_ is not None and self.run_.k else 0.0
 
     def status(self) -> TrialStatus:
         if self.run_ is None:

@@ -17,6 +17,7 @@ from rosgraph_msgs.msg import Clock
 from bento_control.bag.msgdef import message_class
 from bento_control.bag.play import check_timing, check_topics, schedule
 from bento_control.bag.reader import Bag
+from bento_control.units import ns_to_stamp
 
 POLICIES = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT,
             "transient_local": DurabilityPolicy.TRANSIENT_LOCAL, "volatile": DurabilityPolicy.VOLATILE}
@@ -61,7 +62,7 @@ def play(bag: Bag, topics: Sequence[str] | None = None, rate: float = 1.0,
                     time.sleep(wait)
                 if clock_pub is not None and log_ns != last_clock:
                     msg = Clock()
-                    msg.clock.sec, msg.clock.nanosec = divmod(log_ns, 1_000_000_000)
+                    msg.clock.sec, msg.clock.nanosec = ns_to_stamp(log_ns)
                     clock_pub.publish(msg)
                     last_clock = log_ns
                 pubs[topic].publish(data)

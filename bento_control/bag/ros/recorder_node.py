@@ -45,7 +45,8 @@ from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT
 from bento_control.graph.topics import RECORDER_PROGRESS
 from bento_control.live import DEFAULT_HOST, DEFAULT_PORT, loopback
 from bento_control.live.server import LiveError, LiveServer
-from bento_control.ros.common import NS_PER_S, STEP_QOS, NodeFailure, StopRequest, set_stamp
+from bento_control.ros.common import STEP_QOS, NodeFailure, StopRequest, set_stamp
+from bento_control.units import NS_PER_S
 
 
 def offered_profile(q) -> dict:
