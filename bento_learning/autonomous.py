@@ -121,8 +121,8 @@ class Decision:
 class AutonomousSwitching:
     """The autonomous-switch predictor: SwitchQuestion + 5-head GTD(lambda) + the decision rule."""
 
-    def __init__(self, alpha: float = 0.025, beta: float = 0.000025, lam: float = 1.0,
-                 threshold: float = 0.3, threshold_mode: str = "fixed", ude_gain: float = 1.0,
+    def __init__(self, *, threshold: float, alpha: float = 0.025, beta: float = 0.000025,
+                 lam: float = 1.0, threshold_mode: str = "fixed", ude_gain: float = 1.0,
                  ude_beta: float = 0.01,
                  move_threshold: Sequence[float] = MOVE_THRESHOLD,
                  trace_threshold: float = 1e-6, tiles: dict | None = None) -> None:

@@ -149,6 +149,10 @@ def experiment1() -> tuple[list, list, list]:
     return setup, phase1, phase2
 
 
+#: the tasks, by name: each gives its goal lists (set-up first, then the phases' cycles)
+TASKS = {"experiment1": experiment1, "experiment2": experiment2}
+
+
 def logit(p: float) -> float:
     p = min(max(p, 1e-6), 1.0 - 1e-6)
     return math.log(p / (1.0 - p))
@@ -212,14 +216,9 @@ class SimUser:
         self.skin = Skin(p.vibration_detect, p.vibration_weber, [seed, 1])
         self.trust = Trust(p.trust_prior, p.trust_rate, p.vibration_prior, p.vibration_rate)
         self.task = task
-        if task == "experiment2":
-            setup, cycle = experiment2()
-            self._plan = [setup, cycle]
-        elif task == "experiment1":
-            setup, phase1, phase2 = experiment1()
-            self._plan = [setup, phase1, phase2]
-        else:
-            raise ValueError(f"SimUser: unknown task {task!r} (experiment1, experiment2)")
+        if task not in TASKS:
+            raise ValueError(f"SimUser: unknown task {task!r} ({', '.join(TASKS)})")
+        self._plan = list(TASKS[task]())
         self.phase = 0  # index into _plan
         self.repetitions = [0] * len(self._plan)  #: completed cycles per phase
         self._queue = list(self._plan[0])

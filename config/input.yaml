@@ -10,8 +10,6 @@ input:
     feedback: false             # true: the user feels /bento/feedback/vibration
     feedback_until: -1.0        # s of session time the device is taken off at (< 0: never)
     reconnect_period: 1.0       # s between reconnect attempts of a lost gamepad / LSL stream
-    joint_lower: [-1.2, -0.05, -1.6, -1.0, 0.0]   # what the user knows of the arm's range
-    joint_upper: [1.2, 2.0, 1.6, 1.0, 0.075]
     user:                       # the simulated user (bento_sim/user.py); its timing is in
                                 # calibration.yaml (fitted), its trust and perception in
                                 # prereg.yaml (pre-registered): both are read after this file

@@ -165,3 +165,48 @@ def test_time_units_are_defined_once():
     found = {module_name(p) for p in modules()
              if any(s in p.read_text() for s in ("NS_PER_S =", "1_000_000_000", "1e9", "/ 1e6"))}
     assert found == {"bento_control.units"}
+
+
+def threshold_literals(path: Path, value: float) -> list[int]:
+    """Lines of ``path`` where ``value`` is given to something named like a threshold: an
+    argument's default, a keyword, an assignment, a dict entry, a call naming one
+    (``effective(files, node, "threshold", 0.3)``, ``add_argument("--threshold", default=0.3)``)."""
+    def named(name: object) -> bool:
+        return isinstance(name, str) and "threshold" in name.lower()
+
+    def is_value(node: ast.AST | None) -> bool:
+        return isinstance(node, ast.Constant) and node.value == value
+
+    lines = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.arguments):
+            args = node.posonlyargs + node.args
+            pairs = list(zip(args[len(args) - len(node.defaults):], node.defaults))
+            pairs += [(a, d) for a, d in zip(node.kwonlyargs, node.kw_defaults) if d]
+            lines += [d.lineno for a, d in pairs if named(a.arg) and is_value(d)]
+        elif isinstance(node, ast.keyword) and named(node.arg) and is_value(node.value):
+            lines.append(node.value.lineno)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)) and is_value(node.value):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            if any(named(getattr(t, "id", getattr(t, "attr", None))) for t in targets):
+                lines.append(node.lineno)
+        elif isinstance(node, ast.Call) and any(isinstance(a, ast.Constant) and named(a.value)
+                                                for a in node.args):  # ("threshold", 0.3)
+            lines += [v.lineno for v in [*node.args, *(k.value for k in node.keywords)]
+                      if is_value(v)]
+        elif isinstance(node, ast.Dict):
+            lines += [v.lineno for k, v in zip(node.keys, node.values)
+                      if isinstance(k, ast.Constant) and named(k.value) and is_value(v)]
+    return lines
+
+
+def test_the_switch_threshold_default_is_written_once_in_code():
+    """The paper's 0.3 is config/paper.yaml's and the predictor role's declared parameter;
+    every other module takes the threshold from the session's plan or the parameter files."""
+    from bento_control.graph.config import effective
+    from bento_control.paths import config_file
+    from bento_control.roles.learners import PredictorRole
+    paper = effective([config_file("paper")], "switch_predictor", "threshold")
+    assert paper == PredictorRole.PARAMS["threshold"] == 0.3
+    found = {module_name(p): lines for p in modules() if (lines := threshold_literals(p, paper))}
+    assert set(found) == {"bento_control.roles.learners"} and len(found.popitem()[1]) == 1

@@ -284,3 +284,25 @@ def test_carried_learners_go_on_from_the_methods_previous_trial(tmp_path):
     fresh, carried = (first_predictions(t["attempts"][0]["bag"]) for t in data["trials"])
     assert np.all(fresh == 0.0)  # new weights predict 0 at the first step
     assert np.any(carried != 0.0)  # the second trial starts from the first one's weights
+
+
+def test_the_console_shows_the_threshold_the_config_sets(tiny, tmp_path, monkeypatch):
+    """``--config`` setting the predictor's threshold: the plan has it, the trial's status and
+    the console's bar show it, the bag's metadata records it."""
+    from bento_control.study import console
+    config = tmp_path / "threshold.yaml"
+    config.write_text("switch_predictor:\n  ros__parameters:\n    threshold: 0.45\n")
+    assert plan("autonomous", "sim_user", True, 0, 5.0, None, False, [config]).switch_threshold \
+        == 0.45
+    shown = []
+    monkeypatch.setattr(console.Console, "show",
+                        lambda self, screen, force=False: shown.append(screen.status))
+    out = tmp_path / "studies"
+    assert study_cli.main(["run", str(tiny), "--subject", "S02", "--auto", "--trial-seconds",
+                           "2", "--out", str(out), "--config", str(config)]) == 0
+    statuses = [s for s in shown if s is not None]
+    assert statuses and {s.threshold for s in statuses} == {0.45}
+    assert "threshold 0.45" in console.bar(0.1, statuses[-1].threshold).plain
+    data = json.loads((out / "S02" / "study.json").read_text())
+    for t in data["trials"]:
+        assert open_bag(t["attempts"][-1]["bag"]).custom_data["switch_threshold"] == "0.45"

@@ -8,6 +8,7 @@ from bento_learning.autonomous import AutonomousSwitching, SwitchQuestion
 P_S = np.array([1.2, 0.0, 0.0, 0.0, 0.035])  # the visit state: shoulder at its end, gripping
 EFFORT = np.array([0, 0, 0, 0, 30.0])
 STILL = np.zeros(5)
+PAPER_THRESHOLD = 0.3  # the paper's (section II.E), as config/paper.yaml has it
 
 
 def moving(joint, speed=1.0):
@@ -55,7 +56,7 @@ class Script:
 
 
 def test_prediction_after_k_identical_visits_is_one_minus_point_nine_to_the_k():
-    script = Script(AutonomousSwitching())
+    script = Script(AutonomousSwitching(threshold=PAPER_THRESHOLD))
     preds, requests = [], []
     for _ in range(8):
         d = script.visit("gripper")
@@ -68,19 +69,19 @@ def test_prediction_after_k_identical_visits_is_one_minus_point_nine_to_the_k():
 
 @pytest.mark.parametrize("n", [4, 6, 10])
 def test_corrections_unlearn_after_the_smallest_m_with_prediction_below_threshold(n):
-    script = Script(AutonomousSwitching())
+    script = Script(AutonomousSwitching(threshold=PAPER_THRESHOLD))
     for _ in range(n):
         script.visit("gripper")
     preds = [script.visit("shoulder").prediction for _ in range(12)]  # user corrects each time
     expected = [(1 - 0.9 ** n) * 0.9 ** m for m in range(12)]
     np.testing.assert_allclose(preds, expected, atol=1e-12)
-    m_star = next(m for m in range(50) if (1 - 0.9 ** n) * 0.9 ** m < 0.3)
-    below = next(m for m, p in enumerate(preds) if p < 0.3)
+    m_star = next(m for m in range(50) if (1 - 0.9 ** n) * 0.9 ** m < PAPER_THRESHOLD)
+    below = next(m for m, p in enumerate(preds) if p < PAPER_THRESHOLD)
     assert below == m_star
 
 
 def test_rho_zero_outside_sequences_leaves_w_unchanged():
-    model = AutonomousSwitching()
+    model = AutonomousSwitching(threshold=PAPER_THRESHOLD)
     script = Script(model)
     script.visit("gripper")
     w = model.gtd.weights.copy()
@@ -91,7 +92,7 @@ def test_rho_zero_outside_sequences_leaves_w_unchanged():
 
 
 def test_weights_stay_finite_under_nan_input():
-    model = AutonomousSwitching()
+    model = AutonomousSwitching(threshold=PAPER_THRESHOLD)
     script = Script(model)
     script.visit("gripper")
     bad = P_S.copy()
@@ -141,17 +142,18 @@ def test_no_request_while_moving_after_the_user_switched_or_twice():
 
 
 def test_confidence_threshold_rises_with_ude():
-    model = AutonomousSwitching(threshold_mode="confidence", ude_gain=2.0)
+    model = AutonomousSwitching(threshold=PAPER_THRESHOLD, threshold_mode="confidence",
+                                ude_gain=2.0)
     script = Script(model)
     for _ in range(3):
         script.visit("gripper")
     d = script.decisions[-1]
     assert d.confidence[0] > 0
-    assert d.thresholds[0] == pytest.approx(min(1.0, 0.3 * (1 + 2.0 * d.confidence[0])))
-    assert (d.thresholds[1:4] == 0.3).all()  # heads that saw no sequence keep the threshold
-    assert d.thresholds[4] > 0.3  # the gripper GVF learned from the gripper -> shoulder sequences
+    assert d.thresholds[0] == pytest.approx(min(1.0, PAPER_THRESHOLD * (1 + 2.0 * d.confidence[0])))
+    assert (d.thresholds[1:4] == PAPER_THRESHOLD).all()  # heads that saw no sequence keep the threshold
+    assert d.thresholds[4] > PAPER_THRESHOLD  # the gripper GVF learned from the gripper -> shoulder sequences
     with pytest.raises(ValueError, match="threshold_mode"):
-        AutonomousSwitching(threshold_mode="vibes")
+        AutonomousSwitching(threshold=PAPER_THRESHOLD, threshold_mode="vibes")
 
 
 def test_adaptive_ranking_learns_which_joint_comes_next():

@@ -117,7 +117,8 @@ def _evaluate(path: str, params: dict | None, plots_dir: str | None) -> dict:
         if len(s.decision):
             row["plots"].append(str(plots.predictions(s, out / f"{name}-fig2-predictions.png")))
             row["plots"].append(str(plots.visit_predictions(metrics.visits(s),
-                                                            out / f"{name}-fig3-visits.png")))
+                                                            out / f"{name}-fig3-visits.png",
+                                                            s.switch_threshold)))
     return row
 
 

@@ -13,13 +13,11 @@ sweeps, many sessions on worker processes, each evaluated from its bag.
     OPTIONS: [--input I] [--engine inproc|graph] [--workers N] [--json] [--out DIR] [--bag-dir DIR]
              [--scheduler tcp://HOST:PORT] [--connect-timeout S] [--return-bags]
 
-Experiment 2 runs with the synthetic EMG path (``--input emg_synthetic``, as the paper's
-subject used EMG), Experiment 1 with the gamepad-like simulated input (``sim_user``).
-``calibrate`` fits the simulated user's timing on the static and adaptive lists only
-(:mod:`bento_control.experiments.calibration`): ``--check`` re-derives it from scratch and
-compares it with ``config/calibration.yaml`` (exit 1 if they differ), ``--write-config``
-writes it there. ``hypotheses`` runs the pre-registered hypotheses about feedback, their
-ablations and robustness (:mod:`bento_control.experiments.hypotheses`).
+Each task has a default simulated input (``--input``). ``calibrate`` fits the simulated user's
+timing on the static and adaptive lists only (:mod:`bento_control.experiments.calibration`):
+``--check`` re-derives it from scratch and compares it with ``config/calibration.yaml`` (exit 1 if
+they differ), ``--write-config`` writes it there. ``hypotheses`` runs the pre-registered hypotheses
+about feedback, their ablations and robustness (:mod:`bento_control.experiments.hypotheses`).
 
 Every session is recorded (the in-process engine by default; ``--engine graph``: a launched
 graph per session, each in a ROS domain of its own) and evaluated from its bag only
@@ -46,10 +44,11 @@ from bento_control.cli.args import OneLineParser, print_result
 from bento_control.cli.launch import end_sessions_on_termination
 from bento_control.experiments import calibration, hypotheses, tables
 from bento_control.experiments.manifest import NAME, Manifest
-from bento_control.experiments.sessions import (ENGINES, INPUT_OF_TASK, SIM_INPUTS, Session,
+from bento_control.experiments.sessions import (ENGINES, INPUT_OF_TASK, Session,
                                                 SessionError, check_nodes, has_unlearning)
 from bento_control.experiments.sweep import SweepError
-from bento_control.graph.plan import METHODS
+from bento_control.graph.plan import METHODS, TASKS
+from bento_control.graph.step import SIMULATED_INPUTS
 
 UNLEARNING_METHODS = ("autonomous", "autonomous-feedback")
 MANIFEST_PERIOD_S = 2.0  #: the manifest is rewritten at most this often while sessions run
@@ -138,7 +137,8 @@ def results(args, sessions: list[Session], rows: list[dict | None], extra: dict,
             out["figures"] = [
                 str(plots.predictions(s, out_dir / f"fig2-predictions-seed{args.seed}.png")),
                 str(plots.visit_predictions(metrics.visits(s),
-                                            out_dir / f"fig3-visits-seed{args.seed}.png"))]
+                                            out_dir / f"fig3-visits-seed{args.seed}.png",
+                                            s.switch_threshold))]
     elif args.which == "compare":
         out["methods"] = tables.by_method(done, METHODS, bool(args.seeds))
         labels = [[m] for m in METHODS]
@@ -308,7 +308,7 @@ def parser() -> OneLineParser:
                    help="write the fit to config/calibration.yaml")
     w = sub.add_parser("sweep", help="one method over a grid of parameter values x seeds")
     w.add_argument("--method", required=True, choices=METHODS)
-    w.add_argument("--task", default="experiment2", choices=("experiment1", "experiment2"))
+    w.add_argument("--task", default="experiment2", choices=TASKS)
     w.add_argument("--set", action="append", required=True, metavar="NODE.PARAM=V1,V2,...",
                    help="a parameter and its values (repeatable: the grid of all of them)")
     w.add_argument("--seeds", type=int, required=True, metavar="K")
@@ -318,9 +318,9 @@ def parser() -> OneLineParser:
     for p in (c, w, h):
         p.add_argument("--seed", type=int, default=0, help="the first seed")
     for p in (u, c, w):
-        p.add_argument("--input", choices=SIM_INPUTS, default=None,
-                       help="the simulated user's input path (default: Experiment 2 "
-                            "emg_synthetic, Experiment 1 sim_user)")
+        p.add_argument("--input", choices=SIMULATED_INPUTS, default=None,
+                       help="the simulated user's input path (default by task: %s)"
+                       % ", ".join(f"{t} {i}" for t, i in INPUT_OF_TASK.items()))
     for p in (u, c, w, h, k):
         p.add_argument("--engine", default="inproc", choices=ENGINES,
                        help="inproc: the in-process engine (default); graph: a launched graph")

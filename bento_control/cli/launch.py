@@ -27,7 +27,8 @@ from pathlib import Path
 from bento_control.bag.errors import BagError
 from bento_control.bag.record import new_bag_path
 from bento_control.cli.args import OneLineParser
-from bento_control.graph.plan import ARMS, INPUTS, METHODS, SIMULATED_INPUTS, PlanError, plan
+from bento_control.graph.plan import ARMS, INPUTS, METHODS, TASKS, PlanError, plan
+from bento_control.graph.step import SIMULATED_INPUTS
 from bento_control.launch.emulator import EmulatorError, emulated_bus
 from bento_control.launch.session import LaunchedSession, LaunchError, status
 from bento_control.launch.transport import Network
@@ -71,7 +72,7 @@ def parser() -> argparse.ArgumentParser:
                     help="a ROS parameter file applied after config/*.yaml (repeatable)")
     ap.add_argument("--method", default="autonomous-feedback", choices=METHODS)
     ap.add_argument("--input", default="sim_user", choices=INPUTS)
-    ap.add_argument("--task", default="experiment2", choices=("experiment1", "experiment2"),
+    ap.add_argument("--task", default="experiment2", choices=TASKS,
                     help="the simulated user's task")
     ap.add_argument("--duration", type=float, default=180.0, metavar="S",
                     help="s of session (simulated s in a simulated session); default 180")

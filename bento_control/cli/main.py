@@ -1,7 +1,7 @@
 """The ``bento`` command: one entry point for the project's verbs.
 
     bento bench [--json] ...    time one learning tick (see bento_learning.tools.bench)
-    bento demo ...              show the learners on a scripted task (bento_learning.tools.demo)
+    bento demo ...              show the learners on a scripted task (bento_control.cli.demo)
     bento session ...           simulated sessions on the in-process engine (bento_control.cli.session)
     bento bag info|play|recover rosbag2-compatible MCAP bags (bento_control.bag)
     bento launch ...            the whole graph, recorded and summarised (bento_control.cli.launch)
@@ -30,7 +30,7 @@ from bento_control.launch import transport
 #: verb -> (module with ``main(argv) -> int``, one-line help)
 VERBS = {
     "bench": ("bento_learning.tools.bench", "time one full learning tick against a dense reference"),
-    "demo": ("bento_learning.tools.demo", "show both GVF sets learning a scripted switching task"),
+    "demo": ("bento_control.cli.demo", "show both GVF sets learning a scripted switching task"),
     "bag": ("bento_control.cli.bag", "bag info / play / recover (rosbag2-compatible MCAP)"),
     "launch": ("bento_control.cli.launch", "start, supervise and record the whole graph; print a summary"),
     "evaluate": ("bento_control.cli.evaluate", "metrics, figures and a re-learning counterfactual from bags"),

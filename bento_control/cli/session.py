@@ -21,6 +21,7 @@ import tempfile
 from pathlib import Path
 
 from bento_control.cli.args import OneLineParser
+from bento_control.graph.plan import TASKS
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -70,7 +71,7 @@ def row(seed: int, s, task: str, method: str) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(prog="bento session", description=__doc__.split("\n")[0])
-    ap.add_argument("--task", default="experiment1", choices=["experiment1", "experiment2"])
+    ap.add_argument("--task", default="experiment1", choices=TASKS)
     ap.add_argument("--method", default="autonomous", choices=["static", "adaptive", "autonomous"])
     ap.add_argument("--feedback", action="store_true", help="autonomous: the user feels the vibration")
     ap.add_argument("--seconds", type=float, default=600.0)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from bento_control.cli.args import OneLineParser
 from bento_control.graph.plan import INPUTS
-from bento_control.graph.plan import SIMULATED_INPUTS as SIMULATED
+from bento_control.graph.step import SIMULATED_INPUTS as SIMULATED
 
 
 def protocol_path(name: str) -> Path:

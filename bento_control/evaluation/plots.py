@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from bento_control.evaluation.metrics import Visit, sequences
-from bento_control.evaluation.recording import THRESHOLD, Recording
+from bento_control.evaluation.recording import Recording
 
 METHOD_ORDER = ("static", "adaptive", "autonomous", "autonomous-feedback")
 SHORT = {"autonomous": "autonomous", "autonomous-feedback": "autonomous\n+ feedback"}
@@ -39,8 +39,9 @@ def predictions(s: Recording, path: Path, threshold: float | None = None) -> Pat
     return _save(fig, path)
 
 
-def visit_predictions(vs: Sequence[Visit], path: Path, threshold: float = THRESHOLD) -> Path:
-    """Fig 3: the still, pre-switch prediction at each repeated visit of the two ends."""
+def visit_predictions(vs: Sequence[Visit], path: Path, threshold: float) -> Path:
+    """Fig 3: the still, pre-switch prediction at each repeated visit of the two ends,
+    against the session's ``threshold``."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for side, marker in (("right", "o"), ("left", "s")):

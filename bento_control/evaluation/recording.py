@@ -20,12 +20,10 @@ from bento_control.bag.reader import Bag, open_bag
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import codec, topics, validate
 from bento_control.graph.codec import InputError
+from bento_control.graph.config import effective
 from bento_control.paths import config_file
 from bento_control.units import NS_PER_S
-from bento_sim import yamlio
 
-#: the autonomous-switch threshold of the paper (a bag's own is in its metadata)
-THRESHOLD = 0.3
 NEEDED = (topics.JOINT_STATES, topics.SWITCHING_STATE)
 
 
@@ -74,8 +72,11 @@ class Recording:
 
     @property
     def switch_threshold(self) -> float:
-        """The autonomous-switch threshold the session ran with (else 0.3)."""
-        text = self.custom.get("switch_threshold", THRESHOLD)
+        """The autonomous-switch threshold the session ran with (recorded by the launcher;
+        else config/paper.yaml's)."""
+        text = self.custom.get("switch_threshold")
+        if text is None:
+            return float(effective([config_file("paper")], "switch_predictor", "threshold"))
         try:
             return float(text)
         except ValueError:
@@ -213,7 +214,7 @@ def load(path: str | Path) -> Recording:
 
 def move_threshold() -> np.ndarray:
     """The controller's ``move_threshold`` from config/controller.yaml (rad/s, gripper m/s)."""
-    data = yamlio.safe_load(config_file("controller").read_text())
-    return np.asarray(data["switching_controller"]["ros__parameters"]["move_threshold"], float)
+    return np.asarray(effective([config_file("controller")], "switching_controller",
+                                "move_threshold"), float)
 
 

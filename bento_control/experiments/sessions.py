@@ -28,8 +28,7 @@ from typing import Any
 import yaml
 
 ENGINES = ("inproc", "graph")
-#: the simulated user's input paths, and the one each task runs with by default
-SIM_INPUTS = ("sim_user", "emg_synthetic")
+#: the simulated input each task runs with by default
 INPUT_OF_TASK = {"experiment1": "sim_user", "experiment2": "emg_synthetic"}
 _LIBC = ctypes.CDLL(None)  # loaded before any fork: the child only calls it
 #: the unlearning keys an Experiment 1 session with autonomous switching adds to its row

@@ -60,6 +60,16 @@ def node_params(files: Sequence[str | Path], node: str) -> dict[str, Any]:
     return out
 
 
-def effective(files: Sequence[str | Path], node: str, name: str, default: Any) -> Any:
-    """The value ``node`` gets for parameter ``name`` from ``files`` (else ``default``)."""
-    return node_params(files, node).get(name, default)
+_REQUIRED = object()
+
+
+def effective(files: Sequence[str | Path], node: str, name: str, default: Any = _REQUIRED) -> Any:
+    """The value ``node`` gets for parameter ``name`` from ``files`` (else ``default``;
+    without one, ConfigError when no file sets it)."""
+    params = node_params(files, node)
+    if name in params:
+        return params[name]
+    if default is _REQUIRED:
+        raise ConfigError(f"no parameter file of {', '.join(map(str, files))} sets "
+                          f"{node}.{name}")
+    return default

@@ -16,18 +16,18 @@ from pathlib import Path
 from bento_control.graph import sources, step, topics
 from bento_control.graph.codec import DIAGNOSTICS_TOPIC
 from bento_control.graph.config import ConfigError, effective
+from bento_control.graph.step import INPUTS
 from bento_control.paths import config_file
-from bento_sim.joints import MOVE_THRESHOLD
+from bento_sim import user
 
 METHODS = ("static", "adaptive", "autonomous", "autonomous-feedback")
+TASKS = tuple(user.TASKS)  #: the simulated user's tasks (bento_sim.user)
 #: the input node's parameter files, in order: the node's, the simulated user's
 #: pre-registered trust and perception, its calibrated timing
 INPUT_CONFIG = ("input", "prereg", "calibration")
-INPUTS = ("sim_user", "gamepad", "emg_lsl", "emg_synthetic")
 #: the arm: the PyBullet simulation, the Dynamixel driver on a real arm, or the driver on the
 #: servo-bus emulator (a pty; ``bento launch`` starts it)
 ARMS = ("sim", "dxl", "dxl-emulated")
-SIMULATED_INPUTS = step.SIMULATED_INPUTS
 #: start order; stop order is the reverse but with the recorder last
 ORDER = ("recorder", "live", "learner", "predictor", "haptic", "controller", "input", "arm")
 #: the nodes whose outputs start a step (the clock, the user's command): stopped first
@@ -80,6 +80,9 @@ class Plan:
     seed: int
     duration_s: float
     nodes: list[NodeSpec] = field(default_factory=list)
+    #: the autonomous-switch threshold the predictor runs with (its parameter files' value:
+    #: what the bag's metadata and a study's console show)
+    switch_threshold: float = math.nan
 
     def stop_order(self) -> list[list[NodeSpec]]:
         """Waves of nodes to stop, each wave together: the sources one by one (the arm, then
@@ -119,8 +122,10 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         sim_time = False
         if not port:
             raise PlanError(f"--arm {arm} needs --port (the servo bus, e.g. /dev/ttyUSB0)")
-    sim_time = input in SIMULATED_INPUTS if sim_time is None else sim_time
-    if sim_time and input not in SIMULATED_INPUTS:
+    if task not in TASKS:
+        raise PlanError(f"unknown task {task!r} (tasks: {', '.join(TASKS)})")
+    sim_time = input in step.SIMULATED_INPUTS if sim_time is None else sim_time
+    if sim_time and input not in step.SIMULATED_INPUTS:
         raise PlanError(f"input {input} is hardware: it runs in real time (--real-time)")
     if not (duration_s > 0 and math.isfinite(duration_s)):
         raise PlanError(f"duration must be a finite number of s > 0, got {duration_s}")
@@ -139,20 +144,24 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     ckpt = {"checkpoint_dir": str(checkpoint_dir)} if checkpoint_dir else {}
     steps = step.spec(method, input, sim_time)
     nodes: list[NodeSpec] = []
+    # the parameters evaluation and the console need, as the nodes will have them (files in
+    # order)
+    try:
+        move = effective([config_file("controller"), *extra], "switching_controller",
+                         "move_threshold")
+        threshold = effective([paper, *extra], "switch_predictor", "threshold")
+    except ConfigError as err:
+        raise PlanError(str(err)) from err
+    if isinstance(threshold, bool) or not isinstance(threshold, (int, float)):
+        raise PlanError(f"switch_predictor.threshold must be a number, got {threshold!r}")
+    threshold = float(threshold)
     if record:
-        # the parameters evaluation needs, as the nodes will have them (files in order)
-        try:
-            move = effective([config_file("controller"), *extra], "switching_controller",
-                                    "move_threshold", list(MOVE_THRESHOLD))
-            threshold = effective([paper, *extra], "switch_predictor", "threshold", 0.3)
-        except ConfigError as err:
-            raise PlanError(str(err)) from err
         nodes.append(NodeSpec("recorder", "bento_control.bag.ros.recorder_node", extra, {
             "path": str(bag_path), "use_sim_time": sim_time,
             "metadata": [f"method={method}", f"input={input}", f"seed={seed}", f"task={task}",
                          f"duration_s={duration_s:g}", f"arm={arm}",
                          f"move_threshold={','.join(str(float(v)) for v in move)}",
-                         f"switch_threshold={float(threshold)}",
+                         f"switch_threshold={threshold}",
                          *(f"{k}={v}" for k, v in (metadata or {}).items())]}
             | live_params(live), ()))
     elif live is not None:
@@ -205,7 +214,7 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
                 (s for r, s in steps.items() if r in names), topics.JOINT_STATES) + \
                 int("recorder" in names)
     nodes.sort(key=lambda n: ORDER.index(n.name))
-    return Plan(method, input, sim_time, seed, duration_s, nodes)
+    return Plan(method, input, sim_time, seed, duration_s, nodes, threshold)
 
 
 def live_params(live: tuple[str, int] | None) -> dict[str, object]:

@@ -41,6 +41,8 @@ NODE_OF = {"arm": "arm_sim", "input": "input", "learner": "switching_learner",
            "predictor": "switch_predictor", "haptic": "haptic_feedback",
            "controller": "switching_controller"}
 CONTROLLER_METHODS = ("static", "adaptive", "autonomous")
+#: the input role's sources, and those that are the simulated user (they can run in lockstep)
+INPUTS = ("sim_user", "gamepad", "emg_lsl", "emg_synthetic")
 SIMULATED_INPUTS = ("sim_user", "emg_synthetic")
 #: outputs that are published every step (the task report and events only when they happen)
 SOMETIMES = (topics.USER_TASK, topics.SWITCHING_EVENT)

@@ -147,9 +147,11 @@ class PredictorRole(_Learning):
         p = self.p
         self.dt_ns = round(float(p["dt"]) * NS_PER_S)
         self.model = AutonomousSwitching(
-            float(p["alpha"]), float(p["beta"]), float(p["lambda"]), float(p["threshold"]),
-            str(p["threshold_mode"]), float(p["ude_gain"]), float(p["ude_beta"]),
-            list(p["move_threshold"]), float(p["trace_threshold"]), tiles_of(p))
+            threshold=float(p["threshold"]), alpha=float(p["alpha"]), beta=float(p["beta"]),
+            lam=float(p["lambda"]), threshold_mode=str(p["threshold_mode"]),
+            ude_gain=float(p["ude_gain"]), ude_beta=float(p["ude_beta"]),
+            move_threshold=list(p["move_threshold"]),
+            trace_threshold=float(p["trace_threshold"]), tiles=tiles_of(p))
         self.k = 0
         self.last_t_ns: int | None = None
 

@@ -31,19 +31,18 @@ import numpy as np
 from bento_control.core.emg import Calibration, CommandEnvelope, EmgProcessor, EmgSettings
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import topics
-from bento_control.graph.step import SIMULATED_INPUTS, role_step
+from bento_control.graph.step import INPUTS, SIMULATED_INPUTS, role_step
 from bento_control.graph.values import Axes, Status
 from bento_control.roles.base import Outputs, Role
-from bento_sim.user import Perception, SimUser, UserParams
 from bento_control.units import NS_PER_S
+from bento_sim.joints import POSITION_HIGH, POSITION_LOW
+from bento_sim.user import Perception, SimUser, UserParams
 
-SOURCES = ("sim_user", "emg_synthetic", "gamepad", "emg_lsl")
 _USER = UserParams()
 PARAMS: dict[str, object] = {
     "source": "sim_user", "seed": 0, "task": "experiment2", "feedback": False,
     "feedback_until": -1.0, "dt": 0.05,
-    "reconnect_period": 1.0, "joint_lower": [-1.2, -0.05, -1.6, -1.0, 0.0],
-    "joint_upper": [1.2, 2.0, 1.6, 1.0, 0.075],
+    "reconnect_period": 1.0,
     **{f"user.{f.name}": getattr(_USER, f.name) for f in fields(UserParams) if f.name != "speed"},
     "user.speed": [_USER.speed[j] for j in STATIC_ORDER],
     **{f"emg.{f.name}": getattr(EmgSettings(), f.name) for f in fields(EmgSettings)},
@@ -62,8 +61,8 @@ class InputRole(Role):
     def __init__(self, params: Mapping[str, object], sim_time: bool = True) -> None:
         self.p = p = self.params(params)
         self.source = str(p["source"])
-        if self.source not in SOURCES:
-            raise ValueError(f"input: source must be one of {SOURCES}, got {self.source!r}")
+        if self.source not in INPUTS:
+            raise ValueError(f"input: source must be one of {INPUTS}, got {self.source!r}")
         self.simulated = self.source in SIMULATED_INPUTS
         self.feedback = bool(p["feedback"])
         self.feedback_until = float(p["feedback_until"])
@@ -103,7 +102,8 @@ class InputRole(Role):
             return
         params = {f.name: p[f"user.{f.name}"] for f in fields(UserParams) if f.name != "speed"}
         params["speed"] = dict(zip(STATIC_ORDER, p["user.speed"]))
-        self.user = SimUser(STATIC_ORDER, p["joint_lower"], p["joint_upper"], task=str(p["task"]),
+        # the user knows the arm's range as the arm description gives it
+        self.user = SimUser(STATIC_ORDER, POSITION_LOW, POSITION_HIGH, task=str(p["task"]),
                             seed=seed, params=UserParams.from_mapping(params))
         if self.source == "emg_synthetic":
             from bento_control.devices.synthetic_emg import SyntheticEmg

@@ -15,11 +15,10 @@ t_{k-1}: :mod:`bento_control.graph.step`); otherwise a 20 Hz wall-clock timer pu
 from __future__ import annotations
 
 from bento_control.graph.step import SIMULATED_INPUTS
-from bento_control.roles.user_input import SOURCES
 from bento_control.ros.common import main_for
 from bento_control.ros.driver import RoleNode
 
-__all__ = ["InputNode", "SOURCES"]
+__all__ = ["InputNode"]
 
 
 class InputNode(RoleNode):

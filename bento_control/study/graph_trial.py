@@ -24,9 +24,9 @@ class GraphTrial:
     """One trial as a :class:`~bento_control.launch.session.LaunchedSession`."""
 
     def __init__(self, plan, session_dir: Path, bag: Path | None, domain_id: int | None = None,
-                 threshold: float = 0.3, torque_off: bool = False) -> None:
+                 torque_off: bool = False) -> None:
         from bento_control.launch.session import LaunchedSession
-        self.plan, self.threshold, self.torque_off = plan, threshold, torque_off
+        self.plan, self.torque_off = plan, torque_off
         self.session = LaunchedSession(plan, session_dir, bag, domain_id, quiet=True)
         self.held, self.ended, self.outcome = "", False, "done"
         self.quit = False
@@ -45,9 +45,9 @@ class GraphTrial:
     def status(self) -> TrialStatus:
         m = self.session.monitor
         if m is None:
-            return TrialStatus(0.0, self.plan.duration_s)
+            return TrialStatus(0.0, self.plan.duration_s, self.plan.switch_threshold)
         return status_from(self.t_s, self.plan.duration_s, m.state, m.task, m.predictions,
-                           self.threshold, self.held)
+                           self.plan.switch_threshold, self.held)
 
     def run(self, tick: Callable[[GraphTrial], None]) -> dict:
         """Run the session, calling ``tick(self)`` while it runs; the launch summary."""

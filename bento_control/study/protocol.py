@@ -24,10 +24,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from bento_control.graph.plan import INPUTS, METHODS  # the launcher's choices
+from bento_control.graph.plan import INPUTS, METHODS, TASKS  # the launcher's choices
 from bento_sim import yamlio
 
-TASKS = ("experiment1", "experiment2")
 ORDERS = ("semi_random", "fixed", "random")
 STOPS = ("duration", "task")
 LEARNERS = ("fresh", "carry")

@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bento_control.bag.record import new_bag_path
-from bento_control.graph.plan import SIMULATED_INPUTS, plan
+from bento_control.graph.plan import plan
+from bento_control.graph.step import SIMULATED_INPUTS
 from bento_control.study.console import Console, Screen
 from bento_control.study.manifest import StudyError, StudyManifest
 from bento_control.study.protocol import Protocol, Trial, subject_seed

@@ -31,12 +31,12 @@ class TrialStatus:
 
     t_s: float  #: trial time so far, s (pauses excluded)
     duration_s: float
+    threshold: float  #: the autonomous-switch threshold the session runs with (its plan's)
     manual: int = 0
     auto: int = 0
     sequences: int = 0
     completions: int | None = None
     prediction: float | None = None  #: the largest switch prediction (autonomous methods)
-    threshold: float = 0.3
     selected: str = ""
     held: str = ""  #: "", "pause", "estop"
     task_done: bool = False
@@ -61,9 +61,9 @@ def status_from(t_s: float, duration_s: float, state: Mapping[str, str],
             completions = int(task["completions"])
         except ValueError:
             completions = None
-    return TrialStatus(t_s, duration_s, count("manual_switches"), count("autonomous_switches"),
-                       count("sequences"), completions,
-                       (max(finite) if finite else math.nan) if preds else None, threshold,
+    return TrialStatus(t_s, duration_s, threshold, count("manual_switches"),
+                       count("autonomous_switches"), count("sequences"), completions,
+                       (max(finite) if finite else math.nan) if preds else None,
                        state.get("selected", ""), held,
                        task is not None and task.get("done") == "true",
                        state.get("arm_moving") == "true")
@@ -76,10 +76,9 @@ class EngineTrial:
     in the bag) and ends the trial."""
 
     def __init__(self, plan, bag: Path | None, custom_data: Mapping[str, str] | None,
-                 paced: bool, threshold: float = 0.3,
-                 restore: Callable[[dict], None] | None = None) -> None:
+                 paced: bool, restore: Callable[[dict], None] | None = None) -> None:
         from bento_control.engine.engine import Engine
-        self.plan, self.paced, self.threshold = plan, paced, threshold
+        self.plan, self.paced = plan, paced
         self.bag, self.custom_data = bag, custom_data
         self.engine = Engine(plan)
         if restore is not None:
@@ -100,10 +99,10 @@ class EngineTrial:
 
     def status(self) -> TrialStatus:
         if self.run_ is None:
-            return TrialStatus(0.0, self.plan.duration_s, threshold=self.threshold)
+            return TrialStatus(0.0, self.plan.duration_s, self.plan.switch_threshold)
         r = self.run_.result
         return status_from(self.t_s, self.plan.duration_s, r.state, r.task, r.predictions,
-                           self.threshold, self.held)
+                           self.plan.switch_threshold, self.held)
 
     def run(self, tick: Callable[[EngineTrial], None]) -> dict:
         """Step the trial to its end, calling ``tick(self)`` after every step (and every 50 ms

@@ -1,6 +1,5 @@
-"""A short demonstration of both GVF sets learning a scripted switching task.
-
-    python -m bento_learning.tools.demo [--seed S] [--ticks N] [--threshold P]
+"""A short demonstration of both GVF sets learning a scripted switching task (``bento demo``,
+:mod:`bento_control.cli.demo`, prints it).
 
 The stream is :mod:`bento_learning.tools.synthetic` (gripper and shoulder alternating, 20 Hz).
 At the first still step of every switching span it prints what the learners say there:
@@ -10,9 +9,6 @@ GVF against the threshold. Both should improve within a few repetitions.
 """
 from __future__ import annotations
 
-import argparse
-import sys
-
 import numpy as np
 
 from bento_learning.tools.bench import GAMMA_TD, paper_learners
@@ -20,8 +16,9 @@ from bento_learning.tools.synthetic import ScriptedTask, questions
 from bento_sim.joints import JOINTS
 
 
-def run(seed: int = 0, n_ticks: int = 3600, threshold: float = 0.3) -> list[dict]:
-    """Learn over the stream; one record per switching span (at its first still step)."""
+def run(seed: int, n_ticks: int, threshold: float) -> list[dict]:
+    """Learn over ``n_ticks`` 20 Hz steps of the stream; one record per switching span (at its
+    first still step), ``would_switch`` against the autonomous-switch ``threshold``."""
     (c11, c13), td, gtd = paper_learners(seed)
     ticks = list(ScriptedTask(seed).ticks(n_ticks))
     spans: list[dict] = []
@@ -45,29 +42,3 @@ def run(seed: int = 0, n_ticks: int = 3600, threshold: float = 0.3) -> list[dict
     for span in spans:
         span["would_switch"] = span["switch_prediction"] > threshold
     return [s for s in spans if "actual_next" in s]
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bento demo",
-                                     description=__doc__.split("\n")[0])
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--ticks", type=int, default=3600, help="20 Hz steps (default 3600 = 3 min)")
-    parser.add_argument("--threshold", type=float, default=0.3)
-    args = parser.parse_args(argv)
-    spans = run(args.seed, args.ticks, args.threshold)
-    print(f"{'t (s)':>7}  {'from':<9} {'ranked first':<13} {'moved next':<11} "
-          f"{'switch pred':>11}  auto-switch?")
-    for s in spans:
-        mark = "yes" if s["would_switch"] else "no"
-        print(f"{s['t_s']:7.2f}  {s['from']:<9} {s['predicted_next']:<13} {s['actual_next']:<11} "
-              f"{s['switch_prediction']:11.3f}  {mark}")
-    later = spans[len(spans) // 2:]
-    right = sum(s["predicted_next"] == s["actual_next"] for s in later)
-    auto = sum(s["would_switch"] for s in later)
-    print(f"second half of the session ({len(later)} switching spans): ranking right in "
-          f"{right}, switch prediction above {args.threshold} in {auto}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
