@@ -7,8 +7,8 @@ import numpy as np
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from bento_control.graph import codec, step, topics, validate
-from bento_control.graph.codec import InputError
+from bento_control.graph import codec, errors, step, topics, validate
+from bento_control.graph.errors import InputError
 from bento_control.graph.values import Axes, Named, Status
 from bento_sim.joints import JOINTS
 
@@ -168,7 +168,7 @@ def encodable(topic: str, stamp_ns: int):
     def enc(v):
         try:
             return codec.encode(topic, stamp_ns, v), v
-        except codec.CodecError:
+        except errors.CodecError:
             return None
     return typed(topic).map(enc).filter(lambda x: x is not None)
 

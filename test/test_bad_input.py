@@ -20,8 +20,8 @@ from sensor_msgs.msg import Joy
 
 from bento_control.bag.qos import profile_dict
 from bento_control.bag.writer import BagWriter
-from bento_control.graph import codec, step, topics, validate
-from bento_control.graph.codec import InputError
+from bento_control.graph import codec, errors, step, topics, validate
+from bento_control.graph.errors import InputError
 from bento_control.graph.values import Axes, Named, Status
 from bento_control.roles import make
 from bento_sim.arm import ARM_URDF, ArmSim
@@ -56,9 +56,9 @@ def fuzz_one(role, topic: str, data: bytes) -> None:
         stamp, value = codec.decode(topic, data)
         tolerated = role.check(topic, value)
     except InputError as err:
-        assert err.kind in codec.KINDS, err
+        assert err.kind in errors.KINDS, err
         return
-    assert tolerated in (None, *codec.KINDS)
+    assert tolerated in (None, *errors.KINDS)
     Clock.t_ns += 50_000_000
     inputs = {t: codec.round_trip(t, Clock.t_ns, GOOD[t]) for t in role.step_spec.inputs}
     inputs[topic] = value
@@ -82,30 +82,30 @@ def test_malformed_payloads_are_a_kind_of_bad_input_and_never_crash_a_role(roles
 @pytest.mark.parametrize("topic", INPUT_TOPICS)
 def test_the_good_values_keep_the_rules_and_empty_messages_are_empty(topic):
     assert validate.value(topic, codec.round_trip(topic, NS, GOOD[topic])) is None
-    empty = codec.message_class(codec.TYPES[topic])()
+    empty = topics.message_class(topics.TYPES[topic])()
     with pytest.raises(InputError) as err:
         validate.value(topic, codec.decode(topic, serialize_message(empty))[1])
-    assert err.value.kind == codec.EMPTY
+    assert err.value.kind == errors.EMPTY
 
 
 @pytest.mark.parametrize("topic, value, kind", [
-    (topics.JOINT_STATES, Named.of(JOINTS[:4], [0] * 4, [0] * 4, [0] * 4), codec.WRONG_LENGTH),
-    (topics.JOINT_STATES, Named.of(JOINTS[::-1], [0] * 5, [0] * 5, [0] * 5), codec.JOINT_ORDER),
-    (topics.JOINT_STATES, Named.of(JOINTS, [0, 0, 0, 3.1, 0], [0] * 5, [0] * 5), codec.OUT_OF_RANGE),
-    (topics.VELOCITY_COMMAND, Named.of(["knee"], velocity=[1.0]), codec.UNKNOWN_JOINT),
-    (topics.VELOCITY_COMMAND, Named.of(["elbow", "elbow"], velocity=[1, 1]), codec.REPEATED_JOINT),
-    (topics.VELOCITY_COMMAND, Named.of(["elbow"], velocity=[math.nan]), codec.NON_FINITE),
-    (topics.VELOCITY_COMMAND, Named.of(["elbow"], velocity=[14.2]), codec.OUT_OF_RANGE),  # > 3 x 4.7
-    (topics.JOINT_PREDICTIONS, Named.of(JOINTS, [0, 0, math.inf, 0, 0]), codec.NON_FINITE),
-    (topics.USER_COMMAND, Axes((3.5,), (0,)), codec.OUT_OF_RANGE),
-    (topics.USER_COMMAND, Axes((0.5,), (2,)), codec.OUT_OF_RANGE),
-    (topics.EMG_ENVELOPE, Axes((0.5,)), codec.WRONG_LENGTH),
-    (topics.AUTONOMOUS_SWITCH, Axes((0.5, 0.3), (1,)), codec.WRONG_LENGTH),
+    (topics.JOINT_STATES, Named.of(JOINTS[:4], [0] * 4, [0] * 4, [0] * 4), errors.WRONG_LENGTH),
+    (topics.JOINT_STATES, Named.of(JOINTS[::-1], [0] * 5, [0] * 5, [0] * 5), errors.JOINT_ORDER),
+    (topics.JOINT_STATES, Named.of(JOINTS, [0, 0, 0, 3.1, 0], [0] * 5, [0] * 5), errors.OUT_OF_RANGE),
+    (topics.VELOCITY_COMMAND, Named.of(["knee"], velocity=[1.0]), errors.UNKNOWN_JOINT),
+    (topics.VELOCITY_COMMAND, Named.of(["elbow", "elbow"], velocity=[1, 1]), errors.REPEATED_JOINT),
+    (topics.VELOCITY_COMMAND, Named.of(["elbow"], velocity=[math.nan]), errors.NON_FINITE),
+    (topics.VELOCITY_COMMAND, Named.of(["elbow"], velocity=[14.2]), errors.OUT_OF_RANGE),  # > 3 x 4.7
+    (topics.JOINT_PREDICTIONS, Named.of(JOINTS, [0, 0, math.inf, 0, 0]), errors.NON_FINITE),
+    (topics.USER_COMMAND, Axes((3.5,), (0,)), errors.OUT_OF_RANGE),
+    (topics.USER_COMMAND, Axes((0.5,), (2,)), errors.OUT_OF_RANGE),
+    (topics.EMG_ENVELOPE, Axes((0.5,)), errors.WRONG_LENGTH),
+    (topics.AUTONOMOUS_SWITCH, Axes((0.5, 0.3), (1,)), errors.WRONG_LENGTH),
     (topics.SWITCHING_STATE, Status("switching_controller", {"step_switches": "auto:shoulder>knee"}),
-     codec.UNKNOWN_JOINT),
+     errors.UNKNOWN_JOINT),
     (topics.SWITCHING_STATE, Status("switching_controller", {"manual_switches": "many"}),
-     codec.MALFORMED),
-    (topics.SWITCHING_STATE, Status("switch", {}), codec.MALFORMED),
+     errors.MALFORMED),
+    (topics.SWITCHING_STATE, Status("switch", {}), errors.MALFORMED),
 ])
 def test_each_rule_names_its_kind(topic, value, kind):
     with pytest.raises(InputError) as err:
@@ -121,7 +121,7 @@ def test_a_velocity_within_three_limits_is_used_and_clamped_and_nan_predictions_
     stale = Named.of(JOINTS, [math.nan] * 5, frame_id="stale")
     assert validate.value(topics.JOINT_PREDICTIONS, stale) is None
     assert validate.value(topics.USER_COMMAND, Axes(
-        (math.nan,), (0,))) == codec.NON_FINITE  # tolerated: the controller stops
+        (math.nan,), (0,))) == errors.NON_FINITE  # tolerated: the controller stops
 
 
 def test_the_limits_are_the_urdfs():
@@ -149,13 +149,13 @@ def test_the_stamp_rules_in_their_order(t, now, born, newest, age):
     usable = t <= now + age and t >= born and (newest is None or t > newest) and now - t <= age
     assert (kind is None) == usable
     if t > now + age:
-        assert kind == codec.FUTURE_STAMP
+        assert kind == errors.FUTURE_STAMP
     elif t < born:
-        assert kind == codec.OLD_STAMP
+        assert kind == errors.OLD_STAMP
     elif newest is not None and t <= newest:
-        assert kind == codec.OUT_OF_ORDER
+        assert kind == errors.OUT_OF_ORDER
     elif not usable:
-        assert kind == codec.OLD_STAMP
+        assert kind == errors.OLD_STAMP
 
 
 # -- the arm --------------------------------------------------------------------------------
@@ -197,9 +197,9 @@ def test_evaluation_leaves_bad_recorded_messages_out_and_counts_them(tmp_path):
 
     from .test_evaluate import hand_built
     clean = hand_built(tmp_path / "clean")
-    bad = {codec.UNDECODABLE: b"\x00\x01\x00\x00\x07",
-           codec.UNKNOWN_JOINT: serialize_message(joint_array(2 * NS, ["knee"], [0.0], [0.0], [0.0])),
-           codec.OUT_OF_ORDER: serialize_message(joint_array(0, JOINTS, [0.0] * 5, [0.0] * 5,
+    bad = {errors.UNDECODABLE: b"\x00\x01\x00\x00\x07",
+           errors.UNKNOWN_JOINT: serialize_message(joint_array(2 * NS, ["knee"], [0.0], [0.0], [0.0])),
+           errors.OUT_OF_ORDER: serialize_message(joint_array(0, JOINTS, [0.0] * 5, [0.0] * 5,
                                                              [0.0] * 5))}
     auto = Joy(axes=[math.inf, 0.3], buttons=[1, 0])
     auto.header.stamp.sec = 9
@@ -217,7 +217,7 @@ def test_evaluation_leaves_bad_recorded_messages_out_and_counts_them(tmp_path):
                 w.write(topics.AUTONOMOUS_SWITCH, serialize_message(auto), log, pub)
     s, c = recording.load(tmp_path / "mixed"), recording.load(clean)
     assert s.skipped == {(topics.JOINT_STATES, kind): 1 for kind in bad} | {
-        (topics.AUTONOMOUS_SWITCH, codec.NON_FINITE): 1}
+        (topics.AUTONOMOUS_SWITCH, errors.NON_FINITE): 1}
     assert not c.skipped
     assert {**metrics.metrics(s), "bag": ""} == {**metrics.metrics(c), "bag": ""}
     assert (s.t == c.t).all() and (s.position == c.position).all()

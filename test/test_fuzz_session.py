@@ -22,7 +22,7 @@ from rclpy.duration import Duration
 from bento_control.bag.reader import open_bag
 from bento_control.evaluation import metrics as evaluation_metrics
 from bento_control.evaluation import recording
-from bento_control.graph import codec, step, topics
+from bento_control.graph import codec, errors, step, topics
 from bento_control.ros.common import STEP_QOS
 from bento_sim.joints import POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT
 
@@ -39,10 +39,10 @@ SPEC = step.spec("autonomous-feedback", "sim_user", False)
 READERS = {t: [r for r, s in SPEC.items() if t in s.inputs] for t in INPUT_TOPICS}
 #: input topic -> the node that publishes it
 WRITER = {t: r for r, s in SPEC.items() for t in s.outputs}
-VALUE_KINDS = set(codec.KINDS) - {codec.FUTURE_STAMP, codec.OLD_STAMP, codec.OUT_OF_ORDER}
+VALUE_KINDS = set(errors.KINDS) - {errors.FUTURE_STAMP, errors.OLD_STAMP, errors.OUT_OF_ORDER}
 #: kinds the session's own messages may be dropped as: a publisher's history at start-up
 #: (stamped before the reader started), a message that came late or after a newer one
-SESSION_KINDS = {codec.OLD_STAMP, codec.OUT_OF_ORDER}
+SESSION_KINDS = {errors.OLD_STAMP, errors.OUT_OF_ORDER}
 N_TYPED, N_RAW = 40, 40  # hypothesis examples per topic
 WARNING = re.compile(r"\]: (?:rejected|used) (?:velocity command \()?(/\S+?)\)? \[([a-z -]+)\]: ")
 COUNTS = re.compile(r"(/\S+) \[([a-z -]+)\]=(\d+)")
@@ -55,11 +55,11 @@ def possible_kinds(topic: str, data: bytes, now_ns: int, start_ns: int) -> set[s
     if kind is not None and not tolerated:
         return {kind}  # decoding or the topic's rules: whatever the stamp
     if t > now_ns + 60 * NS:
-        return {codec.FUTURE_STAMP}  # no message takes a minute to arrive
+        return {errors.FUTURE_STAMP}  # no message takes a minute to arrive
     if t < start_ns:
-        return {codec.OLD_STAMP}  # before every node started
+        return {errors.OLD_STAMP}  # before every node started
     if tolerated:  # used and counted; unless a newer one came first or it came late
-        return {kind, codec.OUT_OF_ORDER, codec.OLD_STAMP}
+        return {kind, errors.OUT_OF_ORDER, errors.OLD_STAMP}
     return None
 
 
@@ -89,7 +89,7 @@ def send(ros, pubs, start_ns, real):
             data = make()
             data += b"\x00" * (-len(data) % 4)  # what DDS delivers (Fast DDS pads payloads to 4)
             if data in real[topic]:  # a copy of the session's own: one of the two is dropped
-                kinds = {codec.OUT_OF_ORDER, codec.OLD_STAMP}  # (old if it came late)
+                kinds = {errors.OUT_OF_ORDER, errors.OLD_STAMP}  # (old if it came late)
             else:
                 kinds = possible_kinds(topic, data, time.time_ns(), start_ns)
             if kinds is None:
@@ -121,7 +121,7 @@ def test_a_real_time_session_under_fuzzed_input(ros, tmp_path):
     def seen(topic: str, data: bytes) -> None:
         if watching[0]:
             real[topic].append(bytes(data))
-    subs = [node.create_subscription(codec.message_class(codec.TYPES[t]), t,
+    subs = [node.create_subscription(topics.message_class(topics.TYPES[t]), t,
                                      functools.partial(seen, t), STEP_QOS, raw=True)
             for t in INPUT_TOPICS]
     launcher = subprocess.Popen(BENTO + ["launch", "--real-time", "--duration", str(DURATION_S),
@@ -133,7 +133,7 @@ def test_a_real_time_session_under_fuzzed_input(ros, tmp_path):
         # refuses a session whose joint_states already has a publisher, "a second arm")
         ros.spin_until(lambda: all(len(real[t]) >= 10 for t in INPUT_TOPICS), 120.0,
                        "the session's messages on every input topic")
-        pubs.update({t: node.create_publisher(codec.message_class(codec.TYPES[t]), t, STEP_QOS)
+        pubs.update({t: node.create_publisher(topics.message_class(topics.TYPES[t]), t, STEP_QOS)
                      for t in INPUT_TOPICS})
         # each topic's readers (its nodes, the recorder, this process) matched with us
         ros.spin_until(lambda: all(pubs[t].get_subscription_count() >= len(READERS[t]) + 2
@@ -200,7 +200,7 @@ def test_a_real_time_session_under_fuzzed_input(ros, tmp_path):
                 mine = own.get(topic, recorded[topic])
                 assert sum(mine.values()) == n, (role, topic, sum(mine.values()), n)
                 # its very last publication too: the node handed it off before it left
-                if topic not in codec.UNSTAMPED:
+                if topic not in topics.UNSTAMPED:
                     assert max(map(codec.cdr_stamp_ns, mine)) == last[topic], (role, topic)
         assert "hand-off:" in text and "not within" not in text, role
     for a, b in ((topics.JOINT_PREDICTIONS, topics.RANKING), (topics.USER_COMMAND, topics.EMG_ENVELOPE),
@@ -243,4 +243,4 @@ def test_the_fuzz_is_the_same_every_run_and_each_message_has_its_kinds(topic):
     assert len(make) == N_TYPED + N_RAW + 4 + 1 + 1
     for data in make[:-1]:
         kinds = possible_kinds(topic, data, time.time_ns(), now)
-        assert kinds is None or (kinds and kinds <= set(codec.KINDS)), kinds
+        assert kinds is None or (kinds and kinds <= set(errors.KINDS)), kinds

@@ -497,11 +497,14 @@ def test_select_field():
 
 def test_message_class():
     from std_msgs.msg import String
-    assert g.message_class("std_msgs/msg/String") is String
-    assert g.message_class("std_msgs/String") is String
-    for bad in ["nope_msgs/msg/Thing", "std_msgs/msg/Nope", "std_msgs"]:
-        with pytest.raises(g.GraphCliError, match=f"unknown message type '{bad}'"):
-            g.message_class(bad)
+
+    from bento_control.graph.errors import UnknownType
+    from bento_control.graph.topics import message_class
+    assert message_class("std_msgs/msg/String") is String
+    assert message_class("std_msgs/String") is String
+    for bad in ["nope_msgs/msg/Thing", "std_msgs/msg/Nope", "std_msgs", "std_msgs/msg/Header/x"]:
+        with pytest.raises(UnknownType, match=f"unknown message type '{bad}'"):
+            message_class(bad)
 
 
 def test_expand_topic():

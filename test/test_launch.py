@@ -279,9 +279,9 @@ def test_a_killed_recorder_is_restarted_into_the_same_bag_and_loses_nothing(ros,
     (lockstep: every step from 0 to the end), and the bag evaluates to the launch summary."""
     steps = step.spec("autonomous-feedback", "sim_user", clock == "lockstep").values()
     every_step = [t for t in step.step_topics(steps) if t not in step.SOMETIMES]
-    seen: dict[str, list[int]] = {t: [] for t in every_step if t not in codec.UNSTAMPED}
+    seen: dict[str, list[int]] = {t: [] for t in every_step if t not in topics.UNSTAMPED}
     subs = [ros.node.create_subscription(
-        codec.message_class(codec.TYPES[t]), t,
+        topics.message_class(topics.TYPES[t]), t,
         lambda data, t=t: seen[t].append(codec.cdr_stamp_ns(data)), STEP_QOS, raw=True)
         for t in seen]
     args = ["--duration", "30", "--seed", "2"] if clock == "lockstep" else \

@@ -210,3 +210,17 @@ def test_the_switch_threshold_default_is_written_once_in_code():
     assert paper == PredictorRole.PARAMS["threshold"] == 0.3
     found = {module_name(p): lines for p in modules() if (lines := threshold_literals(p, paper))}
     assert set(found) == {"bento_control.roles.learners"} and len(found.popitem()[1]) == 1
+
+
+def test_one_message_class_and_one_topic_type_table():
+    """Topic types and message classes live in graph/topics, the bad-input taxonomy in
+    graph/errors; the codec only encodes and decodes."""
+    from bento_control.graph import codec, errors, topics
+    defined = {module_name(p) for p in modules()
+               if "def message_class(" in p.read_text() or "\nTYPES: dict" in p.read_text()}
+    assert defined == {"bento_control.graph.topics"}
+    assert {module_name(p) for p in modules() if "class InputError(" in p.read_text()
+            or "\nKINDS = " in p.read_text()} == {"bento_control.graph.errors"}
+    assert codec.TYPES is topics.TYPES and not hasattr(codec, "message_class")
+    assert topics.TYPES[topics.JOINT_STATES] == topics.JOINT_STATE
+    assert issubclass(errors.CodecError, errors.InputError) and len(errors.KINDS) == 12

@@ -223,8 +223,8 @@ def watched(tmp_path_factory):
 def test_the_live_view_advertises_the_graphs_topics_with_the_bags_ros2msg_schemas(watched):
     _, reader, _ = watched
     assert reader.subprotocol == SUBPROTOCOL
-    for topic, type_name in ((topics.JOINT_STATES, codec.JOINT_STATE),
-                             (topics.SWITCH_PREDICTION, codec.JOINT_STATE)):
+    for topic, type_name in ((topics.JOINT_STATES, topics.JOINT_STATE),
+                             (topics.SWITCH_PREDICTION, topics.JOINT_STATE)):
         c = reader.channels[topic]
         assert (c["encoding"], c["schemaName"], c["schemaEncoding"]) == \
             ("cdr", type_name, "ros2msg")

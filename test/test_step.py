@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
-from bento_control.bag.msgdef import message_class
-from bento_control.graph import codec, step, topics
+from bento_control.graph import codec, errors, step, topics
 from bento_control.graph.lockstep import StepInputs
 from bento_control.graph.plan import plan
 from bento_control.graph.values import (LED, RUMBLE, Axes, Feedback, Named, Stamp, Status,
@@ -34,10 +33,10 @@ VALUES = {
     topics.USER_TASK: Status("sim_user", {"done": "false"}),
     topics.LAUNCH_EVENT: Status("launch", {"event": "died"}, 1),
     topics.LAUNCH_PLAN: Status("launch plan", {}),
-    codec.DIAGNOSTICS_TOPIC: Status("arm_sim", {"rate_hz": "20.00"}, 1, "ok", "pybullet"),
+    topics.DIAGNOSTICS_TOPIC: Status("arm_sim", {"rate_hz": "20.00"}, 1, "ok", "pybullet"),
     topics.HAPTIC: Feedback(((RUMBLE, 0, 0.31), (LED, 0, 1.0))),
-    codec.JOY_FEEDBACK_TOPIC: Feedback(((RUMBLE, 0, 0.31),)),
-    codec.CLOCK_TOPIC: Stamp(),
+    topics.JOY_FEEDBACK_TOPIC: Feedback(((RUMBLE, 0, 0.31),)),
+    topics.CLOCK_TOPIC: Stamp(),
     topics.RECORDER_PROGRESS: Stamp(),
 }
 
@@ -57,18 +56,18 @@ def same(a, b) -> bool:
 
 
 def test_every_topic_of_the_graph_has_a_value_here():
-    assert set(VALUES) == set(codec.TYPES)
+    assert set(VALUES) == set(topics.TYPES)
 
 
-@pytest.mark.parametrize("topic", sorted(codec.TYPES))
+@pytest.mark.parametrize("topic", sorted(topics.TYPES))
 def test_codec_round_trip_and_rclpy_reads_what_it_writes(topic):
     value = VALUES[topic]
-    stamp = None if topic in codec.UNSTAMPED else T
+    stamp = None if topic in topics.UNSTAMPED else T
     data = codec.encode(topic, stamp, value)
     got_stamp, got = codec.decode(topic, data)
     assert got_stamp == stamp and same(value, got)
     assert codec.encode(topic, got_stamp, got) == data  # the decoded value encodes the same
-    cls = message_class(codec.TYPES[topic])
+    cls = topics.message_class(topics.TYPES[topic])
     msg = deserialize_message(data, cls)  # rclpy reads our bytes ...
     again = codec.decode(topic, serialize_message(msg))  # ... and we read rclpy's
     assert again[0] == stamp and same(value, again[1])
@@ -80,11 +79,11 @@ def test_float32_axes_are_what_a_consumer_sees():
 
 
 def test_bad_bytes_are_a_codec_error():
-    with pytest.raises(codec.CodecError, match="not CDR"):
+    with pytest.raises(errors.CodecError, match="not CDR"):
         codec.decode(topics.JOINT_STATES, b"\x07\x07")
-    with pytest.raises(codec.CodecError, match=topics.JOINT_STATES):
+    with pytest.raises(errors.CodecError, match=topics.JOINT_STATES):
         codec.decode(topics.JOINT_STATES, codec.encode(topics.USER_COMMAND, T, Axes((1.0,)))[:14])
-    with pytest.raises(codec.CodecError, match="not a topic of the graph"):
+    with pytest.raises(errors.CodecError, match="not a topic of the graph"):
         codec.encode("/chatter", T, Axes(()))
 
 
@@ -122,7 +121,7 @@ def test_the_plan_counts_its_readers_and_publishers_from_the_step(method, tmp_pa
     assert arm.params["expected_subscribers"] == step.readers(s.values(), topics.JOINT_STATES) + 1
     for n in p.nodes:
         if n.name != "recorder":
-            extra = (codec.DIAGNOSTICS_TOPIC,) if n.name == "arm" else ()
+            extra = (topics.DIAGNOSTICS_TOPIC,) if n.name == "arm" else ()
             assert n.publishes == s[n.name].every_output() + extra, n.name
 
 

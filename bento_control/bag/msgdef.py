@@ -14,7 +14,6 @@ from functools import lru_cache
 from pathlib import Path
 
 from bento_control.bag.errors import BagError
-from bento_control.graph import codec
 
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
               "int32", "uint32", "int64", "uint64", "string", "wstring"}
@@ -102,14 +101,6 @@ def type_hash(type_name: str) -> str:
         return next(h["hash_string"] for h in hashes if h["type_name"] == full)
     except (ValueError, KeyError, StopIteration) as err:
         raise BagError(f"{path}: no type hash for {type_name}") from err
-
-
-def message_class(type_name: str):
-    """``pkg/msg/Type`` -> its Python message class; :class:`BagError` if not installed."""
-    try:
-        return codec.message_class(type_name)
-    except (ValueError, ImportError, AttributeError) as err:
-        raise BagError(f"message type {type_name!r} is not installed here") from err
 
 
 def starts_with_stamp(type_name: str) -> bool:

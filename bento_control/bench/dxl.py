@@ -27,7 +27,7 @@ import numpy as np
 from bento_control.core.dxl_arm import BusError, DxlArm
 from bento_control.devices.dxl import DxlBus
 from bento_control.evaluation import recording
-from bento_control.graph.codec import DIAGNOSTICS_TOPIC
+from bento_control.graph.topics import DIAGNOSTICS_TOPIC
 from bento_sim.description import load
 
 PERIOD_S = 0.05

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from bento_control.cli.args import OneLineParser, print_result
-from bento_control.graph import codec, step, topics
+from bento_control.graph import step, topics
 from bento_control.launch import domains
 from bento_sim.joints import JOINTS
 from bento_control.units import NS_PER_S
@@ -35,16 +35,16 @@ STEPS = step.spec("autonomous-feedback", "sim_user", True)
 
 
 def _typed(names) -> list[tuple[str, str]]:
-    return [(t, codec.TYPES[t].rsplit("/", 1)[-1]) for t in names]
+    return [(t, topics.TYPES[t].rsplit("/", 1)[-1]) for t in names]
 
 
 ROLES = {r: (_typed(s.current), _typed(s.previous),
              _typed(sorted((t for t in s.every_output() if t not in step.SOMETIMES),
-                           key=lambda t: t != codec.CLOCK_TOPIC)))
+                           key=lambda t: t != topics.CLOCK_TOPIC)))
          for r, s in STEPS.items()}
 #: outputs no lockstep node reads (for recording, people and hardware): left out by --lean
 UNREAD = {t for _, _, out in ROLES.values() for t, _ in out
-          if not any(t in other.inputs for other in STEPS.values()) and t != codec.CLOCK_TOPIC}
+          if not any(t in other.inputs for other in STEPS.values()) and t != topics.CLOCK_TOPIC}
 #: subscribers of joint_states the arm waits for before step 0
 JOINT_STATE_READERS = step.readers(STEPS.values(), topics.JOINT_STATES)
 

@@ -45,7 +45,8 @@ from bento_control.bag.reader import open_bag
 from bento_control.cli.args import OneLineParser, print_result
 from bento_control.evaluation import recording
 from bento_control.graph import topics
-from bento_control.graph.codec import DIAGNOSTICS_TOPIC, cdr_stamp_ns
+from bento_control.graph.codec import cdr_stamp_ns
+from bento_control.graph.topics import DIAGNOSTICS_TOPIC
 from bento_control.launch import domains
 from bento_control.launch.procs import rss_mb
 from bento_control.units import NS_PER_MS, NS_PER_S

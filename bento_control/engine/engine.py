@@ -192,7 +192,7 @@ class EngineRun:
         if bag is not None:
             self.recorder = Recorder(bag, "sim_time", custom_data=custom_data)
             for t in step.step_topics(engine.steps.values()):
-                self.recorder.add_topic(t, codec.TYPES[t], [STEP_QOS_PROFILE])
+                self.recorder.add_topic(t, topics.TYPES[t], [STEP_QOS_PROFILE])
         self.k = 0
         self._start, self._cpu0 = time.monotonic(), time.process_time()
 
@@ -219,7 +219,7 @@ class EngineRun:
         if self.recorder is None:
             return
         if topics.LAUNCH_EVENT not in self.recorder.topics:
-            self.recorder.add_topic(topics.LAUNCH_EVENT, codec.TYPES[topics.LAUNCH_EVENT],
+            self.recorder.add_topic(topics.LAUNCH_EVENT, topics.TYPES[topics.LAUNCH_EVENT],
                                     [STEP_QOS_PROFILE])
         data = codec.encode(topics.LAUNCH_EVENT, self.result.end_ns,
                             Status("launch", dict(values)))

@@ -18,8 +18,8 @@ import numpy as np
 from bento_control.bag.errors import BagError
 from bento_control.bag.reader import Bag, open_bag
 from bento_control.core.switching import STATIC_ORDER
-from bento_control.graph import codec, topics, validate
-from bento_control.graph.codec import InputError
+from bento_control.graph import errors, topics, validate
+from bento_control.graph.errors import InputError
 from bento_control.graph.config import effective
 from bento_control.paths import config_file
 from bento_control.units import NS_PER_S
@@ -118,12 +118,12 @@ def usable(bag: Bag, wanted: list[str], skipped: collections.Counter):
             if topic in EVALUATED:
                 EVALUATED[topic](value)
             if realtime and t > log_ns + validate.AHEAD_NS:
-                raise InputError(codec.FUTURE_STAMP, "stamped after it was recorded")
+                raise InputError(errors.FUTURE_STAMP, "stamped after it was recorded")
             prev = last.get(topic)
             if prev is not None and (t < prev or (t == prev and topic not in SHARED_STAMPS)):
-                raise InputError(codec.OUT_OF_ORDER, "not after the topic's previous stamp")
+                raise InputError(errors.OUT_OF_ORDER, "not after the topic's previous stamp")
         except ValueError as err:
-            skipped[(topic, getattr(err, "kind", codec.MALFORMED))] += 1
+            skipped[(topic, getattr(err, "kind", errors.MALFORMED))] += 1
             continue
         last[topic] = t
         yield topic, t, value
@@ -149,7 +149,7 @@ def _switch_event(v) -> None:
     kind, a, b = _field(kv, "kind"), _field(kv, "from"), _field(kv, "to")
     if (not math.isfinite(t) or kind not in ("manual", "auto") or a not in STATIC_ORDER
             or b not in STATIC_ORDER):
-        raise InputError(codec.MALFORMED, f"a switch {kind!r} from {a!r} to {b!r} at t={t}")
+        raise InputError(errors.MALFORMED, f"a switch {kind!r} from {a!r} to {b!r} at t={t}")
 
 
 def _task_report(v) -> None:
@@ -216,5 +216,3 @@ def move_threshold() -> np.ndarray:
     """The controller's ``move_threshold`` from config/controller.yaml (rad/s, gripper m/s)."""
     return np.asarray(effective([config_file("controller")], "switching_controller",
                                 "move_threshold"), float)
-
-

@@ -1,6 +1,6 @@
 """Topic value <-> ROS message bytes, in one place (ROS-free): the graph's only codec.
 
-Every topic of the graph has one message type (:data:`TYPES`); :func:`encode` writes a
+Every topic of the graph has one message type (:data:`bento_control.graph.topics.TYPES`); :func:`encode` writes a
 value (:mod:`bento_control.graph.values`) stamped ``t_ns`` as the CDR bytes of that message
 (XCDR1, little endian: what rclpy and rosbag2 write), :func:`decode` reads any CDR bytes of
 it back (either endianness). Both drivers — the ROS nodes and the in-process engine — pass
@@ -10,68 +10,18 @@ and subscribe these bytes raw; the engine writes them to the bag.
 """
 from __future__ import annotations
 
-import importlib
 import struct
 from collections.abc import Callable
 
 import numpy as np
 
-from bento_control.graph import topics
+from bento_control.graph.errors import CodecError
+from bento_control.graph.topics import (CLOCK, DIAGNOSTICS, FEEDBACK, FEEDBACK_ARRAY, JOINT_STATE,
+                                         JOY, TYPES)
 from bento_control.graph.values import Axes, Feedback, Named, Stamp, Status
 from bento_control.units import NS_PER_S
 
-JOINT_STATE = "sensor_msgs/msg/JointState"
-JOY = "sensor_msgs/msg/Joy"
-DIAGNOSTICS = "diagnostic_msgs/msg/DiagnosticArray"
-FEEDBACK_ARRAY = "sensor_msgs/msg/JoyFeedbackArray"
-FEEDBACK = "sensor_msgs/msg/JoyFeedback"
-CLOCK = "rosgraph_msgs/msg/Clock"
-CLOCK_TOPIC = "/clock"
-DIAGNOSTICS_TOPIC = "/diagnostics"
-JOY_FEEDBACK_TOPIC = "/joy/set_feedback"
-
-#: topic -> ROS message type
-TYPES: dict[str, str] = {
-    topics.JOINT_STATES: JOINT_STATE, topics.VELOCITY_COMMAND: JOINT_STATE,
-    topics.JOINT_PREDICTIONS: JOINT_STATE, topics.RANKING: JOINT_STATE,
-    topics.SWITCH_PREDICTION: JOINT_STATE,
-    topics.USER_COMMAND: JOY, topics.EMG_ENVELOPE: JOY, topics.AUTONOMOUS_SWITCH: JOY,
-    topics.VIBRATION: JOY,
-    topics.SWITCHING_STATE: DIAGNOSTICS, topics.SWITCHING_EVENT: DIAGNOSTICS,
-    topics.USER_TASK: DIAGNOSTICS, topics.LAUNCH_EVENT: DIAGNOSTICS,
-    topics.LAUNCH_PLAN: DIAGNOSTICS, DIAGNOSTICS_TOPIC: DIAGNOSTICS,
-    topics.HAPTIC: FEEDBACK_ARRAY, JOY_FEEDBACK_TOPIC: FEEDBACK,
-    CLOCK_TOPIC: CLOCK, topics.RECORDER_PROGRESS: CLOCK,
-}
-#: topics whose messages carry no stamp (t_ns is not encoded; decode gives None)
-UNSTAMPED = {topics.HAPTIC, JOY_FEEDBACK_TOPIC}
 _HEADER = b"\x00\x01\x00\x00"  # CDR, little endian
-
-
-#: Why an input is bad (:attr:`InputError.kind`): short, machine-readable, one per rule
-#: (docs/topics.md, "Bad input"). The value's kinds (:mod:`bento_control.graph.validate`):
-UNDECODABLE, EMPTY, WRONG_LENGTH = "undecodable", "empty", "wrong length"
-UNKNOWN_JOINT, REPEATED_JOINT, JOINT_ORDER = "unknown joint", "repeated joint", "joint order"
-NON_FINITE, OUT_OF_RANGE, MALFORMED = "non-finite", "out of range", "malformed"
-#: ... and the stamp's, in real time (a node's clock, its maximum input age)
-FUTURE_STAMP, OLD_STAMP, OUT_OF_ORDER = "future stamp", "old stamp", "out of order"
-KINDS = (UNDECODABLE, EMPTY, WRONG_LENGTH, UNKNOWN_JOINT, REPEATED_JOINT, JOINT_ORDER,
-         NON_FINITE, OUT_OF_RANGE, MALFORMED, FUTURE_STAMP, OLD_STAMP, OUT_OF_ORDER)
-
-
-class InputError(ValueError):
-    """An input its consumer must not use; :attr:`kind` (one of :data:`KINDS`) says why."""
-
-    def __init__(self, kind: str, message: str) -> None:
-        super().__init__(message)
-        self.kind = kind
-
-
-class CodecError(InputError):
-    """Bytes that are not the topic's message (or a value that does not fit it)."""
-
-    def __init__(self, message: str, kind: str = UNDECODABLE) -> None:
-        super().__init__(kind, message)
 
 
 def cdr_stamp_ns(data: bytes) -> int:
@@ -83,13 +33,6 @@ def cdr_stamp_ns(data: bytes) -> int:
     little = data[1] == 1
     sec, nsec = struct.unpack("<iI" if little else ">iI", data[4:12])
     return sec * NS_PER_S + nsec
-
-
-def message_class(type_name: str):
-    """``pkg/msg/Type`` -> its Python message class, imported when asked (message classes
-    need no rclpy); ValueError, ImportError or AttributeError if there is no such type."""
-    pkg, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 # -- writing ------------------------------------------------------------------------------

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bento_control.graph import sources, step, topics
-from bento_control.graph.codec import DIAGNOSTICS_TOPIC
+from bento_control.graph.topics import DIAGNOSTICS_TOPIC
 from bento_control.graph.config import ConfigError, effective
 from bento_control.graph.step import INPUTS
 from bento_control.paths import config_file

@@ -32,7 +32,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from bento_control.graph import topics
-from bento_control.graph.codec import CLOCK_TOPIC, JOY_FEEDBACK_TOPIC
+from bento_control.graph.topics import CLOCK_TOPIC, JOY_FEEDBACK_TOPIC
 
 #: the order in which one process runs a step's roles
 STEP_ORDER = ("arm", "input", "learner", "predictor", "haptic", "controller")

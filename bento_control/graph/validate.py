@@ -4,8 +4,8 @@ Every input of a ROS node goes bytes -> :func:`bento_control.graph.codec.decode`
 :func:`value` (through its role's :meth:`~bento_control.roles.base.Role.check`) -> in real
 time :func:`stamp`; evaluation (:func:`bento_control.evaluation.recording.load`) and the
 launcher's monitor read what they keep of a bag or a session the same way. A broken rule
-raises :class:`~bento_control.graph.codec.InputError`; its ``kind`` (one of
-:data:`~bento_control.graph.codec.KINDS`) names the rule, and the node drops the message and
+raises :class:`~bento_control.graph.errors.InputError`; its ``kind`` (one of
+:data:`~bento_control.graph.errors.KINDS`) names the rule, and the node drops the message and
 counts it by (topic, kind). One defect is *tolerated*: a non-finite stick on the user
 command, which the controller answers by stopping (velocity 0) at once; :func:`value` returns
 its kind, the node counts it and uses the message.
@@ -29,9 +29,9 @@ from collections.abc import Callable
 import numpy as np
 
 from bento_control.graph import topics
-from bento_control.graph.codec import (EMPTY, FUTURE_STAMP, JOINT_ORDER, MALFORMED, NON_FINITE,
-                                       OLD_STAMP, OUT_OF_ORDER, OUT_OF_RANGE, REPEATED_JOINT,
-                                       UNKNOWN_JOINT, WRONG_LENGTH, InputError)
+from bento_control.graph.errors import (EMPTY, FUTURE_STAMP, JOINT_ORDER, MALFORMED, NON_FINITE,
+                                         OLD_STAMP, OUT_OF_ORDER, OUT_OF_RANGE, REPEATED_JOINT,
+                                         UNKNOWN_JOINT, WRONG_LENGTH, InputError)
 from bento_control.graph.codec import decode as codec_decode
 from bento_control.graph.values import Axes, Named, Status, parse_switches
 from bento_control.units import NS_PER_S

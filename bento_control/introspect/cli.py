@@ -48,6 +48,7 @@ from collections.abc import Sequence
 
 from rclpy.executors import ExternalShutdownException
 
+from bento_control.graph.errors import UnknownType
 from bento_control.introspect.live_graph import LiveGraph
 from bento_control.introspect.names import GraphCliError, cli_node_name, expand_topic
 from bento_control.introspect.rates import DEFAULT_WINDOW
@@ -167,7 +168,7 @@ def _run(parser: argparse.ArgumentParser, argv: Sequence[str]) -> int:
             args.topic = expand_topic(args.topic, cli_node_name())
         graph = LiveGraph(ros_args)
         return args.run(graph, args)
-    except GraphCliError as err:
+    except (GraphCliError, UnknownType) as err:
         print(f"{prog}: {err}", file=sys.stderr)
         return 1
     except (KeyboardInterrupt, ExternalShutdownException):

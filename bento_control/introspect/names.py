@@ -1,40 +1,15 @@
-"""Names and types for ``bento topic`` and ``bento node``: the CLI's error, topic and node
-names (expanded, validated, hidden or not) and message classes (no graph needed)."""
+"""Names for ``bento topic`` and ``bento node``: the CLI's error, topic and node names
+(expanded, validated, hidden or not; no graph needed). Message classes:
+:func:`bento_control.graph.topics.message_class`."""
 from __future__ import annotations
 
-import importlib
 import os
 import re
 from collections.abc import Sequence
-from typing import Any
 
 
 class GraphCliError(Exception):
     """A user-facing failure: printed as one line ``<prog>: <message>``, exit code 1."""
-
-
-def is_message(value: Any) -> bool:
-    """True for a ROS message instance (or class)."""
-    return hasattr(value, "get_fields_and_field_types")
-
-
-def message_class(type_name: str) -> type:
-    """The Python class of ``pkg/msg/Type`` (or ``pkg/Type``), imported as ``pkg.msg.Type``."""
-    parts = type_name.split("/")
-    if len(parts) == 2:
-        parts = [parts[0], "msg", parts[1]]
-    if len(parts) != 3 or not all(parts):
-        raise GraphCliError(f"unknown message type '{type_name}': expected pkg/msg/Type")
-    module_name, class_name = ".".join(parts[:2]), parts[2]
-    try:
-        cls = getattr(importlib.import_module(module_name), class_name)
-    except (ImportError, AttributeError) as err:
-        raise GraphCliError(f"unknown message type '{type_name}': cannot import "
-                            f"{module_name}.{class_name} ({err})") from None
-    if not is_message(cls):
-        raise GraphCliError(f"unknown message type '{type_name}': "
-                            f"{module_name}.{class_name} is not a message class")
-    return cls
 
 
 def expand_topic(name: str, node_name: str, namespace: str = "/") -> str:

@@ -7,7 +7,8 @@ from typing import Any
 
 import yaml
 
-from bento_control.introspect.names import GraphCliError, is_message
+from bento_control.graph.topics import is_message
+from bento_control.introspect.names import GraphCliError
 
 #: ros2 topic echo's default truncation of strings and sequences.
 DEFAULT_TRUNCATE_LENGTH = 128

@@ -10,11 +10,11 @@ from collections.abc import Sequence
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile, ReliabilityPolicy
 
-from bento_control.graph.topics import LAUNCH_PLAN
+from bento_control.graph.topics import LAUNCH_PLAN, message_class
 from bento_control.introspect.graph_state import PLAN_PENDING, SETTLE_S, GraphState, plan_missing
 from bento_control.introspect.live_graph import LiveGraph
 from bento_control.introspect.names import (GraphCliError, full_node_name, is_hidden_name,
-                                            message_class, single_type, split_node_name)
+                                            single_type, split_node_name)
 from bento_control.introspect.rates import RateStats
 from bento_control.introspect.render import (message_to_plain, parse_field_path, select_field,
                                              to_yaml)

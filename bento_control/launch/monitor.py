@@ -67,7 +67,7 @@ class Monitor:
                 JointState, topic, functools.partial(self._on_prediction, topic), STEP_QOS,
                 raw=True))
         if self._arm_status is not None:
-            subs.append(node.create_subscription(DiagnosticArray, codec.DIAGNOSTICS_TOPIC,
+            subs.append(node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS_TOPIC,
                                                  self._on_diagnostics, 10, raw=True))
         self.pump = SubscriptionPump(node, subs)
 
@@ -81,7 +81,7 @@ class Monitor:
             if (t := self._usable(topic, data)) is not None:
                 latest[topic] = max(latest.get(topic, -1), t)
         wanted = list(topics_)
-        subs = [self.node.create_subscription(codec.message_class(codec.TYPES[t]), t, functools.partial(seen, t),
+        subs = [self.node.create_subscription(topics.message_class(topics.TYPES[t]), t, functools.partial(seen, t),
                                               STEP_QOS, raw=True) for t in wanted]
         pump = SubscriptionPump(self.node, subs)
         deadline = time.monotonic() + timeout_s

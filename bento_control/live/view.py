@@ -13,7 +13,8 @@ from __future__ import annotations
 import math
 
 from bento_control.graph import topics
-from bento_control.graph.codec import CodecError, decode
+from bento_control.graph.codec import decode
+from bento_control.graph.errors import CodecError
 from bento_control.units import NS_PER_S
 
 #: the topics the view reads (the rest are only relayed)

@@ -4,8 +4,9 @@
 ``inputs`` maps each input topic of the role's step (:attr:`Role.step_spec`) to its decoded
 value (None: not there, e.g. the previous step's at step 0); ``outputs`` is a list of
 (topic, value) in publication order, every one stamped t_k by the driver. Time is ``t_ns``
-(integer ns; seconds derived as ``t_ns / NS_PER_S``, :mod:`bento_control.units`). Parameters (:attr:`Role.PARAMS`, the names
-and defaults of the node's ROS parameters) come in through :meth:`Role.from_params`.
+(integer ns; seconds derived as ``t_ns / NS_PER_S``, :mod:`bento_control.units`). Parameters
+(:attr:`Role.PARAMS`, the names and defaults of the node's ROS parameters) come in through
+:meth:`Role.from_params`.
 """
 from __future__ import annotations
 
@@ -16,7 +17,6 @@ from typing import Any, ClassVar
 
 from bento_control.graph import validate
 from bento_control.graph.step import RoleStep
-from bento_control.units import NS_PER_S
 
 Outputs = list[tuple[str, Any]]
 
@@ -48,7 +48,7 @@ class Role:
         raise NotImplementedError
 
     def check(self, topic: str, value: Any) -> str | None:
-        """:class:`~bento_control.graph.codec.InputError` (a ValueError with a ``kind``) if
+        """:class:`~bento_control.graph.errors.InputError` (a ValueError with a ``kind``) if
         ``value`` on ``topic`` must not be used at all (the driver drops it and counts it);
         else None, or the kind of a defect the role answers itself (the driver counts it and
         passes the value on). Default: the graph's rules (:func:`bento_control.graph.validate.value`)."""

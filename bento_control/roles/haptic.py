@@ -17,7 +17,7 @@ from dataclasses import replace
 
 from bento_control.core.haptic import HapticMapper, HapticSettings
 from bento_control.graph import topics
-from bento_control.graph.codec import JOY_FEEDBACK_TOPIC
+from bento_control.graph.topics import JOY_FEEDBACK_TOPIC
 from bento_control.graph.step import role_step
 from bento_control.graph.values import LED, RUMBLE, Axes, Feedback, Status
 from bento_control.roles.base import Outputs, Role

@@ -32,7 +32,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from bento_control.core.dxl_arm import BusError, DxlArm, DxlConfigError
-from bento_control.graph import codec, topics, validate
+from bento_control.graph import codec, errors, topics, validate
 from bento_control.graph.values import Named
 from bento_control.roles.arm import parse_command
 from bento_control.ros.common import (ARM_STARTED, STEP_QOS, NodeFailure, ReadersGate,
@@ -82,9 +82,9 @@ class ArmDxlNode(Node):
         self.counts = {"watchdog_stops": 0, "published": 0}
         self.tick_ns: collections.deque[int] = collections.deque(maxlen=2000)
         self.latency_ns: collections.deque[int] = collections.deque(maxlen=2000)
-        self.pub = self.create_publisher(codec.message_class(codec.TYPES[topics.JOINT_STATES]),
+        self.pub = self.create_publisher(topics.message_class(topics.TYPES[topics.JOINT_STATES]),
                                          topics.JOINT_STATES, STEP_QOS)
-        self.sub = self.create_subscription(codec.message_class(codec.TYPES[topics.VELOCITY_COMMAND]),
+        self.sub = self.create_subscription(topics.message_class(topics.TYPES[topics.VELOCITY_COMMAND]),
                                             topics.VELOCITY_COMMAND, self.on_command, STEP_QOS, raw=True)
         self.gate = ReadersGate(self, self.pub, p["expected_subscribers"], topics.JOINT_STATES)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -103,7 +103,7 @@ class ArmDxlNode(Node):
             command = parse_command(value)
             validate.stamp(stamp, time.time_ns(), self.born_ns, self.newest, self.timeout_ns)
         except ValueError as err:
-            kind = getattr(err, "kind", codec.MALFORMED)
+            kind = getattr(err, "kind", errors.MALFORMED)
             self.bad[kind] += 1
             if self.bad[kind] == 1:
                 self.get_logger().warning(f"rejected velocity command [{kind}]: {err} (the first; "

@@ -48,7 +48,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 
-from bento_control.graph import codec, topics
+from bento_control.graph import codec, errors, topics
 from bento_control.graph.values import Stamp
 from bento_control.ros.common import (ARM_STARTED, STEP_QOS, NodeFailure, ReadersGate,
                                       SubscriptionPump, diagnostic_array, main_for, stamp_ns,
@@ -104,7 +104,7 @@ class ArmSimNode(RoleNode):
 
     # -- messages ---------------------------------------------------------------------------
     def reject(self, topic: str, err: Exception) -> None:
-        stale = getattr(err, "kind", None) == codec.OLD_STAMP  # e.g. a publisher's history
+        stale = getattr(err, "kind", None) == errors.OLD_STAMP  # e.g. a publisher's history
         self.stats["stale_commands" if stale else "rejected_commands"] += 1
         super().reject(topic, err)
 
@@ -121,12 +121,12 @@ class ArmSimNode(RoleNode):
             return
         expected = self.inputs.next_ns - self.dt_ns if self.started else None
         if expected is None or stamp < expected:
-            self.reject(topic, codec.InputError(codec.OLD_STAMP, f"stamped {stamp} ns, before "
+            self.reject(topic, errors.InputError(errors.OLD_STAMP, f"stamped {stamp} ns, before "
                                                 "the step the arm waits for"))
             return
         if stamp > expected:
-            self.reject(topic, codec.InputError(
-                codec.FUTURE_STAMP, f"stamped {stamp} ns: step {expected // self.dt_ns} "
+            self.reject(topic, errors.InputError(
+                errors.FUTURE_STAMP, f"stamped {stamp} ns: step {expected // self.dt_ns} "
                 f"(t = {expected} ns) has not run yet"))
             return
         super().on_input(topic, stamp, value)
@@ -155,7 +155,7 @@ class ArmSimNode(RoleNode):
 
     def publish(self, t_ns: int, outputs) -> None:
         if self.lockstep:
-            self.pubs[codec.CLOCK_TOPIC].publish(codec.encode(codec.CLOCK_TOPIC, t_ns, Stamp()))
+            self.pubs[topics.CLOCK_TOPIC].publish(codec.encode(topics.CLOCK_TOPIC, t_ns, Stamp()))
         super().publish(t_ns, outputs)
 
     def on_recorder_progress(self, msg: Clock) -> None:

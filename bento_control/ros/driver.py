@@ -46,7 +46,7 @@ from typing import Any, ClassVar
 
 from rclpy.node import Node
 
-from bento_control.graph import codec, topics, validate
+from bento_control.graph import codec, errors, topics, validate
 from bento_control.graph.lockstep import StepInputs
 from bento_control.graph.step import NODE_OF
 from bento_control.graph.values import merge_events
@@ -54,7 +54,7 @@ from bento_control.roles import Role, role_class
 from bento_control.ros.common import STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
 from bento_control.ros.pauses import p50_p99_max
 from bento_control.ros.source_check import source_guard
-from bento_control.units import NS_PER_S
+from bento_control.units import NS_PER_MS, NS_PER_S
 
 #: how far (fraction of a period) a timer role's ticks may sit from their ``tick_phase``
 PHASE_TOLERANCE = 0.04
@@ -102,7 +102,7 @@ class RoleNode(Node):
         self.newest: dict[str, int] = {}  #: real time: the last stamp used, by topic
         self.published: collections.Counter[str] = collections.Counter()
         self.last_stamp: dict[str, int] = {}  #: topic -> stamp (ns) of the last publication
-        self.pubs = {t: self.create_publisher(codec.message_class(codec.TYPES[t]), t,
+        self.pubs = {t: self.create_publisher(topics.message_class(topics.TYPES[t]), t,
                                               self.qos_of(t))
                      for t in self.spec.every_output()}
         # wall ns before any subscription exists: a message stamped earlier is history (old
@@ -110,7 +110,7 @@ class RoleNode(Node):
         # subscription match and published at once was dropped as "stamped before this node
         # started" (the haptic test's flake: 0.011 s, on a loaded machine)
         self.born_ns = time.time_ns()
-        self.subs = [self.create_subscription(codec.message_class(codec.TYPES[t]), t,
+        self.subs = [self.create_subscription(topics.message_class(topics.TYPES[t]), t,
                                               functools.partial(self._on_bytes, t), STEP_QOS,
                                               raw=True)
                      for t in self.spec.inputs]
@@ -172,7 +172,7 @@ class RoleNode(Node):
 
     @staticmethod
     def qos_of(topic: str):
-        return 10 if topic == codec.JOY_FEEDBACK_TOPIC else STEP_QOS
+        return 10 if topic == topics.JOY_FEEDBACK_TOPIC else STEP_QOS
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_bytes(self, topic: str, data: bytes) -> None:
@@ -206,9 +206,9 @@ class RoleNode(Node):
 
     def reject(self, topic: str, err: Exception) -> None:
         """An input that cannot be used at all: counted by (topic, kind), dropped."""
-        kind = getattr(err, "kind", codec.MALFORMED)
+        kind = getattr(err, "kind", errors.MALFORMED)
         self.counters["rejected_inputs"] += 1
-        self.counters["old_inputs"] += kind == codec.OLD_STAMP
+        self.counters["old_inputs"] += kind == errors.OLD_STAMP
         self.count_bad(topic, kind, "rejected", str(err))
 
     def count_bad(self, topic: str, kind: str, what: str, detail: str) -> None:

@@ -14,7 +14,7 @@ import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from bento_control.bag.msgdef import message_class
+from bento_control.graph.topics import message_class
 from bento_control.bag.play import check_timing, check_topics, schedule
 from bento_control.bag.reader import Bag
 from bento_control.units import ns_to_stamp

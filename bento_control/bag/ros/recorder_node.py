@@ -39,10 +39,11 @@ from rosgraph_msgs.msg import Clock
 
 from bento_control.bag import qos as bag_qos
 from bento_control.bag.errors import BagError
-from bento_control.bag.msgdef import message_class, schema_text
+from bento_control.bag.msgdef import schema_text
 from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, Recorder,
                                       new_bag_path, wanted)
-from bento_control.graph.topics import RECORDER_PROGRESS
+from bento_control.graph.errors import UnknownType
+from bento_control.graph.topics import RECORDER_PROGRESS, message_class
 from bento_control.live import DEFAULT_HOST, DEFAULT_PORT, loopback
 from bento_control.live.server import LiveError, LiveServer
 from bento_control.ros.common import STEP_QOS, NodeFailure, StopRequest, set_stamp
@@ -134,7 +135,7 @@ class RecorderNode(Node):
                     raise BagError(f"several types {types}")
                 cls = message_class(types[0])
                 schema_text(types[0])
-            except BagError as err:
+            except (BagError, UnknownType) as err:
                 self.skipped.add(topic)
                 self.get_logger().error(f"not recording {topic}: {err}")
                 continue
