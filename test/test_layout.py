@@ -224,3 +224,49 @@ def test_one_message_class_and_one_topic_type_table():
     assert codec.TYPES is topics.TYPES and not hasattr(codec, "message_class")
     assert topics.TYPES[topics.JOINT_STATES] == topics.JOINT_STATE
     assert issubclass(errors.CodecError, errors.InputError) and len(errors.KINDS) == 12
+
+
+def test_one_row_per_node_and_every_table_derived_from_it():
+    """graph/nodes declares each node once; the step order, the node names, the role
+    classes, the plan's order and control path, the launch plan's names, the nodes' declared
+    parameters and setup.py's console scripts come from its rows."""
+    import re
+
+    from bento_control import roles
+    from bento_control.graph import announce, nodes, plan, step
+    assert step.STEP_ORDER is nodes.STEP_ORDER and step.NODE_OF is nodes.NODE_OF
+    assert plan.ORDER is nodes.START_ORDER and plan.OFF_CONTROL_PATH is nodes.OFF_CONTROL_PATH
+    assert nodes.STEP_ORDER == ("arm", "input", "learner", "predictor", "haptic", "controller")
+    assert nodes.OFF_CONTROL_PATH == ("recorder", "live", "learner", "predictor", "haptic")
+    assert list(roles.CLASSES) == list(nodes.STEP_ORDER)
+    assert announce.NODE_NAMES == {n.name: "/" + n.ros_name for n in nodes.NODES}
+    for name in nodes.STEP_ORDER:
+        row = nodes.BY_NAME[name]
+        assert roles.role_class(name).NAME == name and row.age_param in row.params
+    setup = (ROOT / "setup.py").read_text()
+    scripts = set(re.findall(r'"(bento-[a-z-]+ = [\w.]+:main)"', setup))
+    emulator = "bento-dxl-emulator = bento_sim.dxl_emulator:main"
+    assert set(nodes.console_scripts()) == scripts - {emulator}
+    for row in (*nodes.NODES, nodes.DXL_ARM):
+        text = (ROOT / (row.module.replace(".", "/") + ".py")).read_text()
+        assert re.search(r"^(main = |def main\(|from .* as main$)", text, re.M), row.module
+    stubs = {"bento_control.ros.learner_node", "bento_control.ros.predictor_node"}
+    assert all(len((ROOT / (m.replace(".", "/") + ".py")).read_text().splitlines()) < 20
+               for m in stubs)
+
+
+def test_every_input_source_is_a_class_behind_one_interface_and_no_role_branches_on_names():
+    """graph/step's SOURCES names each source's class; the input role calls the interface and
+    never asks which source it has."""
+    from bento_control.graph import step
+    from bento_control.roles import sources
+    assert step.INPUTS == tuple(step.SOURCES) and set(step.SIMULATED_INPUTS) <= set(step.INPUTS)
+    for name, (target, simulated) in step.SOURCES.items():
+        module, cls = target.split(":")
+        assert module == "bento_control.roles.sources"
+        assert issubclass(getattr(sources, cls), sources.Source)
+        assert issubclass(getattr(sources, cls), sources.SimUserSource) == simulated
+    import re
+    text = (ROOT / "bento_control/roles/user_input.py").read_text()
+    assert not re.findall(r"source\s*(?:==|!=|in|not in)\s*\(?\"", text)
+    assert "sources.make(self.source" in text

@@ -40,10 +40,6 @@ def new_bag_path(root: str | os.PathLike, label: str, now: datetime | None = Non
     return path
 
 
-#: What the recorder records by default: topics under these prefixes, these exact topics,
-#: never the excluded ones (its parameters ``prefixes``, ``topics``, ``exclude``).
-DEFAULT_PREFIXES, DEFAULT_TOPICS, DEFAULT_EXCLUDE = ["/bento/"], ["/diagnostics"], ["/clock"]
-
 
 def wanted(topic: str, prefixes: Sequence[str], extra: Sequence[str],
            exclude: Sequence[str] = ("/clock",)) -> bool:

@@ -12,7 +12,6 @@ two hops per step).
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tempfile
@@ -22,6 +21,7 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from bento_control.cli.args import OneLineParser
 from bento_control.graph.topics import JOINT_STATES, VELOCITY_COMMAND
 from bento_control.launch import domains
 from bento_control.launch.procs import ros_env, start_node, stop
@@ -86,7 +86,7 @@ def lockstep_x_realtime(steps: int = 1000, domain_id: int = 117, dt: float = 0.0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bento bench arm", description=__doc__.split("\n")[0])
+    parser = OneLineParser(prog="bento bench arm", description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=2000, help="steps per measurement")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS_DOMAIN_ID for the lockstep run (default: a free one, claimed)")

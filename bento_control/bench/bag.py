@@ -9,7 +9,6 @@ graph's real-time load is offered: 12 topics at 20 Hz.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import signal
 import subprocess
@@ -18,6 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from bento_control.cli.args import OneLineParser
 from bento_control.bag.reader import open_bag
 from bento_control.launch import domains
 from bento_control.launch.procs import cpu_s, node_command, ros_env, stop
@@ -65,7 +65,7 @@ def run_load(rate: float, duration: float, publishers: int, domain_id: int, tmp:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="bento bench bag",
+    ap = OneLineParser(prog="bento bench bag",
                                  description="recorder throughput without drops; CPU at the normal rate")
     ap.add_argument("--json", action="store_true", help="one JSON line")
     ap.add_argument("--rates", default="1000,2000,4000,6000,8000", help="total msg/s to offer")

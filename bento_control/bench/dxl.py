@@ -13,7 +13,6 @@ tick in the graph.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -24,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bento_control.cli.args import OneLineParser
 from bento_control.core.dxl_arm import BusError, DxlArm
 from bento_control.devices.dxl import DxlBus
 from bento_control.evaluation import recording
@@ -100,7 +100,7 @@ def graph_numbers(duration: float) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="bento bench dxl", description=__doc__.split("\n\n")[0])
+    ap = OneLineParser(prog="bento bench dxl", description=__doc__.split("\n\n")[0])
     ap.add_argument("--ticks", type=int, default=400, help="bus ticks at 20 Hz (default 400)")
     ap.add_argument("--duration", type=float, default=30.0, metavar="S",
                     help="s of the real-time session through the graph (0: skip it)")

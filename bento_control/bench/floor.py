@@ -26,6 +26,7 @@ from bento_control.graph import step, topics
 from bento_control.launch import domains
 from bento_sim.joints import JOINTS
 from bento_control.units import NS_PER_S
+from bento_control.graph.nodes import NODE_OF
 
 DT_NS = 50_000_000
 #: the design's lockstep graph (autonomous switching with feedback, the simulated user):
@@ -85,7 +86,7 @@ def message(kind: str, t_ns: int):
     if kind == "JointState":
         return joint_array(t_ns, list(JOINTS), [0.1] * 5, [0.2] * 5, [0.3] * 5)
     if kind == "DiagnosticArray":
-        return diagnostic_array(t_ns, "switching_controller", {f"key{i}": i for i in range(16)})
+        return diagnostic_array(t_ns, NODE_OF["controller"], {f"key{i}": i for i in range(16)})
     if kind == "JoyFeedbackArray":
         return m(array=[JoyFeedback(intensity=0.5), JoyFeedback(intensity=1.0)])
     if kind == "JoyFeedback":

@@ -7,21 +7,23 @@ The threshold's default is the predictor's, from config/paper.yaml.
 """
 from __future__ import annotations
 
-import argparse
 import sys
 
+from bento_control.cli.args import OneLineParser
 from bento_control.graph.config import effective
 from bento_control.paths import config_file
 from bento_learning.tools.demo import run
+from bento_control.graph.nodes import NODE_OF
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bento demo",
+    parser = OneLineParser(prog="bento demo",
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--ticks", type=int, default=3600, help="20 Hz steps (default 3600 = 3 min)")
-    parser.add_argument("--threshold", type=float,
-                        default=effective([config_file("paper")], "switch_predictor", "threshold"),
+    parser.add_argument("--ticks", type=int, default=3600,
+                        help="20 Hz steps (default 3600 = 3 min)")
+    threshold = effective([config_file("paper")], NODE_OF["predictor"], "threshold")
+    parser.add_argument("--threshold", type=float, default=threshold,
                         help="the autonomous-switch threshold (default: config/paper.yaml's, "
                         "%(default)s)")
     args = parser.parse_args(argv)

@@ -31,8 +31,9 @@ from bento_control.graph.plan import ARMS, INPUTS, METHODS, TASKS, PlanError, pl
 from bento_control.graph.step import SIMULATED_INPUTS
 from bento_control.launch.emulator import EmulatorError, emulated_bus
 from bento_control.launch.session import LaunchedSession, LaunchError, status
+from bento_control.graph.nodes import LIVE_HOST, LIVE_PORT
 from bento_control.launch.transport import Network
-from bento_control.live import DEFAULT_HOST, DEFAULT_PORT, loopback
+from bento_control.live import loopback
 
 
 def _interrupt(signum, frame) -> None:
@@ -57,12 +58,15 @@ def format_summary(s: dict) -> str:
     if s["restarts"]:
         lines.append(f"  node restarts:   {s['restarts']}")
     if s["x_realtime"]:
+        memory = "" if s.get("engine") == "inproc" else f", graph {s['graph_rss_mb']:.0f} MB"
         lines.append(f"  speed:           {s['x_realtime']:.1f}x real time "
-                     f"({s['wall_s']:.1f} s wall, start-up excluded), graph {s['graph_rss_mb']:.0f} MB")
+                     f"({s['wall_s']:.1f} s wall, start-up excluded){memory}")
     if s.get("shm_segments_removed"):
         lines.append(f"  shm cleaned:     {s['shm_segments_removed']} stale Fast DDS files "
                      "(/dev/shm) left by killed nodes")
     lines.append(f"  bag:             {s['bag'] or '(not recorded)'}")
+    if s["bag"]:
+        lines.append(f"  next:            bento evaluate {s['bag']}")
     return "\n".join(lines)
 
 
@@ -117,9 +121,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--live", action="store_true",
                     help="serve the session live to Foxglove (WebSocket, ws://127.0.0.1:8765; "
                          "docs/live.md)")
-    ap.add_argument("--live-port", type=int, default=DEFAULT_PORT, metavar="P",
-                    help=f"--live: the WebSocket port (default {DEFAULT_PORT})")
-    ap.add_argument("--live-host", default=DEFAULT_HOST, metavar="H",
+    ap.add_argument("--live-port", type=int, default=LIVE_PORT, metavar="P",
+                    help=f"--live: the WebSocket port (default {LIVE_PORT})")
+    ap.add_argument("--live-host", default=LIVE_HOST, metavar="H",
                     help="--live: the address to listen on (default 127.0.0.1, this host only; "
                          "another opens the view to whoever can reach it)")
     ap.add_argument("--json", action="store_true", help="print the summary as one JSON line")
@@ -175,6 +179,12 @@ def run_launch(args: argparse.Namespace, session_dir: Path, port: str) -> dict:
     """Plan and run the session into ``session_dir`` (the arm's bus on ``port``)."""
     record = not args.no_record
     only = args.nodes.split(",") if args.nodes else None
+    from bento_control.graph.config import ConfigError
+    from bento_control.roles.declared import check_files
+    try:
+        check_files(args.config)
+    except ConfigError as err:
+        raise PlanError(str(err)) from err
     session_plan = plan(
         args.method, args.input, args.sim_time, args.seed, args.duration,
         session_dir if record else None, record, [Path(c) for c in args.config], only,

@@ -98,6 +98,12 @@ def run_main(argv: list[str]) -> int:
                     "use --input sim_user or emg_synthetic")
     if args.trial_seconds is not None and not args.trial_seconds > 0:
         return fail(f"--trial-seconds must be > 0, got {args.trial_seconds}")
+    from bento_control.graph.config import ConfigError
+    from bento_control.roles.declared import check_files
+    try:
+        check_files(args.config)
+    except ConfigError as err:
+        return fail(str(err))
     interactive = not args.auto
     if interactive and not sys.stdin.isatty():
         return fail("the console needs a terminal (keys); without one use --auto")

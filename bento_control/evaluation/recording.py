@@ -23,6 +23,7 @@ from bento_control.graph.errors import InputError
 from bento_control.graph.config import effective
 from bento_control.paths import config_file
 from bento_control.units import NS_PER_S
+from bento_control.graph.nodes import NODE_OF
 
 NEEDED = (topics.JOINT_STATES, topics.SWITCHING_STATE)
 
@@ -76,7 +77,7 @@ class Recording:
         else config/paper.yaml's)."""
         text = self.custom.get("switch_threshold")
         if text is None:
-            return float(effective([config_file("paper")], "switch_predictor", "threshold"))
+            return float(effective([config_file("paper")], NODE_OF["predictor"], "threshold"))
         try:
             return float(text)
         except ValueError:
@@ -214,5 +215,5 @@ def load(path: str | Path) -> Recording:
 
 def move_threshold() -> np.ndarray:
     """The controller's ``move_threshold`` from config/controller.yaml (rad/s, gripper m/s)."""
-    return np.asarray(effective([config_file("controller")], "switching_controller",
+    return np.asarray(effective([config_file("controller")], NODE_OF["controller"],
                                 "move_threshold"), float)

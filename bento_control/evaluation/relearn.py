@@ -18,6 +18,7 @@ from bento_control.evaluation.recording import Recording
 from bento_control.graph import topics
 from bento_control.graph.config import ConfigError, flatten, node_params, read
 from bento_control.paths import config_file
+from bento_control.graph.nodes import NODE_OF
 
 
 def presses(order: Sequence[str], start: str, end: str) -> int:
@@ -80,9 +81,9 @@ def relearn_params(path: str | Path) -> dict:
     (:mod:`bento_control.graph.config`), or a plain mapping of learner parameters."""
     try:
         data = read(path)
-        base = node_params([config_file("paper")], "switching_learner")
-        if "switching_learner" in data:
-            return base | node_params([path], "switching_learner")
+        base = node_params([config_file("paper")], NODE_OF["learner"])
+        if NODE_OF["learner"] in data:
+            return base | node_params([path], NODE_OF["learner"])
     except ConfigError as err:
         raise BagError(f"relearn config: {err}") from err
     return base | flatten(data)

@@ -25,6 +25,7 @@ from bento_control.evaluation.stats import mean_interval
 from bento_control.experiments.sessions import Session
 from bento_control.experiments.tables import mean
 from bento_sim.user import PREREGISTERED, TIMING, UserParams
+from bento_control.graph.nodes import NODE_OF
 
 NO_FEEDBACK, FEEDBACK = "autonomous", "autonomous-feedback"
 INPUT = "emg_synthetic"
@@ -41,7 +42,7 @@ H5 = ("H5", "automatic switching persists for 180 s after the feedback is taken 
 ABLATIONS: dict[str, tuple[tuple[str, str, object], ...]] = {
     "no_trust_learning": (("input", "user.trust_rate", 0.0), ("input", "user.vibration_rate", 0.0)),
     "no_press_before_the_arm": (("input", "user.hold_after_stop", 0.15),),
-    "uninformative_vibration": (("haptic_feedback", "uninformative", True),),
+    "uninformative_vibration": ((NODE_OF["haptic"], "uninformative", True),),
 }
 FACTORS = (0.5, 2.0)
 #: parameters that must stay below 1 (a probability's criterion, a prior)

@@ -10,12 +10,12 @@ from dataclasses import dataclass
 
 from bento_control.graph import topics
 from bento_control.graph.plan import Plan
-from bento_control.graph.step import NODE_OF
+from bento_control.graph.nodes import NODES
 
 #: The launcher's own node; it publishes the plan.
 LAUNCHER_NODE = "bento_launch"
 #: The ROS node name of each plan node (each node module names its own node).
-NODE_NAMES = {"recorder": "/recorder", "live": "/live", **{role: "/" + node for role, node in NODE_OF.items()}}
+NODE_NAMES = {n.name: "/" + n.ros_name for n in NODES}
 #: Every node a ``bento launch`` graph can have, fully qualified.
 LAUNCH_NODES = frozenset({"/" + LAUNCHER_NODE, *NODE_NAMES.values()})
 
@@ -45,7 +45,6 @@ class LaunchPlan:
 def plan_contents(plan: Plan) -> dict[str, list[str]]:
     """What the launcher announces on /bento/launch/plan: the fully qualified names of the
     plan's nodes and its own, and the topics they publish (``nodes``, ``topics``)."""
-    return {"nodes": sorted({"/" + s.ros_name if s.ros_name else NODE_NAMES[s.name]
-                             for s in plan.nodes} | {"/" + LAUNCHER_NODE}),
+    return {"nodes": sorted({"/" + s.ros_name for s in plan.nodes} | {"/" + LAUNCHER_NODE}),
             "topics": sorted({t for s in plan.nodes for t in s.publishes}
                              | {topics.LAUNCH_EVENT, topics.LAUNCH_PLAN})}

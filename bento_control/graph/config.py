@@ -38,8 +38,13 @@ def read(path: str | Path) -> Mapping[str, Any]:
     """A YAML file's top-level mapping; ConfigError (naming the file) if it is not one."""
     try:
         data = yamlio.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError) as err:
-        raise ConfigError(f"{path}: cannot read the parameter file: {err}") from err
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read the parameter file: {err.strerror}") from err
+    except yaml.YAMLError as err:  # one line: the problem and where
+        mark = getattr(err, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        what = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise ConfigError(f"{path}: not YAML: {what}{where}") from err
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path}: not a mapping of parameters")
     return data

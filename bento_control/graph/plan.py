@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bento_control.graph import nodes as rows
 from bento_control.graph import sources, step, topics
 from bento_control.graph.topics import DIAGNOSTICS_TOPIC
 from bento_control.graph.config import ConfigError, effective
@@ -29,11 +30,11 @@ INPUT_CONFIG = ("input", "prereg", "calibration")
 #: servo-bus emulator (a pty; ``bento launch`` starts it)
 ARMS = ("sim", "dxl", "dxl-emulated")
 #: start order; stop order is the reverse but with the recorder last
-ORDER = ("recorder", "live", "learner", "predictor", "haptic", "controller", "input", "arm")
+ORDER = rows.START_ORDER
 #: the nodes whose outputs start a step (the clock, the user's command): stopped first
 SOURCES = ("arm", "input")
 #: nodes off the control path (input -> controller -> arm), started with this niceness
-OFF_CONTROL_PATH, OFF_PATH_NICE = ("recorder", "live", "learner", "predictor", "haptic"), 10
+OFF_CONTROL_PATH, OFF_PATH_NICE = rows.OFF_CONTROL_PATH, 10
 #: in real time the control path runs under SCHED_FIFO at this priority where permitted
 RT_PRIORITY = 10
 
@@ -60,8 +61,7 @@ class NodeSpec:
     nice: int = 0
     #: SCHED_FIFO priority of a control-path node in a real-time session (0: normal)
     rt_priority: int = 0
-    #: the ROS node name when it is not the role's (graph.step.NODE_OF): ``arm_dxl``
-    ros_name: str = ""
+    ros_name: str = ""  #: its ROS node name (graph.nodes)
 
     def restart_params(self, restarts: int) -> dict[str, object]:
         """Parameters of the ``restarts``-th restart: learners and the controller resume from
@@ -147,16 +147,16 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     # the parameters evaluation and the console need, as the nodes will have them (files in
     # order)
     try:
-        move = effective([config_file("controller"), *extra], "switching_controller",
+        move = effective([config_file("controller"), *extra], rows.NODE_OF["controller"],
                          "move_threshold")
-        threshold = effective([paper, *extra], "switch_predictor", "threshold")
+        threshold = effective([paper, *extra], rows.NODE_OF["predictor"], "threshold")
     except ConfigError as err:
         raise PlanError(str(err)) from err
     if isinstance(threshold, bool) or not isinstance(threshold, (int, float)):
         raise PlanError(f"switch_predictor.threshold must be a number, got {threshold!r}")
     threshold = float(threshold)
     if record:
-        nodes.append(NodeSpec("recorder", "bento_control.bag.ros.recorder_node", extra, {
+        nodes.append(node_spec("recorder", extra, {
             "path": str(bag_path), "use_sim_time": sim_time,
             "metadata": [f"method={method}", f"input={input}", f"seed={seed}", f"task={task}",
                          f"duration_s={duration_s:g}", f"arm={arm}",
@@ -165,25 +165,22 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
                          *(f"{k}={v}" for k, v in (metadata or {}).items())]}
             | live_params(live), ()))
     elif live is not None:
-        nodes.append(NodeSpec("live", "bento_control.bag.ros.live_node", extra,
-                              {"use_sim_time": sim_time} | live_params(live), ()))
+        nodes.append(node_spec("live", extra, {"use_sim_time": sim_time} | live_params(live), ()))
     if method != "static":
-        nodes.append(NodeSpec("learner", "bento_control.ros.learner_node", [paper, *extra],
-                              clock | ckpt, steps["learner"].every_output(), True))
+        nodes.append(node_spec("learner", [paper, *extra], clock | ckpt,
+                               steps["learner"].every_output(), True))
     if controller_method == "autonomous":
-        nodes.append(NodeSpec("predictor", "bento_control.ros.predictor_node", [paper, *extra],
-                              clock | ckpt, steps["predictor"].every_output(), True))
+        nodes.append(node_spec("predictor", [paper, *extra], clock | ckpt,
+                               steps["predictor"].every_output(), True))
     if feedback:
-        nodes.append(NodeSpec("haptic", "bento_control.ros.haptic_node", [paper, *extra],
-                              clock | {"seed": seed}, steps["haptic"].every_output()))
-    nodes.append(NodeSpec("controller", "bento_control.ros.controller_node",
-                          [config_file("controller"), *extra],
-                          clock | ckpt | {"method": controller_method},
-                          steps["controller"].every_output(), bool(ckpt)))
+        nodes.append(node_spec("haptic", [paper, *extra], clock | {"seed": seed},
+                               steps["haptic"].every_output()))
+    nodes.append(node_spec("controller", [config_file("controller"), *extra],
+                           clock | ckpt | {"method": controller_method},
+                           steps["controller"].every_output(), bool(ckpt)))
     user = {"source": input, "seed": seed, "task": task, "feedback": feedback} | clock
-    nodes.append(NodeSpec("input", "bento_control.ros.input_node",
-                          [*(config_file(f) for f in INPUT_CONFIG), *extra],
-                          user, steps["input"].every_output()))
+    nodes.append(node_spec("input", [*(config_file(f) for f in INPUT_CONFIG), *extra], user,
+                           steps["input"].every_output()))
     nodes.append(arm_node(arm, sim_time, seed, duration_s,
                           recorder_lag_steps if record else 0, port, baud, extra,
                           steps["arm"].every_output() + (DIAGNOSTICS_TOPIC,)))
@@ -191,8 +188,7 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         n.nice = OFF_PATH_NICE if n.name in OFF_CONTROL_PATH else 0
         n.rt_priority = 0 if sim_time or n.name in OFF_CONTROL_PATH else RT_PRIORITY
     if source_check:
-        publishers = {"/" + (n.ros_name or step.NODE_OF[n.name]): n.publishes
-                      for n in nodes if n.ros_name or n.name in step.NODE_OF}
+        publishers = {"/" + n.ros_name: n.publishes for n in nodes if n.name in step.NODE_OF}
         for n in nodes:
             if n.name in sources.GUARDED:
                 n.params["source_check"] = sources.to_param(sources.allowed(n.name, publishers))
@@ -217,6 +213,15 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
     return Plan(method, input, sim_time, seed, duration_s, nodes, threshold)
 
 
+def node_spec(name: str, files: Sequence[Path], params: dict[str, object],
+              publishes: tuple[str, ...], resume_on_restart: bool = False,
+              row: rows.Node | None = None) -> NodeSpec:
+    """Node ``name`` of the plan, its module and ROS name from its row (:mod:`.nodes`)."""
+    row = row or rows.BY_NAME[name]
+    return NodeSpec(name, row.module, list(files), params, publishes, resume_on_restart,
+                    ros_name=row.ros_name)
+
+
 def live_params(live: tuple[str, int] | None) -> dict[str, object]:
     """The live view's node parameters (none without one); PlanError for a bad port."""
     if live is None:
@@ -233,13 +238,12 @@ def arm_node(arm: str, sim_time: bool, seed: int, duration_s: float,
     """The arm's node: the simulated arm (``arm_sim``) or the Dynamixel driver (``arm_dxl``);
     its ``expected_subscribers`` is the plan's to set."""
     if arm != "sim":
-        return NodeSpec("arm", "bento_control.ros.arm_dxl_node", extra,
-                        {"port": str(port), "baud": int(baud)}, publishes, ros_name="arm_dxl")
+        return node_spec("arm", extra, {"port": str(port), "baud": int(baud)}, publishes,
+                         row=rows.DXL_ARM)
     params = {"lockstep": sim_time, "seed": seed}
     if sim_time:
         params |= {"stop_after": float(duration_s), "recorder_lag_steps": recorder_lag_steps}
-    return NodeSpec("arm", "bento_control.ros.arm_node", [config_file("sim"), *extra], params,
-                    publishes)
+    return node_spec("arm", [config_file("sim"), *extra], params, publishes)
 
 
 def _ratio(a: float, b: float) -> float | None:

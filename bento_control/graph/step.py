@@ -32,18 +32,18 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from bento_control.graph import topics
+from bento_control.graph.nodes import NODE_OF, STEP_ORDER
 from bento_control.graph.topics import CLOCK_TOPIC, JOY_FEEDBACK_TOPIC
 
-#: the order in which one process runs a step's roles
-STEP_ORDER = ("arm", "input", "learner", "predictor", "haptic", "controller")
-#: the ROS node of each role
-NODE_OF = {"arm": "arm_sim", "input": "input", "learner": "switching_learner",
-           "predictor": "switch_predictor", "haptic": "haptic_feedback",
-           "controller": "switching_controller"}
 CONTROLLER_METHODS = ("static", "adaptive", "autonomous")
-#: the input role's sources, and those that are the simulated user (they can run in lockstep)
-INPUTS = ("sim_user", "gamepad", "emg_lsl", "emg_synthetic")
-SIMULATED_INPUTS = ("sim_user", "emg_synthetic")
+#: the input role's sources: name -> (its class, ``module:Class``; whether it is the simulated
+#: user, which perceives the arm and can run in lockstep)
+SOURCES = {"sim_user": ("bento_control.roles.sources:SimUserSource", True),
+           "gamepad": ("bento_control.roles.sources:GamepadSource", False),
+           "emg_lsl": ("bento_control.roles.sources:LslEmgSource", False),
+           "emg_synthetic": ("bento_control.roles.sources:SyntheticEmgSource", True)}
+INPUTS = tuple(SOURCES)
+SIMULATED_INPUTS = tuple(name for name, (_, simulated) in SOURCES.items() if simulated)
 #: outputs that are published every step (the task report and events only when they happen)
 SOMETIMES = (topics.USER_TASK, topics.SWITCHING_EVENT)
 

@@ -36,6 +36,7 @@ from bento_control.graph.codec import decode as codec_decode
 from bento_control.graph.values import Axes, Named, Status, parse_switches
 from bento_control.units import NS_PER_S
 from bento_sim.joints import EFFORT_LIMIT, JOINTS, POSITION_HIGH, POSITION_LOW, VELOCITY_LIMIT
+from bento_control.graph.nodes import NODE_OF
 
 #: How far a stamp may be ahead of the reader's clock where the reader has no maximum input
 #: age of its own (the launcher's monitor, evaluation): the nodes' default one, 0.25 s.
@@ -176,7 +177,7 @@ def switching_state(v: Status) -> None:
     """The controller's status: its joints, switches and counts as the controller writes them."""
     if not v.name and not v.values:
         raise InputError(EMPTY, "no status")
-    if v.name != "switching_controller":
+    if v.name != NODE_OF["controller"]:
         raise InputError(MALFORMED, f"status {v.name!r}, not 'switching_controller'")
     for key in ("selected", "cue"):
         if v.get(key) not in JOINTS + ("",):

@@ -48,6 +48,7 @@ from collections.abc import Sequence
 
 from rclpy.executors import ExternalShutdownException
 
+from bento_control.cli.args import OneLineParser
 from bento_control.graph.errors import UnknownType
 from bento_control.introspect.live_graph import LiveGraph
 from bento_control.introspect.names import GraphCliError, cli_node_name, expand_topic
@@ -84,7 +85,7 @@ def _add_timeout(parser: argparse.ArgumentParser, what: str) -> None:
 
 
 def _topic_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bento topic",
+    parser = OneLineParser(prog="bento topic",
                                      description="Inspect the topics of the running graph.")
     verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
 
@@ -129,7 +130,7 @@ def _topic_parser() -> argparse.ArgumentParser:
 
 
 def _node_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bento node",
+    parser = OneLineParser(prog="bento node",
                                      description="Inspect the nodes of the running graph.")
     verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
 

@@ -22,11 +22,11 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from bento_control.bag.record import DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, wanted
+from bento_control.bag.record import wanted
+from bento_control.graph.nodes import RECORD_EXCLUDE, RECORD_PREFIXES, RECORD_TOPICS
 from bento_control.graph import codec, topics, validate
 from bento_control.graph.announce import LAUNCHER_NODE, LaunchPlan, plan_contents
 from bento_control.graph.plan import NodeSpec, Plan
-from bento_control.graph.step import NODE_OF
 from bento_control.roles.controller import SNAPSHOT_KEY
 from bento_control.ros.common import (ARM_STARTED, PLAN_QOS, STEP_QOS, SubscriptionPump,
                                       diagnostic_array, key_values)
@@ -44,7 +44,7 @@ class Monitor:
         #: the arm's diagnostics said it has published its first joint states
         self.arm_started = False
         arm = next((n for n in plan.nodes if n.name == "arm"), None)
-        self._arm_status = f"{arm.ros_name or NODE_OF['arm']}:" if arm is not None else None
+        self._arm_status = f"{arm.ros_name}:" if arm is not None else None
         self.context = rclpy.Context()
         domain = int(env["ROS_DOMAIN_ID"]) if "ROS_DOMAIN_ID" in env else None
         rclpy.init(args=[], context=self.context,
@@ -187,7 +187,7 @@ class Monitor:
         A node stopped before the recorder matched its publisher would leave its topic out
         of the bag, history and all."""
         return [t for s in specs for t in s.publishes
-                if wanted(t, DEFAULT_PREFIXES, DEFAULT_TOPICS, DEFAULT_EXCLUDE)
+                if wanted(t, RECORD_PREFIXES, RECORD_TOPICS, RECORD_EXCLUDE)
                 and not any(i.node_name == "recorder" and bytes(i.endpoint_gid) not in ignore
                             for i in self.node.get_subscriptions_info_by_topic(t))]
 

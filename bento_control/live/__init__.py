@@ -1,10 +1,8 @@
-"""The live view of a session (Foxglove WebSocket): ``bento launch --live``, ``bento-live``."""
+"""The live view of a session (Foxglove WebSocket): ``bento launch --live``, ``bento-live``
+(where it listens by default: :data:`bento_control.graph.nodes.LIVE_HOST`, ``LIVE_PORT``)."""
 
 import ipaddress
 import socket
-
-#: where the live view listens by default: this host only
-DEFAULT_HOST, DEFAULT_PORT = "127.0.0.1", 8765
 
 
 def loopback(host: str) -> bool:

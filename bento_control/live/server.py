@@ -31,7 +31,7 @@ from foxglove.channels import FrameTransformsChannel
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
 from foxglove.websocket import ServerListener
 
-from bento_control.live import DEFAULT_HOST, DEFAULT_PORT
+from bento_control.graph.nodes import LIVE_HOST, LIVE_PORT
 from bento_control.live.kinematics import ARM_URDF, Kinematics
 from bento_control.live.view import SUMMARY_SCHEMA, SWITCH_SCHEMA, SwitchingView
 from bento_control.units import NS_PER_S
@@ -62,8 +62,8 @@ def _timestamp(ns: int) -> Timestamp:
 class LiveServer:
     """A Foxglove WebSocket server for one session; :meth:`close` (or ``with``) stops it."""
 
-    def __init__(self, schema_of: Callable[[str], str], host: str = DEFAULT_HOST,
-                 port: int = DEFAULT_PORT, urdf=ARM_URDF, rate_hz: float = 20.0,
+    def __init__(self, schema_of: Callable[[str], str], host: str = LIVE_HOST,
+                 port: int = LIVE_PORT, urdf=ARM_URDF, rate_hz: float = 20.0,
                  backlog: int = 256, name: str = "bento_switching") -> None:
         self.schema_of = schema_of
         self.kinematics = Kinematics(urdf)

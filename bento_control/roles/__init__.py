@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from bento_control.graph.nodes import BY_NAME, STEP_ORDER
 from bento_control.roles.base import Role
 
-#: role -> (module, class); a node imports only its own role's module (the controller's
-#: process has no physics engine, no numba kernels)
-CLASSES = {"arm": ("arm", "ArmRole"), "input": ("user_input", "InputRole"),
-           "learner": ("learners", "LearnerRole"), "predictor": ("learners", "PredictorRole"),
-           "haptic": ("haptic", "HapticRole"), "controller": ("controller", "ControllerRole")}
+#: role -> (module, class), from the node table (:mod:`bento_control.graph.nodes`); a node
+#: imports only its own role's module (the controller's process has no physics engine, no
+#: numba kernels)
+CLASSES = {name: tuple(BY_NAME[name].role.split(":")) for name in STEP_ORDER}
 
 
 def role_class(name: str) -> type[Role]:

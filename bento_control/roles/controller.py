@@ -22,6 +22,7 @@ from bento_control.graph.values import Named, Status, format_switches
 from bento_control.roles.base import Outputs, Role
 from bento_sim.joints import MOVE_THRESHOLD
 from bento_control.units import NS_PER_S
+from bento_control.graph.nodes import NODE_OF
 
 #: the switching-state key that carries the controller's snapshot (JSON)
 SNAPSHOT_KEY = "snapshot"
@@ -114,7 +115,7 @@ class ControllerRole(Role):
                 "start_joint": s.start_joint, "end_joint": s.end_joint,
                 "manual": str(s.manual), "auto": str(s.auto)})))
         cue = result.events[-1] if result.events else None
-        out.append((topics.SWITCHING_STATE, Status("switching_controller", {
+        out.append((topics.SWITCHING_STATE, Status(NODE_OF["controller"], {
             "method": self.core.method, "selected": sl.selected,
             "cue": cue.to_joint if cue else "", "cue_kind": cue.kind if cue else "",
             "step_switches": format_switches((e.kind, e.from_joint, e.to_joint)

@@ -1,17 +1,12 @@
 """The input role: the user's side of the loop, on the graph's values.
 
-``source``:
-
-* ``sim_user``: :class:`bento_sim.user.SimUser` perceives the joint states, the audible
-  cue in the switching state and (``feedback``) the vibration, until ``feedback_until`` s
-  of session time if that is >= 0 (the device taken off mid-session) (at which step:
-  :mod:`bento_control.graph.step`); its intent is the command. Envelopes: the positive and negative parts of the proportional
-  command through a moving average.
-* ``emg_synthetic``: the same user, its intent turned into synthetic EMG and back through
-  the EMG processing (:mod:`bento_control.core.emg`), as a real amplifier's signals would be.
-* ``gamepad``: a Linux evdev device (``gamepad.device``), left stick vertical and one button.
-* ``emg_lsl``: an LSL stream (``lsl.name`` or ``lsl.type``; ``lsl.channel_map`` = flexor,
-  extensor, switch channels) through the EMG processing.
+``source`` is one of :data:`bento_control.graph.step.SOURCES`, a class of
+:mod:`bento_control.roles.sources` behind one interface: the simulated user (``sim_user``;
+``emg_synthetic``: its intent through synthetic EMG and the EMG processing) perceives the
+joint states, the audible cue in the switching state and (``feedback``) the vibration, until
+``feedback_until`` s of session time if that is >= 0 (the device taken off mid-session) (at
+which step: :mod:`bento_control.graph.step`); a gamepad (``gamepad.*``) or an LSL EMG
+stream (``lsl.*``) is polled.
 
 Outputs of step k: the user command (``axes[0]`` proportional in [-1, 1], ``buttons[0]``
 switch, held 1 for one step per press; presses back to back wait for a release in
@@ -28,15 +23,15 @@ from dataclasses import fields
 
 import numpy as np
 
-from bento_control.core.emg import Calibration, CommandEnvelope, EmgProcessor, EmgSettings
+from bento_control.core.emg import EmgSettings
 from bento_control.core.switching import STATIC_ORDER
 from bento_control.graph import topics
 from bento_control.graph.step import INPUTS, SIMULATED_INPUTS, role_step
 from bento_control.graph.values import Axes, Status
+from bento_control.roles import sources
 from bento_control.roles.base import Outputs, Role
 from bento_control.units import NS_PER_S
-from bento_sim.joints import POSITION_HIGH, POSITION_LOW
-from bento_sim.user import Perception, SimUser, UserParams
+from bento_sim.user import Perception, UserParams
 
 _USER = UserParams()
 PARAMS: dict[str, object] = {
@@ -67,25 +62,9 @@ class InputRole(Role):
         self.feedback = bool(p["feedback"])
         self.feedback_until = float(p["feedback_until"])
         self.dt = float(p["dt"])
-        self.settings = EmgSettings(**{f.name: p[f"emg.{f.name}"] for f in fields(EmgSettings)})
-        self.calibration = Calibration(tuple(p["emg.calibration.rest"]),
-                                       tuple(p["emg.calibration.mvc"]))
         self.step_spec = role_step("input", feedback=self.feedback, input=self.source,
                                    sim_time=sim_time)
-        self.device = None
-        if self.source == "gamepad":
-            from bento_control.devices.gamepad import GamepadReader
-            self.device = GamepadReader(
-                p["gamepad.device"], axis_code=p["gamepad.axis_code"],
-                button_code=p["gamepad.button_code"], axis_min=p["gamepad.axis_min"],
-                axis_max=p["gamepad.axis_max"], invert=p["gamepad.invert"],
-                deadband=p["gamepad.deadband"])
-        elif self.source == "emg_lsl":
-            from bento_control.devices.lsl import LslEmgSource
-            self.device = LslEmgSource(EmgProcessor(self.calibration, self.settings),
-                                       name=p["lsl.name"], stream_type=p["lsl.type"],
-                                       channel_map=list(p["lsl.channel_map"]),
-                                       resolve_timeout=p["lsl.resolve_timeout"])
+        self.device = sources.make(self.source, p, self.dt)
         self.reset(int(p["seed"]))
 
     @classmethod
@@ -93,23 +72,26 @@ class InputRole(Role):
         return cls(given, sim_time)
 
     def reset(self, seed: int | None = None) -> None:
-        p = self.p
-        seed = int(p["seed"]) if seed is None else int(seed)
-        self.envelope = CommandEnvelope(self.settings.window, 1.0 / self.dt)
+        seed = int(self.p["seed"]) if seed is None else int(seed)
+        self.device.reset(seed)
         self._pending, self._button_last = 0, False
         self.lost, self._next_connect = False, 0.0
-        if not self.simulated:
-            return
-        params = {f.name: p[f"user.{f.name}"] for f in fields(UserParams) if f.name != "speed"}
-        params["speed"] = dict(zip(STATIC_ORDER, p["user.speed"]))
-        # the user knows the arm's range as the arm description gives it
-        self.user = SimUser(STATIC_ORDER, POSITION_LOW, POSITION_HIGH, task=str(p["task"]),
-                            seed=seed, params=UserParams.from_mapping(params))
-        if self.source == "emg_synthetic":
-            from bento_control.devices.synthetic_emg import SyntheticEmg
-            self.synth = SyntheticEmg(self.calibration, self.settings, seed=seed + 1)
-            self.processor = EmgProcessor(self.calibration, self.settings)
         self._task_reported = None
+
+    @property
+    def user(self):
+        """The simulated user (simulated sources; else None)."""
+        return self.device.user
+
+    @property
+    def calibration(self):
+        """The EMG calibration the source uses (``emg.calibration.*``)."""
+        return self.device.calibration
+
+    @property
+    def settings(self):
+        """The EMG processing settings the source uses (``emg.*``)."""
+        return self.device.settings
 
     # -- the step -------------------------------------------------------------------------
     def step(self, t_ns: int, inputs: Mapping[str, object]) -> Outputs:
@@ -124,16 +106,10 @@ class InputRole(Role):
         vibration = (float(vib.axes[0]) if vib.axes else 0.0) if vib is not None else None
         t = t_ns / NS_PER_S
         worn = self.feedback and (self.feedback_until < 0 or t < self.feedback_until)
-        intent = self.user.step(Perception(t, joints.position, joints.velocity, joints.effort,
-                                           cue, vibration if worn else None))
-        task = self._task_report()
-        if self.source == "emg_synthetic":
-            raw = self.synth.samples(intent.proportional, intent.press, self.dt)
-            p, pressed, env = self.processor.update(raw)
-        else:
-            p, pressed = intent.proportional, intent.press
-            env = self.envelope.update(p)
-        return self._command(p, pressed, env) + task
+        p, pressed, env = self.device.read(Perception(t, joints.position, joints.velocity,
+                                                      joints.effort, cue,
+                                                      vibration if worn else None))
+        return self._command(p, pressed, env) + self._task_report()
 
     def _task_report(self) -> Outputs:
         """The task report at the first step and whenever the user's progress changes."""
@@ -152,12 +128,7 @@ class InputRole(Role):
         if self.lost and now < self._next_connect:
             return 0.0, 0, np.zeros(2)
         try:
-            if self.source == "gamepad":
-                pressed = self.device.poll()  # a count: each press reaches the controller
-                p = self.device.proportional
-                env = self.envelope.update(p)
-            else:
-                p, pressed, env = self.device.poll()
+            p, pressed, env = self.device.read(None)
             if self.lost:
                 self.log.info(f"input: {self.source} connected again")
             self.lost = False
@@ -168,9 +139,7 @@ class InputRole(Role):
                                f"retrying every {self.p['reconnect_period']} s")
             self.lost = True
             self._next_connect = now + float(self.p["reconnect_period"])
-            if self.source == "gamepad":
-                self.device.zero()
-            return 0.0, 0, self.envelope.update(0.0)
+            return self.device.lost()
 
     def _command(self, p: float, pressed: int, env) -> Outputs:
         self._pending += int(pressed)
@@ -181,6 +150,4 @@ class InputRole(Role):
                 (topics.EMG_ENVELOPE, Axes(tuple(float(e) for e in env)))]
 
     def close(self) -> None:
-        close = getattr(self.device, "close", None)
-        if close is not None:
-            close()
+        self.device.close()

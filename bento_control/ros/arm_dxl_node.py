@@ -33,6 +33,7 @@ from std_srvs.srv import Trigger
 
 from bento_control.core.dxl_arm import BusError, DxlArm, DxlConfigError
 from bento_control.graph import codec, errors, topics, validate
+from bento_control.graph.nodes import DXL_ARM
 from bento_control.graph.values import Named
 from bento_control.roles.arm import parse_command
 from bento_control.ros.common import (ARM_STARTED, STEP_QOS, NodeFailure, ReadersGate,
@@ -44,15 +45,12 @@ from bento_control.units import NS_PER_S
 
 ESTOP_SERVICE = "/bento/arm/estop"
 LEVEL = {"ok": 0, "estopped": 2, "stale": 3}
-PARAMS = {"port": "", "baud": 0, "description": "", "horizon": 0.0, "watchdog_timeout": 0.25,
-          "dt": 0.05, "torque_limit": 1.0, "on_shutdown": "hold", "diagnostics_period": 1.0,
-          "lockstep": False, "source_check": [""], "expected_subscribers": 1}
 
 
 class ArmDxlNode(Node):
     def __init__(self) -> None:
         super().__init__("arm_dxl")
-        p = self.p = {k: self.declare_parameter(k, v).value for k, v in PARAMS.items()}
+        p = self.p = {k: self.declare_parameter(k, v).value for k, v in DXL_ARM.params.items()}
         if p["lockstep"]:
             raise NodeFailure("arm_dxl drives a real arm: real time only (lockstep: false)")
         if not p["port"]:

@@ -62,10 +62,6 @@ class ArmSimNode(RoleNode):
     """The arm role; lockstep: the clock, started when the graph is up, held for the recorder."""
 
     ROLE = "arm"
-    AGE_PARAM = ("watchdog_timeout", 0.25)
-    DRIVER_PARAMS = {"lockstep": False, "dt": 0.05, "lockstep_timeout": 30.0,
-                     "expected_subscribers": 1, "diagnostics_period": 1.0,
-                     "recorder_lag_steps": 0, "stop_after": 0.0}
 
     def __init__(self) -> None:
         super().__init__()

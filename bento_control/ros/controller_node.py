@@ -32,7 +32,6 @@ from bento_control.ros.driver import RoleNode
 
 class ControllerNode(RoleNode):
     ROLE = "controller"
-    AGE_PARAM = ("command_timeout", 0.25)
 
     def __init__(self) -> None:
         super().__init__()

@@ -48,7 +48,7 @@ from rclpy.node import Node
 
 from bento_control.graph import codec, errors, topics, validate
 from bento_control.graph.lockstep import StepInputs
-from bento_control.graph.step import NODE_OF
+from bento_control.graph.nodes import BY_NAME
 from bento_control.graph.values import merge_events
 from bento_control.roles import Role, role_class
 from bento_control.ros.common import STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
@@ -74,25 +74,19 @@ def tick_phase_error(next_tick_s: float, now_s: float, now_ns: int, arm_tick_ns:
 class RoleNode(Node):
     """A role of the graph as a ROS node (subclasses name it and add ROS-only extras)."""
 
-    ROLE: ClassVar[str] = ""  #: the role; its node name is graph.step.NODE_OF's
-    #: the real-time parameter that bounds an input's age (s) and the trigger's silence
-    AGE_PARAM: ClassVar[tuple[str, float]] = ("stale_after", 0.25)
-    #: driver parameters of every node: name -> default
-    DRIVER_PARAMS: ClassVar[dict[str, Any]] = {"lockstep": True, "dt": 0.05,
-                                               "lockstep_timeout": 30.0,
-                                               "checkpoint_dir": "", "resume": False}
+    ROLE: ClassVar[str] = ""  #: the role: its row of graph.nodes gives its name and parameters
     CHECKPOINT_SUFFIX: ClassVar[str] = ".json"  #: the checkpoint's file format
 
-    def __init__(self) -> None:
-        super().__init__(NODE_OF[self.ROLE])
+    def __init__(self, role: str = "") -> None:
+        self.ROLE = role or self.ROLE
+        row = BY_NAME[self.ROLE]
+        super().__init__(row.ros_name)
         cls = role_class(self.ROLE)
-        names = {**self.DRIVER_PARAMS, self.AGE_PARAM[0]: self.AGE_PARAM[1], **cls.PARAMS,
-                 "source_check": [""]}  # <topic>=<node>,...: graph.sources
         self.p = {name: self.declare_parameter(name, default).value
-                  for name, default in names.items()}
+                  for name, default in {**row.params, **cls.PARAMS}.items()}
         self.lockstep = self.decide_lockstep(self.p)
         self.dt_ns = round(self.p["dt"] * NS_PER_S)
-        self.max_age_ns = round(self.p[self.AGE_PARAM[0]] * NS_PER_S)
+        self.max_age_ns = round(self.p[row.age_param] * NS_PER_S)
         self.role: Role = cls.from_params(self.p, self.lockstep)
         self.role.log = self.get_logger()
         self.spec = self.role.step_spec

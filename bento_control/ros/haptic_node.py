@@ -30,7 +30,6 @@ from bento_control.ros.driver import RoleNode
 
 class HapticNode(RoleNode):
     ROLE = "haptic"
-    DRIVER_PARAMS = {**RoleNode.DRIVER_PARAMS, "serial_port": "", "baudrate": 115200}
 
     def __init__(self) -> None:
         super().__init__()

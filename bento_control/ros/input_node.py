@@ -23,9 +23,8 @@ __all__ = ["InputNode"]
 
 class InputNode(RoleNode):
     ROLE = "input"
-    #: ``tick_phase``: real time, a simulated user's ticks this fraction of a period after
-    #: the arm's (its joint states' stamps); negative: wherever the node's start put them
-    DRIVER_PARAMS = {**RoleNode.DRIVER_PARAMS, "tick_phase": 0.2}
+    # its ``tick_phase`` (graph.nodes): real time, a simulated user's ticks this fraction of a
+    # period after the arm's (its joint states' stamps); negative: wherever its start put them
 
     def decide_lockstep(self, p) -> bool:
         """Lockstep only for a simulated source (hardware runs on the wall clock)."""

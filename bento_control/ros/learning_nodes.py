@@ -35,12 +35,11 @@ from bento_learning.persist import CheckpointWriter
 class LearnerNode(RoleNode):
     """A learner role as a node, with checkpoints (``checkpoint_dir``, ``resume``)."""
 
-    DRIVER_PARAMS = {**RoleNode.DRIVER_PARAMS, "checkpoint_period": 5.0}
     CHECKPOINT_SUFFIX = ".npz"
 
-    def __init__(self) -> None:
+    def __init__(self, role: str) -> None:
         _kernels.warm_up()
-        super().__init__()  # resumes from the checkpoint if asked to
+        super().__init__(role)  # resumes from the checkpoint if asked to
         self.writer = None
         if self.checkpoint is not None:
             self.checkpoint.parent.mkdir(parents=True, exist_ok=True)

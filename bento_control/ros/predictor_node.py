@@ -1,18 +1,15 @@
-"""The ``switch_predictor`` node (autonomous switching; entry point ``bento-predictor``).
-
-See :mod:`bento_control.ros.learning_nodes` for its topics and lockstep.
+"""The ``switch_predictor`` node (autonomous switching; entry point ``bento-predictor``): the
+``predictor`` row of :mod:`bento_control.graph.nodes` run by
+:class:`~bento_control.ros.learning_nodes.LearnerNode` (its topics and lockstep).
 """
 from __future__ import annotations
+
+import functools
 
 from bento_control.ros.common import main_for
 from bento_control.ros.learning_nodes import LearnerNode
 
-
-class SwitchPredictorNode(LearnerNode):
-    ROLE = "predictor"
-
-
-main = main_for(SwitchPredictorNode)
+main = main_for(functools.partial(LearnerNode, "predictor"))
 
 if __name__ == "__main__":
     main()

@@ -29,9 +29,10 @@ from bento_control.study.manifest import StudyError, StudyManifest
 from bento_control.study.protocol import Protocol, Trial, subject_seed
 from bento_control.study.subject import Subject
 from bento_control.study.trials import EngineTrial
+from bento_control.graph.nodes import NODE_OF
 
 #: learner node -> role, for carrying learners over between a method's trials
-CARRIED = {"switching_learner": "learner", "switch_predictor": "predictor"}
+CARRIED = {NODE_OF["learner"]: "learner", NODE_OF["predictor"]: "predictor"}
 
 
 class Quit(Exception):

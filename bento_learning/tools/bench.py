@@ -1,6 +1,6 @@
 """Benchmark of one full learning tick of the switching system (not a test).
 
-    python -m bento_learning.tools.bench [--ticks N] [--dense-ticks N] [--seed S] [--json]
+    bento bench [--ticks N] [--dense-ticks N] [--seed S] [--json]   (bento_control.bench.tick)
 
 One tick: tile-code the 11-input and the 13-input state (6 tiles, 4 tilings, 2^20), update
 a 5-head TD(lambda) (lambda 0.99, gamma 0.9, alpha 0.0025) and a 5-head GTD(lambda)
@@ -12,9 +12,6 @@ exits 1. Times are wall clock (``time.perf_counter_ns``) in microseconds.
 """
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 import time
 
 import numpy as np
@@ -100,38 +97,3 @@ def run(n_ticks: int = 3600, dense_ticks: int = 50, seed: int = 0) -> dict[str, 
         "active_trace_td": td.n_active,
         "active_trace_gtd_max": int(gtd.n_active.max()),
     }
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="bento bench", description=__doc__.split("\n")[0])
-    parser.add_argument("--ticks", type=int, default=3600, help="sparse ticks (default 3600)")
-    parser.add_argument("--dense-ticks", type=int, default=50,
-                        help="dense reference ticks (default 50)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", action="store_true", help="print one JSON line")
-    args = parser.parse_args(argv)
-    if args.ticks < 1 or not 1 <= args.dense_ticks <= args.ticks:
-        parser.error("need --ticks >= 1 and 1 <= --dense-ticks <= --ticks")
-    if not args.json:
-        print(f"bench: {args.ticks} sparse ticks, {args.dense_ticks} dense reference ticks "
-              f"(the dense part takes a few seconds)...", file=sys.stderr)
-    r = run(args.ticks, args.dense_ticks, args.seed)
-    ok = r["max_prediction_error"] <= TOLERANCE
-    if args.json:
-        print(json.dumps(r | {"ok": ok}))
-    else:
-        print(f"learning tick (tile-code 11+13 inputs, 5-head TD(lambda) + 5-head GTD(lambda), "
-              f"predict), 2^20 features, {r['ticks']} ticks:")
-        print(f"  sparse:  median {r['tick_us_median']:8.1f} us   p99 {r['tick_us_p99']:8.1f} us")
-        print(f"  dense:   median {r['dense_tick_us_median']:8.1f} us   (first {r['dense_ticks']} ticks)")
-        print(f"  speedup: {r['speedup']:.0f}x    state: {r['state_mb']:.1f} MB    "
-              f"start-up (numba load/compile): {r['startup_s']:.2f} s")
-        print(f"  active trace entries at end: TD {r['active_trace_td']}, "
-              f"GTD max {r['active_trace_gtd_max']}")
-        print(f"  max |sparse - dense| prediction: {r['max_prediction_error']:.2e} "
-              f"({'ok' if ok else 'FAIL'}: tolerance {TOLERANCE:g})")
-    return 0 if ok else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())

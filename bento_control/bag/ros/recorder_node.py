@@ -40,11 +40,11 @@ from rosgraph_msgs.msg import Clock
 from bento_control.bag import qos as bag_qos
 from bento_control.bag.errors import BagError
 from bento_control.bag.msgdef import schema_text
-from bento_control.bag.record import (DEFAULT_EXCLUDE, DEFAULT_PREFIXES, DEFAULT_TOPICS, Recorder,
-                                      new_bag_path, wanted)
+from bento_control.bag.record import Recorder, new_bag_path, wanted
 from bento_control.graph.errors import UnknownType
+from bento_control.graph.nodes import BY_NAME
 from bento_control.graph.topics import RECORDER_PROGRESS, message_class
-from bento_control.live import DEFAULT_HOST, DEFAULT_PORT, loopback
+from bento_control.live import loopback
 from bento_control.live.server import LiveError, LiveServer
 from bento_control.ros.common import STEP_QOS, NodeFailure, StopRequest, set_stamp
 from bento_control.units import NS_PER_S
@@ -74,13 +74,9 @@ class RecorderNode(Node):
 
     def __init__(self, name: str = "recorder", record: bool = True) -> None:
         super().__init__(name)
-        p = {name: self.declare_parameter(name, default).value for name, default in (
-            ("bag_dir", "bags"), ("label", "session"), ("path", ""), ("compression", "zstd"),
-            ("prefixes", DEFAULT_PREFIXES), ("topics", DEFAULT_TOPICS),
-            ("exclude", DEFAULT_EXCLUDE),
-            ("depth", 10000 if record else 100), ("discovery_period", 0.2), ("flush_period", 1.0),
-            ("progress_period", 0.25), ("metadata", [""]), ("append", False),
-            ("live", not record), ("live_port", DEFAULT_PORT), ("live_host", DEFAULT_HOST))}
+        declared = BY_NAME["recorder" if record else "live"].params  # graph.nodes
+        p = {name: self.declare_parameter(name, default).value
+             for name, default in declared.items()}
         self.p = p
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         custom = dict(kv.split("=", 1) for kv in p["metadata"] if "=" in kv)
