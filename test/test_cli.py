@@ -59,3 +59,22 @@ def test_a_usage_error_is_one_line_and_exit_2(name, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("bento ") and "error" in err[0], err
+
+
+def test_results_as_a_file_carry_the_command_commit_configs_machine_and_date(
+        tmp_path, monkeypatch, capsys):
+    import json
+    import os
+
+    from bento_control.bench import tick
+    path = tmp_path / "out" / "tick.json"
+    argv = ["--ticks", "40", "--dense-ticks", "1", "--json", "--results", str(path)]
+    monkeypatch.setattr("sys.argv", ["/somewhere/bin/bento", "bench", *argv])
+    assert tick.main(argv) == 0
+    printed = json.loads(capsys.readouterr().out)
+    doc = json.loads(path.read_text())
+    assert doc["result"] == printed and doc["command"] == "bento bench " + " ".join(argv)
+    assert {"version", "git_commit", "git_dirty", "config", "machine", "date"} <= set(doc)
+    assert {c["path"].rsplit("/", 1)[-1] for c in doc["config"]} >= {"paper.yaml", "input.yaml"}
+    assert all(len(c["sha256"]) == 64 for c in doc["config"])
+    assert doc["machine"]["cores"] == os.cpu_count() and doc["date"].endswith("+00:00")

@@ -75,7 +75,7 @@ def test_metrics_of_a_hand_built_bag_are_the_hand_computed_ones(tmp_path):
     assert m["time_switching_s"] == pytest.approx(0.25)
     assert m["seconds_per_sequence"] == pytest.approx(0.125)
     assert m["task_completions"] == 1 and m["duration_s"] == pytest.approx(0.45)
-    assert m["method"] == "autonomous" and m["seed"] == "7"
+    assert m["method"] == "autonomous" and m["seed"] == 7
     assert s.phase_at(0.1) == 1 and list(s.decision[:3]) == pytest.approx([0.0, 0.1, 0.2])
 
 

@@ -11,7 +11,7 @@ import os, numpy as np
 from bento_learning.gtd import GTDLambda
 from bento_learning.td import TDLambda
 from bento_learning import _kernels
-from bento_control.launch.procs import rss_mb
+from bento_control.memory import rss_mb
 _kernels.warm_up()  # numba's own ~16 MB are not the learners'
 rng = np.random.default_rng(0)
 before = rss_mb(os.getpid())

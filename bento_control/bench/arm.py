@@ -21,7 +21,7 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from bento_control.cli.args import OneLineParser
+from bento_control.cli.args import OneLineParser, results_option, save_results
 from bento_control.graph.topics import JOINT_STATES, VELOCITY_COMMAND
 from bento_control.launch import domains
 from bento_control.launch.procs import ros_env, start_node, stop
@@ -91,10 +91,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--domain-id", type=int, default=None,
                         help="ROS_DOMAIN_ID for the lockstep run (default: a free one, claimed)")
     parser.add_argument("--json", action="store_true")
+    results_option(parser)
     args = parser.parse_args(argv)
     with domains.given_or_claimed(args.domain_id) as domain_id:
         result = {"sim_x_realtime": sim_x_realtime(args.steps),
                   "lockstep_x_realtime": lockstep_x_realtime(args.steps, domain_id)}
+    save_results(args, result)
     if args.json:
         print(json.dumps(result))
     else:

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bento_control.cli.args import OneLineParser
+from bento_control.cli.args import OneLineParser, results_option, save_results
 from bento_control.bag.reader import open_bag
 from bento_control.launch import domains
 from bento_control.launch.procs import cpu_s, node_command, ros_env, stop
@@ -74,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--publishers", type=int, default=3, help="load processes")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID (default: a free one, claimed)")
+    results_option(ap)
     args = ap.parse_args(argv)
     signal.signal(signal.SIGPIPE, signal.SIG_DFL)
     runs = []
@@ -93,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
                                                    default=0.0)),
               "cpu_percent_normal": round(normal["recorder_cpu_percent"], 1),
               "normal_rate_msgs_per_s": NORMAL_RATE, "runs": runs}
+    save_results(args, result)
     if args.json:
         print(json.dumps(result))
     else:

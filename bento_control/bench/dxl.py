@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bento_control.cli.args import OneLineParser
+from bento_control.cli.args import OneLineParser, results_option, save_results
 from bento_control.core.dxl_arm import BusError, DxlArm
 from bento_control.devices.dxl import DxlBus
 from bento_control.evaluation import recording
@@ -105,8 +105,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=30.0, metavar="S",
                     help="s of the real-time session through the graph (0: skip it)")
     ap.add_argument("--json", action="store_true")
+    results_option(ap)
     args = ap.parse_args(argv)
     result = bus_numbers(args.ticks) | (graph_numbers(args.duration) if args.duration > 0 else {})
+    save_results(args, result)
     if args.json:
         print(json.dumps(result))
     else:

@@ -12,12 +12,14 @@ steps.
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 import tempfile
 from pathlib import Path
 
 from bento_control.bag.compare import compare
-from bento_control.cli.args import OneLineParser, print_result
-from bento_control.cli.launch import end_sessions_on_termination, run_session
+from bento_control.cli.args import OneLineParser, print_result, results_option, save_results
+from bento_control.graph.spec import SessionSpec
+from bento_control.launch.run import end_sessions_on_termination, run_or_stop
 from bento_control.graph import step
 from bento_control.launch import domains
 
@@ -40,14 +42,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--duration", type=float, default=180.0, help="simulated s per session")
     ap.add_argument("--domain-id", type=int, default=None, help="the graph's ROS domain")
+    results_option(ap)
     args = ap.parse_args(argv)
     end_sessions_on_termination()
     with domains.given_or_claimed(args.domain_id) as domain_id, \
             tempfile.TemporaryDirectory(prefix="bento-engine-bench-") as tmp:
-        dom = ["--domain-id", str(domain_id)]
-        common = ["--duration", str(args.duration), "--json", "--method", "autonomous-feedback"]
-        inproc = run_session(common + ["--bag-dir", f"{tmp}/inproc", "--engine", "inproc"])
-        graph = run_session(common + ["--bag-dir", f"{tmp}/graph", *dom])
+        common = SessionSpec("autonomous-feedback", duration=args.duration)
+        inproc = run_or_stop(replace(common, bag_dir=f"{tmp}/inproc", engine="inproc"))
+        graph = run_or_stop(replace(common, bag_dir=f"{tmp}/graph", domain_id=domain_id))
         differences = compare(graph["bag"], inproc["bag"],
                               step.step_topics(step.spec("autonomous-feedback").values()))
         parts = timed_run(args.duration, Path(tmp) / "timed")
@@ -56,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     out = {"inproc_x_realtime": inproc["x_realtime"], "graph_x_realtime": graph["x_realtime"],
            "identical": not differences, "duration_s": args.duration,
            "inproc_ms_per_step": parts}
+    save_results(args, out)
     print_result(out, args.json)
     return 0 if not differences else 1
 

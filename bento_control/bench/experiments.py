@@ -19,8 +19,8 @@ import sys
 import tempfile
 import time
 
-from bento_control.cli.args import OneLineParser, print_result
-from bento_control.cli.launch import end_sessions_on_termination
+from bento_control.cli.args import OneLineParser, print_result, results_option, save_results
+from bento_control.launch.run import end_sessions_on_termination
 
 TARGETS = {"compare_s": 900.0, "speedup_2_workers": 1.7}
 
@@ -52,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--keep", metavar="DIR",
                     help="keep the comparison's output (manifest, table, bags) here")
     ap.add_argument("--json", action="store_true")
+    results_option(ap)
     args = ap.parse_args(argv)
     end_sessions_on_termination()
     out: dict = {}
@@ -77,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     full = (args.seeds, args.trials, args.duration) == (20, 4, 180.0)
     out["targets_met"] = {k: (out[k] <= v if k == "compare_s" else out[k] >= v)
                           for k, v in TARGETS.items()} if full else None
+    save_results(args, out)
     print_result(out, args.json)
     return 0
 

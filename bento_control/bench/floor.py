@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bento_control.cli.args import OneLineParser, print_result
+from bento_control.cli.args import OneLineParser, print_result, results_option, save_results
 from bento_control.graph import step, topics
 from bento_control.launch import domains
 from bento_sim.joints import JOINTS
@@ -243,6 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-clock", action="store_true", help="variant: no /clock, no use_sim_time")
     ap.add_argument("--lean", action="store_true",
                     help="variant: leave out the outputs no lockstep node reads")
+    results_option(ap)
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error("--steps must be >= 1")
@@ -257,6 +258,7 @@ def main(argv: list[str] | None = None) -> int:
             except RuntimeError as err:
                 print(f"bento bench floor: {err}", file=sys.stderr)
                 return 1
+    save_results(args, out)
     print_result(out, args.json)
     return 0
 

@@ -19,27 +19,25 @@ from __future__ import annotations
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
-from bento_control.cli.args import OneLineParser, print_result
-from bento_control.cli.launch import end_sessions_on_termination, run_session
+from bento_control.cli.args import OneLineParser, print_result, results_option, save_results
+from bento_control.graph.spec import SessionSpec
+from bento_control.launch.run import end_sessions_on_termination, run_or_stop
 from bento_control.launch import domains
 
 
-def _run(argv: list[str]) -> dict:
-    return run_session(argv + ["--json"])
-
-
-def _live(tmp: Path, dom: list[str], args) -> dict:
+def _live(tmp: Path, domain_id: int, args) -> dict:
     """The recorded lockstep session and the real-time one again, with the live view watched."""
     from bento_control.bench.live import Watcher
-    live = ["--live", "--live-port", "0", *dom]
+    live = SessionSpec(live=True, live_port=0, domain_id=domain_id)
     with Watcher(tmp / "live") as fast:
-        lock = _run(["--bag-dir", str(tmp / "live"), "--duration", str(args.duration),
-                     "--label", "live", *live])
+        lock = run_or_stop(replace(live, bag_dir=str(tmp / "live"), duration=args.duration,
+                                   label="live"))
     with Watcher(tmp / "live-rt") as rt:
-        _run(["--bag-dir", str(tmp / "live-rt"), "--duration", str(args.real_time_duration),
-              "--real-time", "--label", "live-rt", *live])
+        run_or_stop(replace(live, bag_dir=str(tmp / "live-rt"), sim_time=False,
+                            duration=args.real_time_duration, label="live-rt"))
     for w in (fast, rt):
         if w.error:
             print(f"bento bench graph: live view: {w.error}", file=sys.stderr)
@@ -57,20 +55,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None)
     ap.add_argument("--live", action="store_true",
                     help="also the sessions with the live view, watched by a client")
+    results_option(ap)
     args = ap.parse_args(argv)
     end_sessions_on_termination()
     with domains.given_or_claimed(args.domain_id) as domain_id, \
             tempfile.TemporaryDirectory(prefix="bento-graph-bench-") as tmp:
-        dom = ["--domain-id", str(domain_id)]
-        base = ["--bag-dir", tmp, *dom]
-        rec = _run(base + ["--duration", str(args.duration), "--label", "bench"])
+        base = SessionSpec(bag_dir=tmp, domain_id=domain_id, duration=args.duration)
+        rec = run_or_stop(replace(base, label="bench"))
         t0 = time.perf_counter()
         from bento_control.evaluation import metrics, recording
         metrics.metrics(recording.load(rec["bag"]))
         evaluate_s = time.perf_counter() - t0
-        plain = _run(base + ["--duration", str(args.duration), "--no-record"])
-        rt = _run(base + ["--duration", str(args.real_time_duration), "--real-time", "--label", "rt"])
-        live = _live(Path(tmp), dom, args) if args.live else {}
+        plain = run_or_stop(replace(base, record=False))
+        rt = run_or_stop(replace(base, duration=args.real_time_duration, sim_time=False,
+                                 label="rt"))
+        live = _live(Path(tmp), domain_id, args) if args.live else {}
         diag = [kv for topic, msg, _ in recording.open_bag(rt["bag"]).decoded(["/diagnostics"])
                 for kv in [recording.key_values(msg)] if "latency_p99_ms" in kv]
     if not diag:
@@ -81,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
            "latency_p99_ms": float(diag[-1]["latency_p99_ms"]), "latency_n": int(diag[-1]["latency_n"]),
            "rss_mb": rec["graph_rss_mb"], "rss_sum_mb": rec["graph_rss_sum_mb"],
            "duration_s": args.duration} | live
+    save_results(args, out)
     print_result(out, args.json)
     return 0
 

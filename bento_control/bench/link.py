@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bento_control.cli.args import OneLineParser, print_result
+from bento_control.cli.args import OneLineParser, print_result, results_option, save_results
 from bento_control.graph import topics
 from bento_control.launch import transport
 from bento_control.units import NS_PER_MS, NS_PER_S
@@ -36,6 +36,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--peers", default="", metavar="HOST,...")
     ap.add_argument("--warm-up", type=float, default=1.0, metavar="S")
     ap.add_argument("--json", action="store_true")
+    results_option(ap)
     args = ap.parse_args(argv)
     if args.domain_id is None and not os.environ.get("ROS_DOMAIN_ID", "").isdigit():
         ap.error("name the session's domain: --domain-id N or ROS_DOMAIN_ID (this bench "
@@ -63,10 +64,11 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     from bento_control.ros.pauses import p50_p99_max
     p50, p99, top = p50_p99_max(latencies)
-    print_result({"link_latency_ms_p50": round(p50, 3), "link_latency_ms_p99": round(p99, 3),
-                  "link_latency_ms_max": round(top, 3), "link_n": len(latencies),
-                  "link_latency_ms_max_all": round(max(lat for _, lat in received) / NS_PER_MS, 3)},
-                 args.json)
+    out = {"link_latency_ms_p50": round(p50, 3), "link_latency_ms_p99": round(p99, 3),
+           "link_latency_ms_max": round(top, 3), "link_n": len(latencies),
+           "link_latency_ms_max_all": round(max(lat for _, lat in received) / NS_PER_MS, 3)}
+    save_results(args, out)
+    print_result(out, args.json)
     return 0
 
 

@@ -42,13 +42,13 @@ import numpy as np
 
 # imported up front, not after a 30 min session (the code may have changed meanwhile)
 from bento_control.bag.reader import open_bag
-from bento_control.cli.args import OneLineParser, print_result
+from bento_control.cli.args import OneLineParser, print_result, results_option, save_results
 from bento_control.evaluation import recording
 from bento_control.graph import topics
 from bento_control.graph.codec import cdr_stamp_ns
 from bento_control.graph.topics import DIAGNOSTICS_TOPIC
 from bento_control.launch import domains
-from bento_control.launch.procs import rss_mb
+from bento_control.memory import rss_mb
 from bento_control.units import NS_PER_MS, NS_PER_S
 
 #: node name -> the module its process runs
@@ -181,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--let-cpus-idle", action="store_true",
                     help="as `bento launch --let-cpus-idle` (to measure what the hold gives)")
     ap.add_argument("--json", action="store_true")
+    results_option(ap)
     args = ap.parse_args(argv)
     if not args.minutes > 0 or not args.window > 0 or not args.sample > 0:
         ap.error("--minutes, --window and --sample must be > 0")
@@ -231,6 +232,7 @@ def main(argv: list[str] | None = None) -> int:
                                   for r in rss.values()),
                 "p99_every_window": bool(windows) and all(w["p99_ms"] <= TARGET_P99_MS
                                                           for w in windows)}}
+    save_results(args, result)
     if args.json:
         print(json.dumps(result, indent=2))
     else:

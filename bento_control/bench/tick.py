@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import sys
 
-from bento_control.cli.args import OneLineParser
+from bento_control.cli.args import OneLineParser, results_option, save_results
 from bento_learning.tools.bench import TOLERANCE, run
 
 
@@ -19,6 +19,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="dense reference ticks (default 50)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", action="store_true", help="print one JSON line")
+    results_option(parser)
     args = parser.parse_args(argv)
     if args.ticks < 1 or not 1 <= args.dense_ticks <= args.ticks:
         parser.error("need --ticks >= 1 and 1 <= --dense-ticks <= --ticks")
@@ -27,6 +28,7 @@ def main(argv: list[str] | None = None) -> int:
               f"(the dense part takes a few seconds)...", file=sys.stderr)
     r = run(args.ticks, args.dense_ticks, args.seed)
     ok = r["max_prediction_error"] <= TOLERANCE
+    save_results(args, r | {"ok": ok})
     if args.json:
         print(json.dumps(r | {"ok": ok}))
     else:

@@ -35,3 +35,46 @@ class OneLineParser(argparse.ArgumentParser):
 def print_result(out: Mapping, as_json: bool) -> None:
     """``out`` as one JSON line (``--json``) or as ``key: value`` lines."""
     print(json.dumps(out) if as_json else "\n".join(f"{k}: {v}" for k, v in out.items()))
+
+
+def results_option(ap: argparse.ArgumentParser) -> None:
+    """``--results FILE``: the command's result as a file (:func:`save_results`)."""
+    ap.add_argument("--results", metavar="FILE", default=None,
+                    help="also write the result to FILE (JSON: the numbers with the command, "
+                         "git commit, config hashes, machine and date)")
+
+
+def machine() -> dict:
+    """Where a result was measured: cores (and those this process may use), CPU model,
+    Python, platform."""
+    import platform
+    model = None
+    try:
+        model = next((line.split(":", 1)[1].strip() for line in
+                      open("/proc/cpuinfo", encoding="utf-8") if line.startswith("model name")),
+                     None)
+    except OSError:
+        pass
+    return {"cores": os.cpu_count(), "usable_cores": len(os.sched_getaffinity(0)),
+            "cpu": model or platform.processor() or None, "python": platform.python_version(),
+            "platform": platform.platform()}
+
+
+def save_results(args: argparse.Namespace, out: Mapping) -> None:
+    """With ``--results FILE``: ``out`` beside the command (``bento ...``), the package's
+    version and git commit, the SHA-256 of every config file, the machine and the date (UTC,
+    ISO 8601), as JSON; nothing without it."""
+    path = getattr(args, "results", None)
+    if not path:
+        return
+    import datetime
+    import shlex
+    from pathlib import Path
+
+    from bento_control.experiments.manifest import config_files, source
+    doc = {"command": shlex.join(["bento", *sys.argv[1:]]), **source(),
+           "config": config_files(), "machine": machine(),
+           "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+           "result": out}
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(doc, indent=1, default=str) + "\n")

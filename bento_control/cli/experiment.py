@@ -40,8 +40,8 @@ from pathlib import Path
 import numpy as np
 
 from bento_control.bag.errors import BagError
-from bento_control.cli.args import OneLineParser, print_result
-from bento_control.cli.launch import end_sessions_on_termination
+from bento_control.cli.args import OneLineParser, print_result, results_option, save_results
+from bento_control.launch.run import end_sessions_on_termination
 from bento_control.experiments import calibration, hypotheses, tables
 from bento_control.experiments.manifest import NAME, Manifest
 from bento_control.experiments.sessions import (ENGINES, INPUT_OF_TASK, Session,
@@ -322,6 +322,7 @@ def parser() -> OneLineParser:
                        help="the simulated user's input path (default by task: %s)"
                        % ", ".join(f"{t} {i}" for t, i in INPUT_OF_TASK.items()))
     for p in (u, c, w, h, k):
+        results_option(p)
         p.add_argument("--engine", default="inproc", choices=ENGINES,
                        help="inproc: the in-process engine (default); graph: a launched graph")
         p.add_argument("--workers", type=int, default=len(os.sched_getaffinity(0)), metavar="N",
@@ -367,12 +368,9 @@ def main(argv: list[str] | None = None) -> int:
     from bento_control.experiments.pool import PoolError
     try:
         out, code = run(args, list(argv))
-    except (SweepError, SessionError) as err:
+    except (SweepError, SessionError, PoolError, BagError, OSError) as err:
         print(f"bento experiment {args.which}: {err}", file=sys.stderr)
-        return 2
-    except (PoolError, BagError, OSError) as err:
-        print(f"bento experiment {args.which}: {err}", file=sys.stderr)
-        return 1
+        return 2 if isinstance(err, (SweepError, SessionError)) else 1
     except KeyboardInterrupt:
         print(f"\nbento experiment {args.which}: interrupted", file=sys.stderr)
         return 130
@@ -385,6 +383,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
     for d in out.get("differences", []):
         print(f"bento experiment calibrate --check: {d}", file=sys.stderr)
+    save_results(args, out)
     if args.json:
         print_result(out, True)
     elif "table" in out:

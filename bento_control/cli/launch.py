@@ -1,6 +1,7 @@
 """``bento launch``: start the whole graph, supervise it, record it, summarise it.
 
-    bento launch [--config FILE] [--method static|adaptive|autonomous|autonomous-feedback]
+    bento launch [--session FILE|BAG] [--config FILE] [--metadata KEY=VALUE]
+                 [--method static|adaptive|autonomous|autonomous-feedback]
                  [--input sim_user|gamepad|emg_lsl|emg_synthetic] [--duration S]
                  [--sim-time|--real-time] [--seed N] [--bag-dir DIR] [--label L]
                  [--no-record] [--domain-id N] [--nodes a,b,...]
@@ -9,35 +10,29 @@
                  [--live] [--live-port P] [--live-host H]
                  [--arm sim|dxl|dxl-emulated] [--port DEV] [--baud B]
 
-Plans the session (:mod:`bento_control.graph.plan`), runs it — on the graph, one process per
-node (:class:`~bento_control.launch.session.LaunchedSession`, the default), or on the
-in-process engine (:class:`~bento_control.engine.engine.Engine`: the same roles, steps and
-bag, without processes; simulated inputs in simulated time only) — and prints the bag path
-and a summary computed from the controller's counters.
+Parses the options into a session description (:class:`~bento_control.graph.spec.SessionSpec`,
+whose fields they name; ``--session FILE|BAG``: a saved or recorded one), runs it
+(:func:`bento_control.launch.run.run`: on the graph, one process per node, the default, or on
+the in-process engine) and prints a summary computed from the controller's counters, the bag
+and the next command.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
-import os
-import signal
 import sys
+from dataclasses import fields
 from pathlib import Path
 
 from bento_control.bag.errors import BagError
-from bento_control.bag.record import new_bag_path
 from bento_control.cli.args import OneLineParser
-from bento_control.graph.plan import ARMS, INPUTS, METHODS, TASKS, PlanError, plan
-from bento_control.graph.step import SIMULATED_INPUTS
-from bento_control.launch.emulator import EmulatorError, emulated_bus
-from bento_control.launch.session import LaunchedSession, LaunchError, status
 from bento_control.graph.nodes import LIVE_HOST, LIVE_PORT
-from bento_control.launch.transport import Network
-from bento_control.live import loopback
-
-
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt  # SIGTERM/SIGHUP end a session like Ctrl-C: nodes stopped, bag closed
+from bento_control.graph.plan import ARMS, INPUTS, METHODS, TASKS, PlanError
+from bento_control.graph.spec import (ENGINES, METADATA_KEY, SessionSpec, SpecError, from_dict,
+                                      load)
+from bento_control.launch.run import end_sessions_on_termination, run
+from bento_control.launch.session import LaunchError
 
 
 def format_summary(s: dict) -> str:
@@ -70,53 +65,61 @@ def format_summary(s: dict) -> str:
     return "\n".join(lines)
 
 
+D = SessionSpec()  #: the defaults
+
+
 def parser() -> argparse.ArgumentParser:
     ap = OneLineParser(prog="bento launch", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--session", default=None, metavar="FILE|BAG",
+                    help="run a saved session description (YAML) or a recorded bag's again "
+                         "(other options given with it override its fields)")
     ap.add_argument("--config", action="append", default=[], metavar="FILE",
                     help="a ROS parameter file applied after config/*.yaml (repeatable)")
-    ap.add_argument("--method", default="autonomous-feedback", choices=METHODS)
-    ap.add_argument("--input", default="sim_user", choices=INPUTS)
-    ap.add_argument("--task", default="experiment2", choices=TASKS,
-                    help="the simulated user's task")
-    ap.add_argument("--duration", type=float, default=180.0, metavar="S",
-                    help="s of session (simulated s in a simulated session); default 180")
+    ap.add_argument("--method", default=D.method, choices=METHODS)
+    ap.add_argument("--input", default=D.input, choices=INPUTS)
+    ap.add_argument("--task", default=D.task, choices=TASKS, help="the simulated user's task")
+    ap.add_argument("--duration", type=float, default=D.duration, metavar="S",
+                    help="s of session (simulated s in a simulated session); default "
+                         "%(default)g")
     clock = ap.add_mutually_exclusive_group()
     clock.add_argument("--sim-time", dest="sim_time", action="store_true", default=None,
                        help="lockstep on simulated time (default for simulated inputs)")
     clock.add_argument("--real-time", dest="sim_time", action="store_false",
                        help="wall clock, 20 Hz (default for hardware inputs)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--bag-dir", default="bags", metavar="DIR")
-    ap.add_argument("--label", default=None, help="bag name suffix (default: the method)")
-    ap.add_argument("--no-record", action="store_true")
+    ap.add_argument("--seed", type=int, default=D.seed)
+    ap.add_argument("--bag-dir", default=D.bag_dir, metavar="DIR")
+    ap.add_argument("--label", default=D.label, help="bag name suffix (default: the method)")
+    ap.add_argument("--no-record", dest="record", action="store_false")
+    ap.add_argument("--metadata", action="append", default=[], metavar="KEY=VALUE",
+                    help="more custom data for the bag (repeatable)")
     ap.add_argument("--domain-id", type=int, default=None, metavar="N",
                     help="ROS_DOMAIN_ID 0..232 (default: inherited)")
-    ap.add_argument("--nodes", default=None, metavar="a,b,...",
+    ap.add_argument("--nodes", default="", metavar="a,b,...",
                     help="start only these nodes (recorder, live, learner, predictor, haptic, "
                          "controller, input, arm): one graph over two machines")
     ap.add_argument("--network", action="store_true",
                     help="let the graph reach other hosts (two-machine graphs; docs/network.md); "
                          "by default it listens on 127.0.0.1 only")
-    ap.add_argument("--interface", default=None, metavar="IF",
+    ap.add_argument("--interface", default=D.interface, metavar="IF",
                     help="--network: only this interface (and loopback), e.g. eth1")
     ap.add_argument("--peers", default="", metavar="HOST,...",
                     help="--network: discover only these hosts (unicast; no multicast)")
-    ap.add_argument("--no-source-check", action="store_true",
+    ap.add_argument("--no-source-check", dest="source_check", action="store_false",
                     help="--network: let nodes the plan does not name publish commands "
                          "(by default such a publisher stops the arm)")
     ap.add_argument("--let-cpus-idle", action="store_true",
                     help="real time: do not hold /dev/cpu_dma_latency at 0 (by default the "
                          "CPUs poll instead of idling deeply while a session runs, as root)")
-    ap.add_argument("--engine", default="graph", choices=("graph", "inproc"),
+    ap.add_argument("--engine", default=D.engine, choices=ENGINES,
                     help="graph: one process per node (default); inproc: the same roles and "
                          "steps in this process (simulated time, much faster)")
-    ap.add_argument("--arm", default="sim", choices=ARMS,
+    ap.add_argument("--arm", default=D.arm, choices=ARMS,
                     help="sim: the PyBullet arm (default); dxl: the Dynamixel driver on a real "
                          "Bento Arm (--port); dxl-emulated: the driver on the servo-bus "
                          "emulator (real time)")
-    ap.add_argument("--port", default="", metavar="DEV",
+    ap.add_argument("--port", default=D.port, metavar="DEV",
                     help="--arm dxl: the servo bus's USB adapter, e.g. /dev/ttyUSB0")
-    ap.add_argument("--baud", type=int, default=0, metavar="B",
+    ap.add_argument("--baud", type=int, default=D.baud, metavar="B",
                     help="--arm dxl: baud rate (default: config/bento_arm_dxl.yaml, 1000000)")
     ap.add_argument("--live", action="store_true",
                     help="serve the session live to Foxglove (WebSocket, ws://127.0.0.1:8765; "
@@ -130,138 +133,55 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
-def launch(args: argparse.Namespace) -> dict:
-    """Plan and run one session from parsed arguments; returns the summary dict."""
-    if args.engine == "inproc":
-        inproc_choices(args)
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        raise PlanError(f"--domain-id must be in 0..232, got {args.domain_id}")
-    if args.live:
-        live_port_free(args.live_host, args.live_port)
-    if not args.network:
-        given = [f for f, on in (("--interface", args.interface), ("--peers", args.peers),
-                                 ("--no-source-check", args.no_source_check)) if on]
-        if given:
-            raise PlanError(f"{', '.join(given)}: only with --network")
-    label = args.label or args.method
-    session_dir = new_bag_path(args.bag_dir, label)
-    if args.arm == "dxl-emulated":
-        if args.port:
-            raise PlanError("--arm dxl-emulated makes its own bus: no --port")
-        try:
-            with emulated_bus(session_dir.with_name(session_dir.name + ".logs")) as port:
-                return run_launch(args, session_dir, port)
-        except EmulatorError as err:
-            raise PlanError(str(err)) from err
-    if args.arm == "dxl" and args.port and not os.path.exists(args.port):
-        raise PlanError(f"--port {args.port}: no such device (is the USB adapter plugged in? "
-                        "ls /dev/ttyUSB* /dev/serial/by-id/)")
-    return run_launch(args, session_dir, args.port)
+def spec_from_args(args: argparse.Namespace, argv: list[str]) -> SessionSpec:
+    """The session ``bento launch ARGV`` describes (``--session``: the saved one, the options
+    given in ``argv`` over its fields); SpecError (one line) for a bad one."""
+    values = {f.name: getattr(args, f.name) for f in fields(SessionSpec)
+              if f.name not in ("config", "peers", "nodes", "metadata")}
+    values |= {"config": tuple(args.config), "nodes": split(args.nodes),
+               "peers": split(args.peers), "metadata": tuple(metadata(kv) for kv in args.metadata)}
+    if args.session is None:
+        return SessionSpec(**values)
+    base = load_session(args.session)
+    given = given_dests(argv)
+    return dataclasses.replace(base, **{k: v for k, v in values.items() if k in given})
 
 
-def live_port_free(host: str, port: int) -> None:
-    """PlanError now, not a recorder failing at start, when the live view cannot listen there."""
-    if not 0 <= port <= 65535:
-        raise PlanError(f"--live-port must be in 0..65535 (0: any free port), got {port}")
-    if port == 0:
-        return
-    import socket
-    try:
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            s.bind((host, port))
-    except OSError as err:
-        raise PlanError(f"--live-port {port} on {host}: {err.strerror} (another live view? "
-                        "--live-port 0 picks a free port)") from err
+def split(text: str) -> tuple[str, ...]:
+    return tuple(p for p in text.split(",") if p)
 
 
-def run_launch(args: argparse.Namespace, session_dir: Path, port: str) -> dict:
-    """Plan and run the session into ``session_dir`` (the arm's bus on ``port``)."""
-    record = not args.no_record
-    only = args.nodes.split(",") if args.nodes else None
-    from bento_control.graph.config import ConfigError
-    from bento_control.roles.declared import check_files
-    try:
-        check_files(args.config)
-    except ConfigError as err:
-        raise PlanError(str(err)) from err
-    session_plan = plan(
-        args.method, args.input, args.sim_time, args.seed, args.duration,
-        session_dir if record else None, record, [Path(c) for c in args.config], only,
-        checkpoint_dir=session_dir.with_name(session_dir.name + ".logs") / "checkpoints",
-        task=args.task, arm=args.arm, port=port, baud=args.baud,
-        live=(args.live_host, args.live_port) if args.live else None,
-        source_check=args.network and not args.no_source_check)
-    if args.live and not args.json:
-        where = f"ws://{args.live_host}:{args.live_port}" if args.live_port else \
-            f"a free port on {args.live_host} (the recorder's log names it)"
-        status(f"live view: {where} (Foxglove: Open connection, Foxglove WebSocket; "
-               "layout config/foxglove/bento_layout.json)")
-        if not loopback(args.live_host):
-            status(f"warning: the live view listens on {args.live_host}: anyone who can reach "
-                   "it can watch the session")
-    if args.engine == "inproc":
-        return run_inproc(session_plan, session_dir if record else None, quiet=args.json)
-    network = Network(args.interface, tuple(p for p in args.peers.split(",") if p)) \
-        if args.network else None
-    session = LaunchedSession(session_plan, session_dir, session_dir if record else None,
-                              args.domain_id, network, quiet=args.json,
-                              hold_cpu_latency=not args.let_cpus_idle)
-    return session.run()
+def metadata(text: str) -> tuple[str, str]:
+    key, eq, value = text.partition("=")
+    if not eq or not key:
+        raise SpecError(f"--metadata {text!r}: expected KEY=VALUE")
+    return key, value
 
 
-def inproc_choices(args: argparse.Namespace) -> None:
-    """PlanError for a choice the in-process engine cannot honour."""
-    given = [flag for flag, on in (("--domain-id", args.domain_id is not None),
-                                   ("--nodes", bool(args.nodes)), ("--network", args.network),
-                                   ("--live", args.live),
-                                   (f"--arm {args.arm}", args.arm != "sim"))
-             if on]
-    if given:
-        raise PlanError(f"--engine inproc runs no ROS graph: {', '.join(given)} do not apply")
-    if args.input not in SIMULATED_INPUTS or args.sim_time is False:
-        raise PlanError("--engine inproc runs simulated inputs (sim_user, emg_synthetic) in "
-                        "simulated time; hardware and --real-time need --engine graph")
+def given_dests(argv: list[str]) -> set[str]:
+    """The spec fields the options in ``argv`` set (``--no-record`` -> ``record``)."""
+    by_flag = {opt: a.dest for a in parser()._actions for opt in a.option_strings}
+    return {by_flag[a.split("=", 1)[0]] for a in argv if a.split("=", 1)[0] in by_flag}
 
 
-def run_inproc(session_plan, bag: Path | None, quiet: bool = False) -> dict:
-    """One session on the in-process engine; the summary has the launch's keys."""
-    from bento_control.engine.engine import EngineError, run_planned
-
-    def progress(t: float, state: dict) -> None:
-        if not quiet:
-            status(f"t = {t:.1f} / {session_plan.duration_s:g} s, "
-                   f"{state.get('manual_switches', 0)} manual / "
-                   f"{state.get('autonomous_switches', 0)} automatic switches")
-    if not quiet:
-        status("in-process engine: session running (Ctrl-C ends it)")
-    try:
-        return run_planned(session_plan, bag, progress)
-    except EngineError as err:
-        raise PlanError(str(err)) from err
-
-
-def end_sessions_on_termination() -> None:
-    """SIGTERM and SIGHUP (a closed terminal, `kill`) end a session like Ctrl-C does."""
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, _interrupt)
-
-
-def run_session(argv: list[str]) -> dict:
-    """Run ``bento launch ARGV --json``-style in this process (for experiments and benches);
-    Ctrl-C stops the session and is re-raised, so no further sessions start."""
-    result = launch(parser().parse_args(argv))
-    if result["interrupted"]:
-        raise KeyboardInterrupt
-    return result
+def load_session(path: str) -> SessionSpec:
+    """A saved description (YAML), or the one a recorded bag's metadata holds."""
+    if Path(path).is_dir():
+        from bento_control.bag.reader import open_bag
+        text = open_bag(path).custom_data.get(METADATA_KEY)
+        if text is None:
+            raise SpecError(f"{path}: the bag records no session description")
+        return from_dict(json.loads(text), path)
+    return load(path)
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = parser().parse_args(argv)
     end_sessions_on_termination()
     try:
-        result = launch(args)
-    except (PlanError, LaunchError, BagError, OSError) as err:
+        result = run(spec_from_args(args, argv), quiet=args.json)
+    except (SpecError, PlanError, LaunchError, BagError, OSError) as err:
         print(f"bento launch: {err}", file=sys.stderr)
         return 1
     print(json.dumps(result) if args.json else format_summary(result))

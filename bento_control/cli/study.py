@@ -119,7 +119,7 @@ def run_main(argv: list[str]) -> int:
                           "--contraction-s", mvc_s or rest_s,
                           *(["--stream", args.stream] if args.stream else [])]) != 0:
                 return 1
-    from bento_control.cli.launch import end_sessions_on_termination
+    from bento_control.launch.run import end_sessions_on_termination
     end_sessions_on_termination()
     try:
         with Console(interactive) as console:

@@ -28,7 +28,7 @@ from bento_control.graph.config import node_params
 from bento_control.graph.lockstep import StepInputs
 from bento_control.graph.plan import Plan, summary
 from bento_control.graph.values import Status
-from bento_control.launch.procs import pss_mb, rss_mb
+from bento_control.memory import pss_mb, rss_mb
 from bento_control.roles import Role, make
 from bento_control.units import NS_PER_S
 

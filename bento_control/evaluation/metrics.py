@@ -59,7 +59,7 @@ def metrics(s: Recording, seqs: list[SwitchSequence] | None = None) -> dict:
     task = {"completions": str(completions(s))} if s.task else None
     duration = float(s.t[-1] - s.t[0]) if len(s.t) else 0.0
     out = summary(state, task, duration)
-    return out | {"method": s.method, "seed": s.custom.get("seed"), "bag": str(s.path)}
+    return out | {"method": s.method, "seed": s.seed, "bag": str(s.path)}
 
 
 def overshot(q: SwitchSequence) -> bool:

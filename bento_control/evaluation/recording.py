@@ -52,6 +52,11 @@ class Recording:
     skipped: collections.Counter = field(default_factory=collections.Counter)
 
     @property
+    def seed(self) -> int | None:
+        """The session's seed (a number, as in ``bento launch --json``; None: not recorded)."""
+        return seed_of(self.custom)
+
+    @property
     def method(self) -> str:
         return self.custom.get("method", "?")
 
@@ -92,6 +97,12 @@ class Recording:
                 break
             phase = int(kv.get("phase", 0))
         return phase
+
+
+def seed_of(custom: dict[str, str]) -> int | None:
+    """The ``seed`` of a bag's custom data as a number (None: absent or not a number)."""
+    text = custom.get("seed", "")
+    return int(text) if text.lstrip("-").isdigit() else None
 
 
 def key_values(msg) -> dict[str, str]:

@@ -61,10 +61,9 @@ def user_model() -> dict:
 
 def rerun(session: Session, engine: str, row: Mapping) -> str:
     """The ``bento launch`` command that runs this session again, into ``bags/``."""
-    argv = ["bento", "launch", "--engine", engine, *session.launch_args(), "--bag-dir", "bags"]
-    if row.get("params_file"):
-        argv += ["--config", row["params_file"]]
-    return shlex.join(argv)
+    config = (row["params_file"],) if row.get("params_file") else ()
+    spec = session.spec(engine=engine, config=config)
+    return shlex.join(["bento", "launch", *spec.to_argv(), "--bag-dir", spec.bag_dir])
 
 
 class Manifest:
@@ -86,7 +85,9 @@ class Manifest:
         ``not finished``), and the experiment's ``status``; written atomically."""
         out = []
         for s, row in zip(sessions, rows):
-            entry = {"label": s.label, "session": s.as_dict(), "rerun": None}
+            config = (row["params_file"],) if row and row.get("params_file") else ()
+            entry = {"label": s.label, "session": s.as_dict(),
+                     "spec": s.spec(engine=engine, config=config).to_dict(), "rerun": None}
             if row is None:
                 entry["status"] = "not finished"
             else:

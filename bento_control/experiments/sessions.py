@@ -27,6 +27,8 @@ from typing import Any
 
 import yaml
 
+from bento_control.graph.spec import SessionSpec
+
 ENGINES = ("inproc", "graph")
 #: the simulated input each task runs with by default
 INPUT_OF_TASK = {"experiment1": "sim_user", "experiment2": "emg_synthetic"}
@@ -52,10 +54,11 @@ class Session:
     tags: tuple[tuple[str, Any], ...] = ()  #: what its experiment groups it by
     input: str = "sim_user"  #: sim_user (gamepad-like) or emg_synthetic (through the EMG path)
 
-    def launch_args(self) -> list[str]:
-        """The ``bento launch`` arguments of this session (without bag dir and config)."""
-        return ["--method", self.method, "--input", self.input, "--task", self.task, "--duration",
-                str(float(self.duration_s)), "--seed", str(self.seed), "--label", self.label]
+    def spec(self, **more: Any) -> SessionSpec:
+        """The session's description (``more``: its other fields, e.g. the engine, the bag
+        directory, the parameter file of :meth:`param_text`)."""
+        return SessionSpec(self.method, self.input, self.task, float(self.duration_s),
+                           seed=self.seed, label=self.label, **more)
 
     def param_text(self) -> str | None:
         """The overrides as a ROS parameter file (None: there are none)."""
@@ -162,21 +165,18 @@ def remove_unfinished(root: Path, label: str) -> int:
 def _inproc(session: Session, root: Path, config: list[Path]) -> dict:
     from bento_control.bag.record import new_bag_path
     from bento_control.engine.engine import run_planned
-    from bento_control.graph.plan import plan
     bag = new_bag_path(root, session.label)
-    planned = plan(session.method, session.input, True, session.seed, session.duration_s, bag,
-                   True, config, task=session.task)
-    return run_planned(planned, bag)
+    spec = session.spec(engine="inproc", bag_dir=str(root), config=tuple(map(str, config)))
+    return run_planned(spec.plan(bag), bag)
 
 
 def _graph(session: Session, root: Path, config: list[Path]) -> dict:
     """``bento launch`` in a ROS domain no other process holds; it ends with this worker."""
     from bento_control.launch import domains
     with domains.claim(domains.default_lock_dir(), domains.CLAIMABLE) as claim:
-        argv = [sys.executable, "-m", "bento_control.cli", "launch", *session.launch_args(),
-                "--bag-dir", str(root), "--domain-id", str(claim.domain_id), "--json"]
-        for c in config:
-            argv += ["--config", str(c)]
+        spec = session.spec(bag_dir=str(root), domain_id=claim.domain_id,
+                            config=tuple(map(str, config)))
+        argv = [sys.executable, "-m", "bento_control.cli", "launch", *spec.to_argv(), "--json"]
         r = subprocess.run(argv, capture_output=True, text=True, preexec_fn=_die_with_parent)
     if r.returncode != 0:
         last = (r.stderr.strip().splitlines() or ["(no message)"])[-1]

@@ -38,6 +38,8 @@ def read(path: str | Path) -> Mapping[str, Any]:
     """A YAML file's top-level mapping; ConfigError (naming the file) if it is not one."""
     try:
         data = yamlio.safe_load(Path(path).read_text()) or {}
+    except FileNotFoundError as err:
+        raise ConfigError(f"config file {path} does not exist") from err
     except OSError as err:
         raise ConfigError(f"{path}: cannot read the parameter file: {err.strerror}") from err
     except yaml.YAMLError as err:  # one line: the problem and where

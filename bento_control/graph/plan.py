@@ -133,9 +133,6 @@ def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time:
         raise PlanError(f"seed must be >= 0, got {seed}")
     if record and bag_path is None:
         raise PlanError("recording needs a bag path")
-    for f in config:
-        if not Path(f).is_file():
-            raise PlanError(f"config file {f} does not exist")
     feedback = method == "autonomous-feedback"
     controller_method = "autonomous" if feedback else method
     extra = [Path(f) for f in config]

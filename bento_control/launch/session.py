@@ -27,8 +27,8 @@ from bento_control.graph.plan import NodeSpec, Plan, summary
 from bento_control.graph.step import NODE_OF
 from bento_control.launch import cpu_latency, shm, transport
 from bento_control.launch.monitor import Monitor
-from bento_control.launch.procs import (cpu_s, pss_mb, realtime_scheduled, ros_env, rss_mb,
-                                        start_node, stop_together)
+from bento_control.launch.procs import cpu_s, realtime_scheduled, ros_env, start_node, stop_together
+from bento_control.memory import pss_mb, rss_mb
 from bento_control.units import NS_PER_S
 
 MAX_RESTARTS = 5

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bento_control.evaluation.plots import METHOD_ORDER
-from bento_control.evaluation.recording import Recording
+from bento_control.evaluation.recording import Recording, seed_of
 from bento_control.experiments.tables import COMPARE_KEYS, entry, markdown
 
 #: ``study.*`` fields that are numbers
@@ -124,7 +124,7 @@ def unstepped_row(path: str | Path) -> dict | None:
     outcome = outcome_of(events)
     if outcome == "done":
         return None
-    return {"method": bag.custom_data.get("method"), "seed": bag.custom_data.get("seed"),
+    return {"method": bag.custom_data.get("method"), "seed": seed_of(bag.custom_data),
             "bag": str(bag.path)} | _fields(bag.custom_data, outcome)
 
 

@@ -16,13 +16,14 @@ real time (``--engine graph``: the graph for simulated inputs too; lockstep with
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from bento_control.bag.record import new_bag_path
-from bento_control.graph.plan import plan
+from bento_control.graph.spec import SessionSpec
 from bento_control.graph.step import SIMULATED_INPUTS
 from bento_control.study.console import Console, Screen
 from bento_control.study.manifest import StudyError, StudyManifest
@@ -166,10 +167,13 @@ class StudyRun:
             self.console.show(self.screen("STARTING", trial, instruction=trial.instruction,
                                           message="starting the graph (a few seconds)", keys="done"),
                               force=True)
+        spec = SessionSpec(trial.method, self.input, trial.task, duration, seed=seed,
+                           config=tuple(map(str, config)), engine=self.engine,
+                           domain_id=self.domain_id if self.engine == "graph" else None,
+                           metadata=tuple(metadata.items()))
         try:
             if self.engine == "inproc":
-                p = plan(trial.method, self.input, True, seed, duration, bag, True, config,
-                         task=trial.task, metadata=metadata)
+                p = dataclasses.replace(spec, sim_time=True).plan(bag)
                 from bento_control.engine.engine import bag_metadata
                 driver = EngineTrial(p, bag, bag_metadata(p), paced=not self.auto,
                                      restore=(lambda roles: restore_learners(roles, carry))
@@ -185,9 +189,8 @@ class StudyRun:
                     if self.arm == "dxl-emulated":  # the servo-bus emulator, for this trial
                         from bento_control.launch.emulator import emulated_bus
                         port = stack.enter_context(emulated_bus(bag.with_name(bag.name + ".logs")))
-                    p = plan(trial.method, self.input, sim_time, seed, duration, bag, True,
-                             config, task=trial.task, arm=self.arm,
-                             port=port, metadata=metadata)
+                    p = dataclasses.replace(spec, sim_time=sim_time, arm=self.arm).plan(
+                        bag, port=port)
                     driver = GraphTrial(p, bag, bag, self.domain_id,
                                         torque_off=self.arm != "sim")
                     summary = driver.run(lambda d: self.tick(d, trial))
