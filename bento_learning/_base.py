@@ -42,7 +42,8 @@ class SparseLearner:
                  trace_threshold: float) -> None:
         name = type(self).__name__
         if int(n_features) != n_features or not 1 <= n_features < 2**31:
-            raise ValueError(f"{name}: n_features must be an integer in [1, 2^31), got {n_features!r}")
+            raise ValueError(f"{name}: n_features must be an integer in [1, 2^31), got "
+                             f"{n_features!r}")
         if int(n_heads) != n_heads or n_heads < 1:
             raise ValueError(f"{name}: n_heads must be a positive integer, got {n_heads!r}")
         _check_unit(name, "lam", lam)

@@ -127,7 +127,8 @@ class AutonomousSwitching:
                  move_threshold: Sequence[float] = MOVE_THRESHOLD,
                  trace_threshold: float = 1e-6, tiles: dict | None = None) -> None:
         if threshold_mode not in ("fixed", "confidence"):
-            raise ValueError(f"threshold_mode must be 'fixed' or 'confidence', got {threshold_mode!r}")
+            raise ValueError(f"threshold_mode must be 'fixed' or 'confidence', got "
+                             f"{threshold_mode!r}")
         self.coder = st.coder(True, **(tiles or {}))
         self.gtd = GTDLambda(self.coder.memory, alpha, beta, lam, n_heads=len(st.JOINTS),
                              trace_threshold=trace_threshold)

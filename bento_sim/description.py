@@ -198,7 +198,8 @@ def _joint(d: dict, k: int, units: dict, models: dict, path: Path) -> JointDescr
         _get(d, "velocity_limit", where), _get(d, "effort_limit", where),
         _get(d, "load_factor", where), scale)
     if not 0 <= j.servo_range[0] < j.servo_range[1] <= units["position_max"]:
-        raise DescriptionError(f"{where}.servo_range: {j.servo_range} outside 0..{units['position_max']}")
+        raise DescriptionError(f"{where}.servo_range: {j.servo_range} outside "
+                               f"0..{units['position_max']}")
     ends = sorted(j.zero + sign * r / scale for r in j.range)
     if ends[0] < j.servo_range[0] - 0.5 or ends[1] > j.servo_range[1] + 0.5:
         lo, hi = sorted(sign * (u - j.zero) * scale for u in j.servo_range)
@@ -234,10 +235,12 @@ def load(path: str | Path | None = None) -> ArmDescription:
     models = {int(k): str(v) for k, v in models.items()}
     joints = doc.get("joints")
     if not isinstance(joints, list) or len(joints) != len(JOINT_ORDER):
-        raise DescriptionError(f"{path}: joints: need {len(JOINT_ORDER)} entries ({', '.join(JOINT_ORDER)})")
+        raise DescriptionError(f"{path}: joints: need {len(JOINT_ORDER)} entries "
+                               f"({', '.join(JOINT_ORDER)})")
     js = tuple(_joint(d, k, units, models, path) for k, d in enumerate(joints))
     if len({j.id for j in js}) != len(js) or not all(0 <= j.id < 253 for j in js):
-        raise DescriptionError(f"{path}: joints: ids must be distinct, 0..252, got {[j.id for j in js]}")
+        raise DescriptionError(f"{path}: joints: ids must be distinct, 0..252, got "
+                               f"{[j.id for j in js]}")
     horizon = _get(doc, "horizon_s", f"{path}")
     if not 0 < horizon <= 0.25:
         raise DescriptionError(f"{path}: horizon_s: must be in (0, 0.25] s, got {horizon}")

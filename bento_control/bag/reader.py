@@ -98,8 +98,6 @@ def _merged(streams: list[Iterator[tuple]], time_index: int, by_time: bool) -> I
     yield from heapq.merge(*streams, key=lambda m: m[time_index])
 
 
-
-
 def _decoders():
     """mcap-ros2's decoder factory, failing with a ValueError that names the schema instead
     of printing to stderr (its schema parser does) or raising whatever a damaged schema
@@ -124,8 +122,6 @@ def _decoders():
                                      f"{damage(err)}") from err
             return checked
     return Decoders()
-
-
 
 
 def _mcap_files(path: Path) -> list[Path]:

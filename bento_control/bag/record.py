@@ -40,7 +40,6 @@ def new_bag_path(root: str | os.PathLike, label: str, now: datetime | None = Non
     return path
 
 
-
 def wanted(topic: str, prefixes: Sequence[str], extra: Sequence[str],
            exclude: Sequence[str] = ("/clock",)) -> bool:
     """Whether the recorder records ``topic``: under a prefix or listed, never excluded."""

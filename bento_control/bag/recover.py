@@ -104,7 +104,7 @@ def recover_file(src: Path, compression: str = "zstd") -> tuple[int, dict[str, s
 
 
 def recover_files(bag_dir: Path, compression: str = "zstd") -> tuple[list[FileStats], int,
-                                                                       dict[str, str]]:
+                                                                     dict[str, str]]:
     """Recover every damaged file of a bag directory; returns (every file's stats, messages
     saved from damaged files, the session data of the first file)."""
     files = split_files(bag_dir) or sorted(Path(bag_dir).glob("*.mcap"))

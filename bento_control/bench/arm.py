@@ -101,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(result))
     else:
         print(f"ArmSim alone:           {result['sim_x_realtime']:7.1f}x real time (target >= 100x)")
-        print(f"arm node in lockstep:   {result['lockstep_x_realtime']:7.1f}x real time (target >= 50x)")
+        print(f"arm node in lockstep:   {result['lockstep_x_realtime']:7.1f}x real time (target >= "
+              f"50x)")
     return 0
 
 

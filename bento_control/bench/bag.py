@@ -66,7 +66,8 @@ def run_load(rate: float, duration: float, publishers: int, domain_id: int, tmp:
 
 def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(prog="bento bench bag",
-                                 description="recorder throughput without drops; CPU at the normal rate")
+                       description="recorder throughput without drops; CPU at the normal "
+                       "rate")
     ap.add_argument("--json", action="store_true", help="one JSON line")
     ap.add_argument("--rates", default="1000,2000,4000,6000,8000", help="total msg/s to offer")
     ap.add_argument("--duration", type=float, default=4.0, help="s per rate")
@@ -91,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"msg/s, recorder CPU {r['recorder_cpu_percent']:.0f}%", file=sys.stderr)
     clean = [r for r in runs if r["dropped"] == 0 and r["lost_reported"] == 0]
     result = {"max_msgs_per_s_no_drop": round(max((min(r["offered"], r["sustained"]) for r in clean),
-                                                   default=0.0)),
+                                                  default=0.0)),
               "cpu_percent_normal": round(normal["recorder_cpu_percent"], 1),
               "normal_rate_msgs_per_s": NORMAL_RATE, "runs": runs}
     save_results(args, result)

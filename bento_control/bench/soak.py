@@ -177,7 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=None,
                     help="ROS_DOMAIN_ID (default: a free one, claimed)")
     ap.add_argument("--config", action="append", default=[], metavar="FILE",
-                    help="more parameter files for the launch (repeatable), as `bento launch --config`")
+                    help="more parameter files for the launch (repeatable), as `bento launch "
+                         "--config`")
     ap.add_argument("--let-cpus-idle", action="store_true",
                     help="as `bento launch --let-cpus-idle` (to measure what the hold gives)")
     ap.add_argument("--json", action="store_true")
@@ -246,12 +247,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"gc {name}: {g['collections']} collections ({g['gen2']} full), longest "
                   f"pause {g['max_pause_ms']} ms")
         for name, st in result["step_ms"].items():
-            print(f"step {name}: p50 {st['p50_ms']} ms, p99 {st['p99_ms']} ms, max {st['max_ms']} ms")
+            print(f"step {name}: p50 {st['p50_ms']} ms, p99 {st['p99_ms']} ms, max {st['max_ms']} "
+                  f"ms")
         if result["command_phase_ms"]:
             print("user commands stamped after the arm's tick: p5 {p5_ms} ms, p50 {p50_ms} ms, "
                   "p95 {p95_ms} ms".format(**result["command_phase_ms"]))
         for w in windows:
-            print(f"latency from {w['from_min']:g} min: p50 {w['p50_ms']} ms, p99 {w['p99_ms']} ms, "
+            print(f"latency from {w['from_min']:g} min: p50 {w['p50_ms']} ms, p99 {w['p99_ms']} "
+                  f"ms, "
                   f"max {w['max_ms']} ms ({w['n']} commands)")
         print("targets: " + ", ".join(f"{k} {'met' if v else 'MISSED'}"
                                       for k, v in result["targets"].items()))

@@ -16,7 +16,7 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("path", help="bag directory or .mcap file")
     rec.add_argument("--compression", default="zstd", choices=["zstd", "lz4", "none"])
     play = sub.add_parser("play", help="republish with the recorded timing and QoS (and /clock "
-                                         "when the bag was on sim time)")
+                          "when the bag was on sim time)")
     play.add_argument("path", help="bag directory or .mcap file")
     play.add_argument("--rate", "-r", type=float, default=1.0, help="speed factor (default 1)")
     play.add_argument("--topics", nargs="+", metavar="TOPIC",
@@ -24,7 +24,8 @@ def main(argv: list[str] | None = None) -> int:
                            "which would drive a live arm; name it to play it)")
     play.add_argument("--start-offset", type=float, default=0.0, metavar="S",
                       help="skip the first S seconds of the bag")
-    play.add_argument("--loop", "-l", action="store_true", help="play again and again (Ctrl-C stops)")
+    play.add_argument("--loop", "-l", action="store_true", help="play again and again (Ctrl-C "
+                                                                "stops)")
     play.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                       help="wait up to S s for every topic to have a subscriber before playing")
     clock = play.add_mutually_exclusive_group()

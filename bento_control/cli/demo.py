@@ -18,7 +18,7 @@ from bento_control.graph.nodes import NODE_OF
 
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineParser(prog="bento demo",
-                                     description=__doc__.split("\n")[0])
+                           description=__doc__.split("\n")[0])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ticks", type=int, default=3600,
                         help="20 Hz steps (default 3600 = 3 min)")

@@ -41,7 +41,8 @@ def format_summary(s: dict) -> str:
         return "-" if v is None else format(v, fmt)
     lines = [f"session: method {s['method']}, input {s['input']}, seed {s['seed']}, "
              f"{s['clock'].replace('_', ' ')}, {s['duration_s']:.1f} s",
-             f"  switches:        {s['manual_switches']} manual, {s['autonomous_switches']} automatic",
+             f"  switches:        {s['manual_switches']} manual, {s['autonomous_switches']} "
+             f"automatic",
              f"  sequences:       {s['sequences']} "
              f"({num(s['manual_switches_per_sequence'], '.2f')} manual switches and "
              f"{num(s['seconds_per_sequence'], '.2f')} s each)",

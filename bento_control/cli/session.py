@@ -73,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = OneLineParser(prog="bento session", description=__doc__.split("\n")[0])
     ap.add_argument("--task", default="experiment1", choices=TASKS)
     ap.add_argument("--method", default="autonomous", choices=["static", "adaptive", "autonomous"])
-    ap.add_argument("--feedback", action="store_true", help="autonomous: the user feels the vibration")
+    ap.add_argument("--feedback", action="store_true", help="autonomous: the user feels the "
+                                                            "vibration")
     ap.add_argument("--seconds", type=float, default=600.0)
     ap.add_argument("--seeds", default="0")
     ap.add_argument("--position-noise", type=float, default=0.0,

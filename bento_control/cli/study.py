@@ -39,8 +39,10 @@ def run_parser() -> OneLineParser:
     ap = OneLineParser(prog="bento study run", description="the trials of a protocol for one "
                        "subject, from the experimenter's console")
     ap.add_argument("protocol", metavar="PROTOCOL", help="protocol file, or a shipped one's name")
-    ap.add_argument("--subject", required=True, metavar="ID", help="subject code, e.g. S01 (no names)")
-    ap.add_argument("--out", default="studies", metavar="DIR", help="studies folder (default studies)")
+    ap.add_argument("--subject", required=True, metavar="ID", help="subject code, e.g. S01 (no "
+                                                                   "names)")
+    ap.add_argument("--out", default="studies", metavar="DIR", help="studies folder (default "
+                                                                    "studies)")
     ap.add_argument("--input", choices=INPUTS, default=None,
                     help="the input (default: the protocol's)")
     ap.add_argument("--auto", action="store_true",

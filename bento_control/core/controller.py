@@ -53,7 +53,8 @@ class SwitchingController:
         self.move_threshold = np.asarray(move_threshold, dtype=float)
         for label, arr in (("max_velocity", self.max_velocity), ("move_threshold", self.move_threshold)):
             if arr.shape != (len(self.joints),) or not (arr > 0).all():
-                raise ValueError(f"SwitchingController: {label} needs {len(self.joints)} positive values")
+                raise ValueError(f"SwitchingController: {label} needs {len(self.joints)} positive "
+                                 f"values")
         self._button = False
         self.arm_moving = False
 

@@ -109,7 +109,8 @@ class SwitchDetector:
     def __init__(self, threshold: float, release: float, refractory: float,
                  co_contraction: bool = False, window: float = 0.1) -> None:
         if not 0.0 <= release < threshold:
-            raise ValueError(f"SwitchDetector: need 0 <= release < threshold, got {release}, {threshold}")
+            raise ValueError(f"SwitchDetector: need 0 <= release < threshold, got {release}, "
+                             f"{threshold}")
         self.threshold, self.release, self.refractory = threshold, release, refractory
         self.co_contraction, self.window = co_contraction, window
         self._armed = True

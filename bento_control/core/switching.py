@@ -54,7 +54,8 @@ class SwitchingList:
 
     def _check(self, joint: str) -> None:
         if joint not in self.joints:
-            raise ValueError(f"SwitchingList: unknown joint {joint!r} (joints: {', '.join(self.joints)})")
+            raise ValueError(f"SwitchingList: unknown joint {joint!r} (joints: "
+                             f"{', '.join(self.joints)})")
 
     def set_order(self, ranked: Seq[str]) -> None:
         """The learner's latest ranking of all joints, descending; used at the next freeze."""

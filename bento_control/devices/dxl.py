@@ -234,9 +234,11 @@ class DxlBus:
             if cw == 0 and ccw == 0:
                 problems.append(f"servo {j.id} ({j.name}): wheel mode (angle limits 0, 0)")
             elif cw == ccw == self.arm.position_max:
-                problems.append(f"servo {j.id} ({j.name}): multi-turn mode (angle limits {cw}, {ccw})")
+                problems.append(f"servo {j.id} ({j.name}): multi-turn mode (angle limits {cw}, "
+                                f"{ccw})")
             elif not (lo <= cw < ccw <= hi):
-                problems.append(f"servo {j.id} ({j.name}): angle limits {cw}..{ccw} (addresses 6, 8) "
+                problems.append(f"servo {j.id} ({j.name}): angle limits {cw}..{ccw} (addresses 6, "
+                                f"8) "
                                 f"not inside the configured range {lo}..{hi}")
         if problems:
             raise DxlConfigError(f"{self.name}: refusing to drive the arm:\n  " + "\n  ".join(problems))

@@ -172,5 +172,3 @@ def unlearning(s: Recording, threshold: float | None = None) -> dict:
             "first_auto_switch_s": round(autos[0], 3) if autos else None,
             "phase1_repetitions": int(s.task[-1][1]["repetitions"].split(",")[1]) if s.task else None,
             "bag": str(s.path)}
-
-

@@ -146,7 +146,8 @@ def config_text(result: dict, record: Mapping) -> str:
              *(f"# {k}: {v}" for k, v in record.items()),
              f"# loss: {best['loss']} (candidate {best['candidate']}); targets met as the paper "
              f"states them: {result['met']}",
-             *(f"#   {k}: {_fmt(v)} (shortfall with the loss's margin {best['violations'].get(k, 0):.3g})"
+             *(f"#   {k}: {_fmt(v)} (shortfall with the loss's margin "
+               f"{best['violations'].get(k, 0):.3g})"
                for k, v in best["achieved"].items()),
              yaml.safe_dump({"input": {"ros__parameters": {"user": best["params"]}}},
                             sort_keys=False).rstrip()]

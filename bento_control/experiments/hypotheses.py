@@ -33,7 +33,8 @@ INPUT = "emg_synthetic"
 HYPOTHESES = {
     "H1": ("autonomous_switches", -1, "fewer automatic switches without feedback"),
     "H2": ("manual_switches_per_sequence", +1, "more manual switches per sequence without feedback"),
-    "H3": ("errors_per_sequence", +1, "more errors (overshoots, corrections) per sequence without feedback"),
+    "H3": ("errors_per_sequence", +1, "more errors (overshoots, corrections) per sequence without "
+                                      "feedback"),
     "H4": ("seconds_per_sequence", +1, "longer sequences without feedback"),
 }
 H5 = ("H5", "automatic switching persists for 180 s after the feedback is taken off: more "
@@ -137,8 +138,8 @@ def carried(rows: Sequence[dict], duration_s: float) -> dict:
 def condition_means(rows: Sequence[dict], group: str) -> dict:
     """Each condition's mean of every hypothesis metric in ``group``."""
     return {m: {metric: mean(r[metric] for r in rows if r.get("group") == group
-                              and r["method"] == m and "error" not in r
-                              and r.get(metric) is not None)
+                             and r["method"] == m and "error" not in r
+                             and r.get(metric) is not None)
                 for metric, _, _ in HYPOTHESES.values()} for m in (NO_FEEDBACK, FEEDBACK)}
 
 

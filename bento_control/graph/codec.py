@@ -17,7 +17,7 @@ import numpy as np
 
 from bento_control.graph.errors import CodecError
 from bento_control.graph.topics import (CLOCK, DIAGNOSTICS, FEEDBACK, FEEDBACK_ARRAY, JOINT_STATE,
-                                         JOY, TYPES)
+                                        JOY, TYPES)
 from bento_control.graph.values import Axes, Feedback, Named, Stamp, Status
 from bento_control.units import NS_PER_S
 

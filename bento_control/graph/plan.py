@@ -91,7 +91,7 @@ class Plan:
         first = [n for n in reversed(self.nodes) if n.name in SOURCES]
         rest = [n for n in reversed(self.nodes) if n.name not in SOURCES and n.name != "recorder"]
         return [[n] for n in first] + [w for w in (rest, [n for n in self.nodes
-                                                             if n.name == "recorder"]) if w]
+                                                          if n.name == "recorder"]) if w]
 
 
 def plan(method: str = "autonomous-feedback", input: str = "sim_user", sim_time: bool | None = None,

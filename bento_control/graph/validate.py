@@ -30,8 +30,8 @@ import numpy as np
 
 from bento_control.graph import topics
 from bento_control.graph.errors import (EMPTY, FUTURE_STAMP, JOINT_ORDER, MALFORMED, NON_FINITE,
-                                         OLD_STAMP, OUT_OF_ORDER, OUT_OF_RANGE, REPEATED_JOINT,
-                                         UNKNOWN_JOINT, WRONG_LENGTH, InputError)
+                                        OLD_STAMP, OUT_OF_ORDER, OUT_OF_RANGE, REPEATED_JOINT,
+                                        UNKNOWN_JOINT, WRONG_LENGTH, InputError)
 from bento_control.graph.codec import decode as codec_decode
 from bento_control.graph.values import Axes, Named, Status, parse_switches
 from bento_control.units import NS_PER_S
@@ -100,7 +100,8 @@ def _within(x, bounds: tuple, what: str) -> None:
     low, high = bounds
     if ((x < low) | (x > high)).any():
         raise InputError(OUT_OF_RANGE, f"{what} {x.tolist()} out of range "
-                                       f"({np.round(low, 4).tolist()} .. {np.round(high, 4).tolist()})")
+                                       f"({np.round(low, 4).tolist()} .. "
+                                       f"{np.round(high, 4).tolist()})")
 
 
 def _lengths(v: Axes, axes: int, buttons: int) -> None:

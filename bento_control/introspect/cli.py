@@ -86,7 +86,7 @@ def _add_timeout(parser: argparse.ArgumentParser, what: str) -> None:
 
 def _topic_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="bento topic",
-                                     description="Inspect the topics of the running graph.")
+                           description="Inspect the topics of the running graph.")
     verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
 
     p = verbs.add_parser("list", help="the topics, sorted")
@@ -131,7 +131,7 @@ def _topic_parser() -> argparse.ArgumentParser:
 
 def _node_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="bento node",
-                                     description="Inspect the nodes of the running graph.")
+                           description="Inspect the nodes of the running graph.")
     verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
 
     p = verbs.add_parser("list", help="fully qualified node names, sorted")

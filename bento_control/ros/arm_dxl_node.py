@@ -56,7 +56,8 @@ class ArmDxlNode(Node):
         if not p["port"]:
             raise NodeFailure("arm_dxl: no port (-p port:=/dev/ttyUSB0)")
         if p["on_shutdown"] not in ("hold", "torque_off"):
-            raise NodeFailure(f"arm_dxl: on_shutdown must be hold or torque_off, got {p['on_shutdown']!r}")
+            raise NodeFailure(f"arm_dxl: on_shutdown must be hold or torque_off, got "
+                              f"{p['on_shutdown']!r}")
         self.guard = source_guard(self, p["source_check"], self._sources_changed)
         from bento_control.devices.dxl import DxlBus
         try:
@@ -121,7 +122,8 @@ class ArmDxlNode(Node):
                 self.timeout_ns / NS_PER_S:
             self.command = None  # the watchdog: no joint moves on an old command
             self.counts["watchdog_stops"] += 1
-            self.get_logger().warning(f"no velocity command for {self.p['watchdog_timeout']} s: stopping")
+            self.get_logger().warning(f"no velocity command for {self.p['watchdog_timeout']} s: "
+                                      f"stopping")
         t_ns = self.get_clock().now().nanoseconds
         reading = self.arm.tick(self.command)
         if reading is not None and not self.command_used and self.arm.write_ns is not None:
@@ -166,7 +168,8 @@ class ArmDxlNode(Node):
         level = LEVEL.get(arm.state, 1)
         if level == 0 and arm.hot.any():
             level = 2
-        message = {"ok": "ok", "stale": f"stale: {arm.problem}", "estopped": "emergency stop: torque off"}
+        message = {"ok": "ok", "stale": f"stale: {arm.problem}", "estopped": "emergency stop: "
+                                                                             "torque off"}
         text = ("overheated: " + values["overheated"]) if arm.hot.any() and level == 2 \
             else message.get(arm.state, arm.state)
         if self.guard is not None:
@@ -181,7 +184,8 @@ class ArmDxlNode(Node):
             arm.shutdown(torque_off=self.p["on_shutdown"] == "torque_off")
             self.get_logger().info(f"shutdown ({self.p['on_shutdown']}); counts: {arm.counts}")
         if (counts := getattr(self, "counts", None)) is not None:  # as a role node logs it
-            self.get_logger().info(f"published at shutdown: {topics.JOINT_STATES}={counts['published']}")
+            self.get_logger().info(f"published at shutdown: "
+                                   f"{topics.JOINT_STATES}={counts['published']}")
         super().destroy_node()
 
 

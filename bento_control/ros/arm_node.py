@@ -118,7 +118,7 @@ class ArmSimNode(RoleNode):
         expected = self.inputs.next_ns - self.dt_ns if self.started else None
         if expected is None or stamp < expected:
             self.reject(topic, errors.InputError(errors.OLD_STAMP, f"stamped {stamp} ns, before "
-                                                "the step the arm waits for"))
+                                                 "the step the arm waits for"))
             return
         if stamp > expected:
             self.reject(topic, errors.InputError(

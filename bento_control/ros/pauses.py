@@ -57,5 +57,6 @@ class GcPauses:
 
     def summary(self) -> str:
         """One line: per generation, collections and their longest pause."""
-        return "gc: " + ", ".join(f"gen{g} {self.count[g]} collections (max {self.max_ms[g]:.2f} ms)"
+        return "gc: " + ", ".join(f"gen{g} {self.count[g]} collections (max {self.max_ms[g]:.2f} "
+                                  f"ms)"
                                   for g in range(3)) + f"; {gc.get_freeze_count()} objects frozen"

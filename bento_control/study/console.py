@@ -68,7 +68,8 @@ def bar(value: float | None, threshold: float, width: int = 30) -> Text:
 
 def render(s: Screen) -> Group:
     """The console's one screen."""
-    phase_style = {"RUNNING": "bold green", "PAUSED": "bold yellow", "E-STOPPED": "bold white on red",
+    phase_style = {"RUNNING": "bold green", "PAUSED": "bold yellow", "E-STOPPED": "bold white on "
+                                                                                  "red",
                    "REST": "bold cyan", "DONE": "bold"}.get(s.phase, "bold")
     head = Text.assemble((f" {s.phase} ", phase_style), f"  {s.title} — subject {s.subject}")
     parts: list = [head]

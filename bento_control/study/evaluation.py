@@ -246,7 +246,7 @@ def _subject_text(s: dict) -> str:
              "", "Means over the subject's done trials, 95 % intervals over those trials.", ""]
     methods = list(s["methods"])
     lines.append(markdown(["method", "trials"], [[m, str(s["methods"][m]["trials"])]
-                                                for m in methods],
+                                                 for m in methods],
                           [s["methods"][m] for m in methods], COMPARE_KEYS).rstrip("\n"))
     if s["not_done"]:
         lines += ["", "Not in the means:"]

@@ -67,7 +67,8 @@ class StudyManifest:
         d = self.data
         if d.get("protocol_sha256") != protocol.sha256:
             raise StudyError(f"{self.path}: this study began with another version of the "
-                             f"protocol ({d.get('protocol')}, sha256 {str(d.get('protocol_sha256'))[:12]}…; "
+                             f"protocol ({d.get('protocol')}, sha256 "
+                             f"{str(d.get('protocol_sha256'))[:12]}…; "
                              f"{protocol.path} is {protocol.sha256[:12]}…): resume it with that "
                              "file, or start a new study with another --out")
         for key, now in (("input", input), ("engine", engine), ("trial_seconds", trial_seconds)):

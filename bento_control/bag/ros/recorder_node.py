@@ -99,7 +99,7 @@ class RecorderNode(Node):
         self.clock_ns = 0
         # the live view alone also takes a volatile /clock (bento bag play --clock)
         clock_qos = STEP_QOS if record else QoSProfile(depth=10,
-                                                      reliability=ReliabilityPolicy.BEST_EFFORT)
+                                                       reliability=ReliabilityPolicy.BEST_EFFORT)
         self.clock_sub = (self.create_subscription(Clock, "/clock", self.on_clock, clock_qos)
                           if self.sim_time else None)
         self.progress_pub = (self.create_publisher(Clock, RECORDER_PROGRESS, STEP_QOS)
@@ -299,6 +299,7 @@ def main(args: list[str] | None = None, name: str = "recorder", record: bool = T
             node.destroy_node()
         rclpy.try_shutdown()
     sys.exit(code)
+
 
 if __name__ == "__main__":
     main()
