@@ -112,8 +112,11 @@ class InputRole(Role):
         return self._command(p, pressed, env) + self._task_report()
 
     def _task_report(self) -> Outputs:
-        """The task report at the first step and whenever the user's progress changes."""
+        """The task report at the first step and whenever the user's progress changes (none
+        from a source without a simulated user's task)."""
         u = self.user
+        if u is None:
+            return []
         progress = (u.phase, tuple(u.repetitions), u.done)
         if progress == self._task_reported:
             return []
