@@ -71,7 +71,7 @@ def test_bento_demo_learns_the_scripted_task():
 
 
 @pytest.mark.parametrize("args, code, text", [
-    (["--help"], 0, "bench"), (["nonsense"], 2, "invalid choice"), ([], 2, "verbs:"),
+    (["--help"], 0, "bench"), (["nonsense"], 2, "invalid choice"), ([], 2, "VERB"),
     (["--version"], 0, "bento_switching 0.1.0"), (["bench", "--help"], 0, "more benchmarks")])
 def test_bento_cli_usage(args, code, text):
     r = bento(*args)
