@@ -7,7 +7,6 @@ from __future__ import annotations
 
 NS_PER_S = 1_000_000_000  #: ns in one s
 NS_PER_MS = 1_000_000  #: ns in one ms
-NS_PER_US = 1_000  #: ns in one µs
 
 
 def stamp_to_ns(sec: int, nanosec: int) -> int:

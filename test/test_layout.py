@@ -159,7 +159,7 @@ def test_time_units_are_defined_once():
     """ns per s (and per ms) are written in bento_control.units only: no module defines its
     own NS_PER_S or writes the number out."""
     from bento_control import units
-    assert (units.NS_PER_S, units.NS_PER_MS, units.NS_PER_US) == (10**9, 10**6, 10**3)
+    assert (units.NS_PER_S, units.NS_PER_MS) == (10**9, 10**6)
     assert units.ns_to_stamp(-1) == (-1, 999_999_999) and units.stamp_to_ns(-1, 999_999_999) == -1
     assert units.ns_to_stamp(3_050_000_000) == (3, 50_000_000)
     found = {module_name(p) for p in modules()

@@ -19,7 +19,7 @@ from bento_control.graph.errors import CodecError
 from bento_control.graph.topics import (CLOCK, DIAGNOSTICS, FEEDBACK, FEEDBACK_ARRAY, JOINT_STATE,
                                         JOY, TYPES)
 from bento_control.graph.values import Axes, Feedback, Named, Stamp, Status
-from bento_control.units import NS_PER_S
+from bento_control.units import ns_to_stamp, stamp_to_ns
 
 _HEADER = b"\x00\x01\x00\x00"  # CDR, little endian
 
@@ -32,7 +32,7 @@ def cdr_stamp_ns(data: bytes) -> int:
         raise ValueError(f"{len(data)} bytes: too short for a stamp")
     little = data[1] == 1
     sec, nsec = struct.unpack("<iI" if little else ">iI", data[4:12])
-    return sec * NS_PER_S + nsec
+    return stamp_to_ns(sec, nsec)
 
 
 # -- writing ------------------------------------------------------------------------------
@@ -56,7 +56,7 @@ def _string(buf: bytearray, text: str) -> None:
 
 
 def _header(buf: bytearray, t_ns: int, frame_id: str = "") -> None:
-    sec, nsec = divmod(int(t_ns), NS_PER_S)
+    sec, nsec = ns_to_stamp(t_ns)
     buf += _i32u32(sec, nsec)
     _string(buf, frame_id)
 
@@ -120,7 +120,7 @@ def _feedback(buf: bytearray, t_ns: int, v: Feedback) -> None:
 
 
 def _clock(buf: bytearray, t_ns: int, v) -> None:
-    sec, nsec = divmod(int(t_ns), NS_PER_S)
+    sec, nsec = ns_to_stamp(t_ns)
     buf += _i32u32(sec, nsec)
 
 
@@ -187,7 +187,7 @@ class _In:
         pos = self.pos + (-self.pos & 3)
         sec, nsec = self.time_(self.data, pos)
         self.pos = pos + 8
-        return sec * NS_PER_S + nsec
+        return stamp_to_ns(sec, nsec)
 
     def doubles(self) -> np.ndarray:
         n = self.count()

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from bento_control.ros.pauses import GcPauses, freeze_startup
-from bento_control.units import NS_PER_S
+from bento_control.units import NS_PER_S, ns_to_stamp, stamp_to_ns
 
 #: Per-step topics: reliable with a deep queue, so lockstep consumers never lose a step, and
 #: transient-local, so a subscription that matches late still gets what it missed (the
@@ -38,12 +38,12 @@ class NodeFailure(RuntimeError):
 
 def stamp_ns(stamp) -> int:
     """A ``builtin_interfaces/Time`` as integer nanoseconds."""
-    return stamp.sec * NS_PER_S + stamp.nanosec
+    return stamp_to_ns(stamp.sec, stamp.nanosec)
 
 
 def set_stamp(stamp, ns: int) -> None:
     """Write integer nanoseconds ``ns`` into a ``builtin_interfaces/Time``."""
-    stamp.sec, stamp.nanosec = divmod(int(ns), NS_PER_S)
+    stamp.sec, stamp.nanosec = ns_to_stamp(ns)
 
 
 def steady_timer(node: Node, period_s: float, callback: Callable[[], None]):

@@ -51,6 +51,7 @@ from bento_control.graph.lockstep import StepInputs
 from bento_control.graph.nodes import BY_NAME
 from bento_control.graph.values import merge_events
 from bento_control.roles import Role, role_class
+from bento_control.roles.declared import declared
 from bento_control.ros.common import STEP_QOS, NodeFailure, SubscriptionPump, steady_timer
 from bento_control.ros.pauses import p50_p99_max
 from bento_control.ros.source_check import source_guard
@@ -83,7 +84,7 @@ class RoleNode(Node):
         super().__init__(row.ros_name)
         cls = role_class(self.ROLE)
         self.p = {name: self.declare_parameter(name, default).value
-                  for name, default in {**row.params, **cls.PARAMS}.items()}
+                  for name, default in declared(row).items()}
         self.lockstep = self.decide_lockstep(self.p)
         self.dt_ns = round(self.p["dt"] * NS_PER_S)
         self.max_age_ns = round(self.p[row.age_param] * NS_PER_S)

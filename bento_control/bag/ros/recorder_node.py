@@ -46,7 +46,7 @@ from bento_control.graph.nodes import BY_NAME
 from bento_control.graph.topics import RECORDER_PROGRESS, message_class
 from bento_control.live import loopback
 from bento_control.live.server import LiveError, LiveServer
-from bento_control.ros.common import STEP_QOS, NodeFailure, StopRequest, set_stamp
+from bento_control.ros.common import STEP_QOS, NodeFailure, StopRequest, set_stamp, stamp_ns
 from bento_control.units import NS_PER_S
 
 
@@ -153,7 +153,7 @@ class RecorderNode(Node):
             self.pump.changed = True
 
     def on_clock(self, msg: Clock) -> None:
-        self.clock_ns = msg.clock.sec * NS_PER_S + msg.clock.nanosec
+        self.clock_ns = stamp_ns(msg.clock)
 
     def on_message(self, topic: str, data: bytes, info: dict) -> None:
         log_ns = self.clock_ns if self.sim_time else time.time_ns()
